@@ -1,0 +1,183 @@
+//! Command-line interface of `hil-bench`: flag definitions and the commands behind them.
+
+use crate::csv;
+use crate::metrics::{self, SettleBand};
+use crate::sim::{self, Controller, SimOutcome};
+use anyhow::Context;
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use controller_proc::SolvePath;
+use hil_core::Config;
+use std::path::PathBuf;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "hil-bench",
+    version,
+    about = "Hardware-in-the-loop bench for an MPC-controlled inverted pendulum on a cart",
+    long_about = "Hardware-in-the-loop bench for an MPC-controlled inverted pendulum on a cart.\n\n\
+        The plant is the nonlinear cart-pole with Coulomb friction of Li et al.'s two-step model; \
+        the controller is their linear MPC, its QP solved by Clarabel. The embedded default \
+        configuration is the paper's Tables 1 and 2 (see `hil-bench config`)."
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Closed loop in one process, as fast as it runs, deterministic; prints a summary.
+    Sim(SimArgs),
+    /// Prints the effective configuration (embedded default, --config, --set) as TOML.
+    Config(ConfigArgs),
+}
+
+/// Where the configuration comes from.
+#[derive(Args, Debug, Clone, Default)]
+pub struct ConfigArgs {
+    /// TOML file overriding the embedded default key by key (a partial file is fine).
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Override one key after the file, e.g. --set mpc.np=20 --set plant.model=paper (repeatable).
+    #[arg(long = "set", value_name = "TABLE.KEY=VALUE")]
+    pub sets: Vec<String>,
+}
+
+#[derive(Args, Debug)]
+pub struct SimArgs {
+    #[command(flatten)]
+    pub config: ConfigArgs,
+    /// Initial state: cart position m, cart velocity m/s, angle rad (0 upright, positive
+    /// anticlockwise), angular velocity rad/s [default: plant.x0, 0,0,0.8,0].
+    #[arg(long, value_name = "Y,Y_DOT,THETA,THETA_DOT", allow_hyphen_values = true)]
+    pub x0: Option<String>,
+    /// Simulated time, s [default: run.duration_s, 10].
+    #[arg(long, value_name = "SECONDS")]
+    pub duration: Option<f64>,
+    /// The controller: the paper's MPC, or none (u = 0 N, for open-loop checks).
+    #[arg(long, value_enum, default_value_t = ControllerArg::Mpc)]
+    pub controller: ControllerArg,
+    /// Write the trajectory here: t s, y m, y_dot m/s, theta rad, theta_dot rad/s, u N, one row
+    /// per control sample.
+    #[arg(long, value_name = "FILE")]
+    pub csv: Option<PathBuf>,
+}
+
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ControllerArg {
+    Mpc,
+    None,
+}
+
+/// A configuration that cannot be used: exit status 2, as for bad flags.
+#[derive(Debug, thiserror::Error)]
+#[error(transparent)]
+pub struct UsageError(#[from] pub hil_core::ConfigError);
+
+impl ConfigArgs {
+    /// Loads the configuration, with extra `--set`-style overrides from other flags last.
+    pub fn load(&self, extra_sets: &[String]) -> Result<Config, UsageError> {
+        let mut sets = self.sets.clone();
+        sets.extend_from_slice(extra_sets);
+        Ok(Config::load(self.config.as_deref(), &sets)?)
+    }
+}
+
+pub fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Sim(args) => sim_command(&args),
+        Command::Config(args) => {
+            print!("{}", args.load(&[])?.to_toml_string());
+            Ok(())
+        }
+    }
+}
+
+fn sim_command(args: &SimArgs) -> anyhow::Result<()> {
+    let mut extra = Vec::new();
+    if let Some(x0) = &args.x0 {
+        extra.push(format!("plant.x0=[{x0}]"));
+    }
+    if let Some(d) = args.duration {
+        extra.push(format!("run.duration_s={d:?}"));
+    }
+    let config = args.config.load(&extra)?;
+    let controller = match args.controller {
+        ControllerArg::Mpc => Controller::Mpc,
+        ControllerArg::None => Controller::None,
+    };
+    let outcome = sim::simulate(&config, controller)?;
+    if let Some(path) = &args.csv {
+        csv::write_file(path, &outcome.rows).with_context(|| format!("writing {}", path.display()))?;
+    }
+    print!("{}", summary(&config, controller, &outcome));
+    Ok(())
+}
+
+/// The summary `sim` prints.
+pub fn summary(config: &Config, controller: Controller, outcome: &SimOutcome) -> String {
+    use std::fmt::Write;
+    let rows = &outcome.rows;
+    let (p, m) = (&config.plant, &config.mpc);
+    let duration_s = rows.len() as f64 * m.dt_s;
+    let tail_from_s = 0.6 * duration_s;
+    let band = SettleBand::default();
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "sim: model {:?}, mu {}, Np {}, Nc {}, dt {} s, u_max {} N, outputs {:?}, x0 {:?}, {} s ({} samples), controller {:?}",
+        p.model, p.mu, m.np, m.nc, m.dt_s, m.u_max_n, m.output_constraints, p.x0, duration_s, rows.len(), controller
+    )
+    .map(|_| ());
+    let settling = match metrics::settling_time_s(rows, band) {
+        Some(t) => format!("{t:.2} s"),
+        None => "not settled".into(),
+    };
+    let _ = writeln!(s, "  settling time        {settling}  ({band})");
+    let _ = writeln!(
+        s,
+        "  max |y|, |theta|, |u| {:.4} m, {:.4} rad, {:.2} N",
+        metrics::max_abs(rows, |r| r.state[0]),
+        metrics::max_abs(rows, |r| r.state[2]),
+        metrics::max_abs(rows, |r| r.force_n)
+    );
+    let _ = writeln!(
+        s,
+        "  fluctuation, peak-to-peak over {tail_from_s:.1}-{duration_s:.1} s: y {:.3e} m, theta {:.3e} rad, u {:.3e} N",
+        metrics::peak_to_peak(rows, tail_from_s, |r| r.state[0]),
+        metrics::peak_to_peak(rows, tail_from_s, |r| r.state[2]),
+        metrics::peak_to_peak(rows, tail_from_s, |r| r.force_n)
+    );
+    if controller == Controller::Mpc {
+        let c = outcome.counts;
+        let _ = writeln!(
+            s,
+            "  QP steps             fast {}, clarabel {} (outputs dropped {}), failed {}; robust retries {}",
+            c.unconstrained, c.clarabel, c.outputs_dropped, c.failed, c.retries
+        );
+        for path in [SolvePath::Unconstrained, SolvePath::Clarabel] {
+            let mut us: Vec<f64> = outcome
+                .samples
+                .iter()
+                .filter(|i| i.path == Some(path))
+                .map(|i| i.solve_ns as f64 / 1e3)
+                .collect();
+            if us.is_empty() {
+                continue;
+            }
+            us.sort_by(f64::total_cmp);
+            let _ = writeln!(
+                s,
+                "  solve µs, {:<8}     p50 {:.2}  p90 {:.2}  p99 {:.2}  max {:.2}  (n {})",
+                path.name(),
+                metrics::quantile(&us, 0.5),
+                metrics::quantile(&us, 0.9),
+                metrics::quantile(&us, 0.99),
+                us[us.len() - 1],
+                us.len()
+            );
+        }
+    }
+    let _ = writeln!(s, "  wall time            {:.2} ms", outcome.wall.as_secs_f64() * 1e3);
+    s
+}

@@ -1,0 +1,7 @@
+//! The `hil-bench` command's library: the one-process closed loop, trajectory metrics and the
+//! trajectory CSV.
+
+pub mod cli;
+pub mod csv;
+pub mod metrics;
+pub mod sim;

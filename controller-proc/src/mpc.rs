@@ -1,0 +1,298 @@
+//! The controller: one `step` per sample, from the measured state to the force.
+
+use crate::model::PredictionModel;
+use crate::qp::{settings, QpLayout, RowSetSolver, XA};
+use clarabel::solver::SolverStatus;
+use hil_core::{MpcConfig, OutputConstraints, PlantConfig};
+use nalgebra::DMatrix;
+
+/// How a step's QP was solved.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SolvePath {
+    /// The unconstrained minimizer satisfied every constraint: it is the exact QP solution.
+    Unconstrained,
+    /// Clarabel solved the QP.
+    Clarabel,
+    /// No solver answered "solved": the force is held (Δu = 0, which meets every hard constraint).
+    Failed,
+}
+
+impl SolvePath {
+    pub fn name(self) -> &'static str {
+        match self {
+            SolvePath::Unconstrained => "fast",
+            SolvePath::Clarabel => "clarabel",
+            SolvePath::Failed => "failed",
+        }
+    }
+}
+
+/// One controller step's answer.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MpcStep {
+    /// Force to apply from this sample on, N (within ±u_max_n).
+    pub force_n: f64,
+    /// Its change from the previous force, N.
+    pub delta_u_n: f64,
+    pub path: SolvePath,
+    /// Clarabel iterations, summed over every solve of this step (0 on the fast path).
+    pub iterations: u32,
+    /// The output constraints were infeasible and dropped for this step (policy "drop").
+    pub outputs_dropped: bool,
+}
+
+/// How many steps took each path.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct PathCounts {
+    pub unconstrained: u64,
+    pub clarabel: u64,
+    pub failed: u64,
+    /// Steps (of the Clarabel ones) whose output constraints were dropped.
+    pub outputs_dropped: u64,
+    /// Clarabel solves that did not end "solved" and were retried with robust settings.
+    pub retries: u64,
+}
+
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum MpcError {
+    #[error("state component {index} is {value}: the controller needs finite measurements")]
+    NonFiniteState { index: usize, value: f64 },
+}
+
+/// The last step's QP and its solution, for checking optimality from outside.
+pub struct QpView<'a> {
+    pub layout: &'a QpLayout,
+    pub q: &'a [f64],
+    pub b: &'a [f64],
+    /// Primal solution z (ΔU, then slacks).
+    pub z: &'a [f64],
+    /// Duals on every layout row (zero where not enforced or not active).
+    pub duals: &'a [f64],
+    /// Rows 0..enforced_rows were constraints of the solved QP (fewer when outputs were dropped).
+    pub enforced_rows: usize,
+}
+
+/// A fast solver and a robust one over the same rows.
+struct SolverPair {
+    fast: RowSetSolver,
+    robust: RowSetSolver,
+}
+
+impl SolverPair {
+    /// `lean`: the fast solver runs without equilibration, regularization and refinement.
+    fn new(layout: &QpLayout, rows: std::ops::Range<usize>, lean: bool) -> SolverPair {
+        SolverPair {
+            fast: RowSetSolver::new(layout, rows.clone().collect(), settings(!lean)),
+            robust: RowSetSolver::new(layout, rows.collect(), settings(true)),
+        }
+    }
+}
+
+/// The paper's linear MPC.
+pub struct Mpc {
+    pub model: PredictionModel,
+    layout: QpLayout,
+    policy: OutputConstraints,
+    u_max_n: f64,
+    /// Unconstrained minimizer ΔU* = gain X_a, N_c x 6.
+    gain: Vec<f64>,
+    /// All the layout's rows.
+    full: SolverPair,
+    /// Only the input and rate rows (policy "drop").
+    hard: Option<SolverPair>,
+    fast_path: bool,
+    prev_state: Option<[f64; 4]>,
+    u_prev_n: f64,
+    counts: PathCounts,
+    xa: [f64; XA],
+    q: Vec<f64>,
+    b: Vec<f64>,
+    z: Vec<f64>,
+    duals: Vec<f64>,
+    enforced_rows: usize,
+}
+
+impl Mpc {
+    /// Builds the model, the QP and its solvers (all allocation happens here).
+    pub fn new(plant: &PlantConfig, mpc: &MpcConfig) -> Mpc {
+        let model = PredictionModel::new(plant, mpc.dt_s, mpc.np, mpc.nc);
+        let layout = QpLayout::new(&model, mpc);
+        let nc = mpc.nc;
+        let n = layout.n_vars;
+        let h = DMatrix::from_fn(nc, nc, |i, j| layout.p[i * n + j]);
+        let q_x = DMatrix::from_fn(nc, XA, |i, j| layout.q_x[i * XA + j]);
+        let chol = h.cholesky().expect("the Hessian is positive definite (w_du > 0)");
+        let gain_m = -chol.solve(&q_x);
+        let gain = (0..nc).flat_map(|i| (0..XA).map(move |j| (i, j))).map(|(i, j)| gain_m[(i, j)]).collect();
+        // The slack columns are scaled unlike the rest (slack_weight against H): without
+        // equilibration, Clarabel stops with slack and dual both nonzero.
+        let lean = mpc.output_constraints != OutputConstraints::Soft;
+        let full = SolverPair::new(&layout, 0..layout.n_rows, lean);
+        let hard = (mpc.output_constraints == OutputConstraints::Drop)
+            .then(|| SolverPair::new(&layout, 0..layout.n_hard_rows, true));
+        let (n_vars, n_rows) = (layout.n_vars, layout.n_rows);
+        Mpc {
+            model,
+            layout,
+            policy: mpc.output_constraints,
+            u_max_n: mpc.u_max_n,
+            gain,
+            full,
+            hard,
+            fast_path: true,
+            prev_state: None,
+            u_prev_n: 0.0,
+            counts: PathCounts::default(),
+            xa: [0.0; XA],
+            q: vec![0.0; n_vars],
+            b: vec![0.0; n_rows],
+            z: vec![0.0; n_vars],
+            duals: vec![0.0; n_rows],
+            enforced_rows: n_rows,
+        }
+    }
+
+    /// Turns the unconstrained fast path on or off (off: Clarabel solves every step).
+    pub fn set_fast_path(&mut self, enabled: bool) {
+        self.fast_path = enabled;
+    }
+
+    /// Forgets the past: the next step is k = 0 (X(-1) = X(0), u(-1) = 0).
+    pub fn reset(&mut self) {
+        self.prev_state = None;
+        self.u_prev_n = 0.0;
+    }
+
+    /// Sets the memory of the previous sample, as if the last step had seen `state` and
+    /// commanded `force_n`.
+    pub fn set_memory(&mut self, state: [f64; 4], force_n: f64) {
+        self.prev_state = Some(state);
+        self.u_prev_n = force_n;
+    }
+
+    pub fn counts(&self) -> PathCounts {
+        self.counts
+    }
+
+    pub fn layout(&self) -> &QpLayout {
+        &self.layout
+    }
+
+    pub fn policy(&self) -> OutputConstraints {
+        self.policy
+    }
+
+    /// The QP of the last step and its solution.
+    pub fn last_qp(&self) -> QpView<'_> {
+        QpView {
+            layout: &self.layout,
+            q: &self.q,
+            b: &self.b,
+            z: &self.z,
+            duals: &self.duals,
+            enforced_rows: self.enforced_rows,
+        }
+    }
+
+    /// One receding-horizon step for the state measured at this sample.
+    pub fn step(&mut self, state: &[f64; 4]) -> Result<MpcStep, MpcError> {
+        if let Some(index) = state.iter().position(|v| !v.is_finite()) {
+            return Err(MpcError::NonFiniteState { index, value: state[index] });
+        }
+        let prev = self.prev_state.unwrap_or(*state);
+        for i in 0..4 {
+            self.xa[i] = state[i] - prev[i];
+        }
+        self.xa[4] = state[0];
+        self.xa[5] = state[2];
+        self.layout.gradient(&self.xa, &mut self.q);
+        self.layout.bounds(&self.xa, self.u_prev_n, &mut self.b);
+
+        let mut step = MpcStep {
+            force_n: self.u_prev_n,
+            delta_u_n: 0.0,
+            path: SolvePath::Unconstrained,
+            iterations: 0,
+            outputs_dropped: false,
+        };
+        self.enforced_rows = self.layout.n_rows;
+        if !(self.fast_path && self.try_unconstrained()) {
+            step.path = self.solve_constrained(&mut step.iterations, &mut step.outputs_dropped);
+        }
+        match step.path {
+            SolvePath::Unconstrained => self.counts.unconstrained += 1,
+            SolvePath::Clarabel => self.counts.clarabel += 1,
+            SolvePath::Failed => {
+                self.counts.failed += 1;
+                self.z.fill(0.0);
+            }
+        }
+        if step.outputs_dropped {
+            self.counts.outputs_dropped += 1;
+        }
+        // The constraints hold to solver precision; the clamp makes |u| <= u_max exact.
+        let force_n = (self.u_prev_n + self.z[0]).clamp(-self.u_max_n, self.u_max_n);
+        step.delta_u_n = force_n - self.u_prev_n;
+        step.force_n = force_n;
+        self.prev_state = Some(*state);
+        self.u_prev_n = force_n;
+        Ok(step)
+    }
+
+    /// The unconstrained minimizer into `z`; true when it meets every constraint.
+    fn try_unconstrained(&mut self) -> bool {
+        let nc = self.layout.nc;
+        for i in 0..nc {
+            self.z[i] = self.gain[i * XA..(i + 1) * XA].iter().zip(&self.xa).map(|(g, x)| g * x).sum();
+        }
+        for s in &mut self.z[nc..] {
+            *s = 0.0;
+        }
+        let feasible =
+            (0..self.layout.n_rows).all(|r| self.layout.row_dot(r, &self.z) <= self.b[r] + 1e-9 * (1.0 + self.b[r].abs()));
+        if feasible {
+            self.duals.fill(0.0);
+        }
+        feasible
+    }
+
+    fn solve_constrained(&mut self, iterations: &mut u32, dropped: &mut bool) -> SolvePath {
+        let status = solve_pair(&mut self.full, &self.q, &self.b, iterations, &mut self.counts);
+        if let Ok(solver) = status {
+            self.z.copy_from_slice(solver.x());
+            solver.scatter_duals(&mut self.duals);
+            return SolvePath::Clarabel;
+        }
+        let infeasible = matches!(status, Err(SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible));
+        if let (true, Some(hard)) = (infeasible, self.hard.as_mut()) {
+            *dropped = true;
+            self.enforced_rows = self.layout.n_hard_rows;
+            if let Ok(solver) = solve_pair(hard, &self.q, &self.b, iterations, &mut self.counts) {
+                self.z.copy_from_slice(solver.x());
+                solver.scatter_duals(&mut self.duals);
+                return SolvePath::Clarabel;
+            }
+        }
+        self.duals.fill(0.0);
+        SolvePath::Failed
+    }
+}
+
+/// Solves with the fast settings, then with the robust ones if the first did not end "solved".
+fn solve_pair<'a>(
+    pair: &'a mut SolverPair,
+    q: &[f64],
+    b: &[f64],
+    iterations: &mut u32,
+    counts: &mut PathCounts,
+) -> Result<&'a RowSetSolver, SolverStatus> {
+    let status = pair.fast.solve(q, b);
+    *iterations += pair.fast.iterations();
+    if status == SolverStatus::Solved {
+        return Ok(&pair.fast);
+    }
+    counts.retries += 1;
+    let status = pair.robust.solve(q, b);
+    *iterations += pair.robust.iterations();
+    if status == SolverStatus::Solved { Ok(&pair.robust) } else { Err(status) }
+}

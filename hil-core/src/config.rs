@@ -1,0 +1,427 @@
+//! The TOML configuration: the embedded default (the paper's Tables 1 and 2), layered with a user
+//! file and `--set table.key=value` overrides, then checked key by key.
+//!
+//! Layering works on TOML tables, so a partial file is fine and every key of the schema has a
+//! value. Every key the default does not have is unknown; a value whose type differs from the
+//! default's is refused before anything is deserialized, so errors always name the key.
+
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// The embedded default configuration.
+pub const DEFAULT_TOML: &str = include_str!("default.toml");
+
+/// Which equations of motion the plant integrates.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PlantModel {
+    /// The corrected Lagrange equations: energy-conserving without friction (DESIGN.md erratum 1).
+    Lagrange,
+    /// Eq. (11) as printed, with its spurious m L y' theta' sin(theta) term.
+    Paper,
+}
+
+/// How the MPC treats the output constraints |y| <= y_max, |theta| <= theta_max.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum OutputConstraints {
+    /// The paper: enforced while the QP is feasible, dropped for a step when it is not.
+    Drop,
+    /// Slack variables, penalised by `slack_weight`, keep the QP always feasible.
+    Soft,
+    /// Only the input and rate constraints.
+    Off,
+}
+
+/// `[plant]`: the cart-pole and its friction (the paper's Table 1).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlantConfig {
+    /// Equations of motion.
+    pub model: PlantModel,
+    /// Cart mass M, kg.
+    pub cart_mass_kg: f64,
+    /// Pendulum mass m, kg.
+    pub pole_mass_kg: f64,
+    /// Half the pendulum length, L = l/2, m (the centre of mass; J = m L^2 / 3).
+    pub half_length_m: f64,
+    /// Gravitational acceleration g, m/s^2.
+    pub gravity_mps2: f64,
+    /// Coulomb friction coefficient between cart and rail, dimensionless.
+    pub mu: f64,
+    /// Viscous cart friction c_M, N s/m.
+    pub cart_viscous_ns_per_m: f64,
+    /// Hinge damping c_m, N m s/rad.
+    pub hinge_damping_nms_per_rad: f64,
+    /// Speed below which Coulomb friction is zero (v_0), m/s.
+    pub v0_mps: f64,
+    /// Speed above which Coulomb friction is fully developed and viscous friction acts (v_c), m/s.
+    pub vc_mps: f64,
+    /// Initial state [y m, y_dot m/s, theta rad, theta_dot rad/s].
+    pub x0: [f64; 4],
+    /// Integrator relative tolerance per state component, dimensionless.
+    pub integrator_rtol: f64,
+    /// Integrator absolute tolerance per state component, in the component's unit.
+    pub integrator_atol: f64,
+}
+
+/// `[mpc]`: the linear MPC (the paper's Table 2).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MpcConfig {
+    /// Prediction horizon N_p, samples.
+    pub np: usize,
+    /// Control horizon N_c, samples (N_c <= N_p).
+    pub nc: usize,
+    /// Control period, s.
+    pub dt_s: f64,
+    /// Force limit |u| <= u_max, N.
+    pub u_max_n: f64,
+    /// Force change limit per sample |Δu| <= Δu_max, N.
+    pub du_max_n: f64,
+    /// Cart position limit |y| <= y_max, m.
+    pub y_max_m: f64,
+    /// Pendulum angle limit |theta| <= theta_max, rad.
+    pub theta_max_rad: f64,
+    /// Weight ω1 on y^2, 1/m^2.
+    pub w_y: f64,
+    /// Weight ω2 on theta^2, 1/rad^2.
+    pub w_theta: f64,
+    /// Weight ω3 on Δu^2, 1/N^2.
+    pub w_du: f64,
+    /// Output-constraint policy.
+    pub output_constraints: OutputConstraints,
+    /// Quadratic penalty on each output slack (policy "soft"), per unit of slack squared.
+    pub slack_weight: f64,
+}
+
+/// `[run]`: how long a run lasts and when a force is late.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunConfig {
+    /// Simulated (sim) or wall-clock (run) duration, s.
+    pub duration_s: f64,
+    /// A force must reach the actuator this long after its state was sampled, µs.
+    pub deadline_us: f64,
+}
+
+/// The whole configuration.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    pub plant: PlantConfig,
+    pub mpc: MpcConfig,
+    pub run: RunConfig,
+}
+
+/// A configuration that cannot be used; every variant names where the problem is.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("cannot read configuration file {path}: {message}")]
+    Io { path: String, message: String },
+    #[error("{origin}: not valid TOML: {message}")]
+    Syntax { origin: String, message: String },
+    #[error("{origin}: unknown key `{key}` (known: {known})")]
+    UnknownKey { origin: String, key: String, known: String },
+    #[error("{origin}: `{key}` = {value} has the wrong type: expected {expected}")]
+    WrongType { origin: String, key: String, value: String, expected: String },
+    #[error("`{key}` = {value} is out of range: allowed {allowed}")]
+    OutOfRange { key: String, value: String, allowed: String },
+    #[error("--set {arg}: expected table.key=value, e.g. --set mpc.np=20")]
+    BadSet { arg: String },
+}
+
+/// The values a string-valued key may take.
+const ENUM_KEYS: &[(&str, &str, &[&str])] = &[
+    ("plant", "model", &["lagrange", "paper"]),
+    ("mpc", "output_constraints", &["drop", "soft", "off"]),
+];
+
+impl Default for Config {
+    fn default() -> Self {
+        Config::load(None, &[]).expect("the embedded default configuration is valid")
+    }
+}
+
+impl Config {
+    /// The embedded default, overridden by `file` (if any), then by each `table.key=value` in
+    /// `sets`, in order; then validated.
+    pub fn load(file: Option<&Path>, sets: &[String]) -> Result<Config, ConfigError> {
+        let mut layered = Layered::default_layer();
+        if let Some(path) = file {
+            let text = std::fs::read_to_string(path).map_err(|e| ConfigError::Io {
+                path: path.display().to_string(),
+                message: e.to_string(),
+            })?;
+            layered.overlay_text(&text, &path.display().to_string())?;
+        }
+        for arg in sets {
+            layered.overlay_set(arg)?;
+        }
+        layered.finish()
+    }
+
+    /// Parses a TOML text over the default and validates it (the text may be partial).
+    pub fn from_toml_str(text: &str) -> Result<Config, ConfigError> {
+        let mut layered = Layered::default_layer();
+        layered.overlay_text(text, "configuration")?;
+        layered.finish()
+    }
+
+    /// The configuration as TOML text, loadable by `Config::load`.
+    pub fn to_toml_string(&self) -> String {
+        toml::to_string(self).expect("the configuration serializes to TOML")
+    }
+
+    /// Checks every value against its allowed range.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let p = &self.plant;
+        positive("plant.cart_mass_kg", p.cart_mass_kg)?;
+        positive("plant.pole_mass_kg", p.pole_mass_kg)?;
+        positive("plant.half_length_m", p.half_length_m)?;
+        non_negative("plant.gravity_mps2", p.gravity_mps2)?;
+        // Beyond mu = 1 the mass matrix of Eq. (10) can become singular near theta = ±π/2.
+        within("plant.mu", p.mu, 0.0, 1.0)?;
+        non_negative("plant.cart_viscous_ns_per_m", p.cart_viscous_ns_per_m)?;
+        non_negative("plant.hinge_damping_nms_per_rad", p.hinge_damping_nms_per_rad)?;
+        non_negative("plant.v0_mps", p.v0_mps)?;
+        check(
+            "plant.vc_mps",
+            p.vc_mps,
+            p.vc_mps.is_finite() && p.vc_mps > p.v0_mps,
+            &format!("vc_mps > plant.v0_mps = {}", p.v0_mps),
+        )?;
+        for (i, name) in ["y_m", "y_dot_mps", "theta_rad", "theta_dot_radps"].iter().enumerate() {
+            check(
+                &format!("plant.x0[{i}] ({name})"),
+                p.x0[i],
+                p.x0[i].is_finite(),
+                "a finite number",
+            )?;
+        }
+        check(
+            "plant.integrator_rtol",
+            p.integrator_rtol,
+            p.integrator_rtol >= 1e-14 && p.integrator_rtol <= 1e-2,
+            "1e-14 <= rtol <= 1e-2",
+        )?;
+        check(
+            "plant.integrator_atol",
+            p.integrator_atol,
+            p.integrator_atol >= 1e-16 && p.integrator_atol <= 1e-2,
+            "1e-16 <= atol <= 1e-2",
+        )?;
+
+        let m = &self.mpc;
+        check_count("mpc.np", m.np, m.np >= 1 && m.np <= 200, "1 <= np <= 200")?;
+        check_count("mpc.nc", m.nc, m.nc >= 1 && m.nc <= m.np, &format!("1 <= nc <= mpc.np = {}", m.np))?;
+        check("mpc.dt_s", m.dt_s, m.dt_s >= 1e-5 && m.dt_s <= 1.0, "1e-5 <= dt_s <= 1")?;
+        positive("mpc.u_max_n", m.u_max_n)?;
+        positive("mpc.du_max_n", m.du_max_n)?;
+        positive("mpc.y_max_m", m.y_max_m)?;
+        check(
+            "mpc.theta_max_rad",
+            m.theta_max_rad,
+            m.theta_max_rad > 0.0 && m.theta_max_rad <= std::f64::consts::PI,
+            "0 < theta_max_rad <= π",
+        )?;
+        non_negative("mpc.w_y", m.w_y)?;
+        non_negative("mpc.w_theta", m.w_theta)?;
+        // w_du > 0 keeps the QP's Hessian positive definite whatever G is.
+        positive("mpc.w_du", m.w_du)?;
+        positive("mpc.slack_weight", m.slack_weight)?;
+
+        let r = &self.run;
+        check("run.duration_s", r.duration_s, r.duration_s > 0.0 && r.duration_s <= 1e6, "0 < duration_s <= 1e6")?;
+        let period_us = m.dt_s * 1e6;
+        check(
+            "run.deadline_us",
+            r.deadline_us,
+            r.deadline_us > 0.0 && r.deadline_us <= period_us,
+            &format!("0 < deadline_us <= the control period, mpc.dt_s = {period_us} µs"),
+        )?;
+        Ok(())
+    }
+
+    /// Number of control samples in `duration_s`: rows of the trajectory CSV.
+    pub fn samples(&self) -> usize {
+        (self.run.duration_s / self.mpc.dt_s).round() as usize
+    }
+}
+
+fn check(key: &str, value: f64, ok: bool, allowed: &str) -> Result<(), ConfigError> {
+    if ok && value.is_finite() {
+        Ok(())
+    } else {
+        Err(ConfigError::OutOfRange { key: key.into(), value: value.to_string(), allowed: allowed.into() })
+    }
+}
+
+fn check_count(key: &str, value: usize, ok: bool, allowed: &str) -> Result<(), ConfigError> {
+    if ok {
+        Ok(())
+    } else {
+        Err(ConfigError::OutOfRange { key: key.into(), value: value.to_string(), allowed: allowed.into() })
+    }
+}
+
+fn positive(key: &str, value: f64) -> Result<(), ConfigError> {
+    check(key, value, value > 0.0, "a finite number > 0")
+}
+
+fn non_negative(key: &str, value: f64) -> Result<(), ConfigError> {
+    check(key, value, value >= 0.0, "a finite number >= 0")
+}
+
+fn within(key: &str, value: f64, low: f64, high: f64) -> Result<(), ConfigError> {
+    check(key, value, value >= low && value <= high, &format!("{low} <= value <= {high}"))
+}
+
+/// The default as a TOML table, with user layers merged into it key by key.
+struct Layered {
+    table: toml::Table,
+}
+
+impl Layered {
+    fn default_layer() -> Layered {
+        Layered { table: DEFAULT_TOML.parse().expect("the embedded default is valid TOML") }
+    }
+
+    fn overlay_text(&mut self, text: &str, origin: &str) -> Result<(), ConfigError> {
+        let user: toml::Table = text.parse().map_err(|e: toml::de::Error| ConfigError::Syntax {
+            origin: origin.into(),
+            message: e.to_string(),
+        })?;
+        for (table_name, value) in user {
+            let Some(toml::Value::Table(_)) = self.table.get(&table_name) else {
+                return Err(ConfigError::UnknownKey {
+                    origin: origin.into(),
+                    key: table_name,
+                    known: self.table.keys().map(|k| format!("[{k}]")).collect::<Vec<_>>().join(", "),
+                });
+            };
+            let toml::Value::Table(user_keys) = value else {
+                return Err(ConfigError::WrongType {
+                    origin: origin.into(),
+                    key: table_name.clone(),
+                    value: value.to_string(),
+                    expected: format!("a table [{table_name}]"),
+                });
+            };
+            for (key, value) in user_keys {
+                self.set(&table_name, &key, value, origin)?;
+            }
+        }
+        Ok(())
+    }
+
+    fn overlay_set(&mut self, arg: &str) -> Result<(), ConfigError> {
+        let bad = || ConfigError::BadSet { arg: arg.into() };
+        let (path, raw) = arg.split_once('=').ok_or_else(bad)?;
+        let (table, key) = path.trim().split_once('.').ok_or_else(bad)?;
+        // A value that is not TOML (`plant.model=paper`) is taken as a bare string.
+        let value = format!("v = {raw}")
+            .parse::<toml::Table>()
+            .ok()
+            .and_then(|mut t| t.remove("v"))
+            .unwrap_or_else(|| toml::Value::String(raw.trim().to_string()));
+        self.set(table, key, value, &format!("--set {arg}"))
+    }
+
+    fn set(&mut self, table: &str, key: &str, value: toml::Value, origin: &str) -> Result<(), ConfigError> {
+        let full_key = format!("{table}.{key}");
+        let keys = match self.table.get_mut(table) {
+            Some(toml::Value::Table(keys)) => keys,
+            _ => {
+                return Err(ConfigError::UnknownKey {
+                    origin: origin.into(),
+                    key: full_key,
+                    known: self.table.keys().map(|k| format!("[{k}]")).collect::<Vec<_>>().join(", "),
+                });
+            }
+        };
+        let Some(default) = keys.get(key) else {
+            return Err(ConfigError::UnknownKey {
+                origin: origin.into(),
+                key: full_key,
+                known: keys.keys().map(|k| format!("{table}.{k}")).collect::<Vec<_>>().join(", "),
+            });
+        };
+        let shown = value.to_string();
+        let value = conform(default, value).map_err(|expected| ConfigError::WrongType {
+            origin: origin.into(),
+            key: full_key.clone(),
+            value: shown,
+            expected,
+        })?;
+        if let Some((_, _, allowed)) = ENUM_KEYS.iter().find(|(t, k, _)| *t == table && *k == key) {
+            let text = value.as_str().unwrap_or_default();
+            if !allowed.contains(&text) {
+                return Err(ConfigError::OutOfRange {
+                    key: full_key,
+                    value: format!("{text:?}"),
+                    allowed: allowed.iter().map(|a| format!("{a:?}")).collect::<Vec<_>>().join(" | "),
+                });
+            }
+        }
+        keys.insert(key.to_string(), value);
+        Ok(())
+    }
+
+    fn finish(self) -> Result<Config, ConfigError> {
+        let config: Config = toml::Value::Table(self.table).try_into().map_err(|e: toml::de::Error| {
+            ConfigError::Syntax { origin: "configuration".into(), message: e.to_string() }
+        })?;
+        config.validate()?;
+        Ok(config)
+    }
+}
+
+/// Makes `value` take the TOML type of `default` (an integer is accepted for a float), or says
+/// what was expected.
+fn conform(default: &toml::Value, value: toml::Value) -> Result<toml::Value, String> {
+    use toml::Value as V;
+    match (default, value) {
+        (V::String(_), v @ V::String(_)) => Ok(v),
+        (V::Float(_), v @ V::Float(_)) => Ok(v),
+        (V::Float(_), V::Integer(i)) => Ok(V::Float(i as f64)),
+        (V::Integer(_), V::Integer(i)) if i >= 0 => Ok(V::Integer(i)),
+        (V::Integer(_), V::Integer(_)) => Err("a non-negative integer".into()),
+        (V::Boolean(_), v @ V::Boolean(_)) => Ok(v),
+        (V::Array(d), V::Array(items)) => {
+            if items.len() != d.len() {
+                return Err(format!("an array of {} numbers", d.len()));
+            }
+            items
+                .into_iter()
+                .zip(d)
+                .map(|(item, d)| conform(d, item))
+                .collect::<Result<Vec<_>, _>>()
+                .map(V::Array)
+                .map_err(|_| format!("an array of {} numbers", d.len()))
+        }
+        (d, v) => Err(format!("{} (got {} {v})", kind(d), kind_article(&v))),
+    }
+}
+
+fn kind(value: &toml::Value) -> &'static str {
+    match value {
+        toml::Value::String(_) => "a string",
+        toml::Value::Integer(_) => "a non-negative integer",
+        toml::Value::Float(_) => "a number",
+        toml::Value::Boolean(_) => "true or false",
+        toml::Value::Array(_) => "an array",
+        _ => "a table",
+    }
+}
+
+fn kind_article(value: &toml::Value) -> &'static str {
+    match value {
+        toml::Value::String(_) => "the string",
+        toml::Value::Integer(_) => "the integer",
+        toml::Value::Float(_) => "the float",
+        toml::Value::Boolean(_) => "the boolean",
+        toml::Value::Array(_) => "the array",
+        _ => "the table",
+    }
+}
