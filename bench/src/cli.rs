@@ -15,7 +15,7 @@ use std::path::PathBuf;
     version,
     about = "Hardware-in-the-loop bench for an MPC-controlled inverted pendulum on a cart",
     long_about = "Hardware-in-the-loop bench for an MPC-controlled inverted pendulum on a cart.\n\n\
-        The plant is the nonlinear cart-pole with Coulomb friction of Li et al.'s two-step model; \
+        The plant is the nonlinear cart-pole with Coulomb friction of the paper's two-step model; \
         the controller is their linear MPC, its QP solved by Clarabel. The embedded default \
         configuration is the paper's Tables 1 and 2 (see `hil-bench config`)."
 )]
@@ -52,7 +52,7 @@ pub struct SimArgs {
     #[arg(long, value_name = "Y,Y_DOT,THETA,THETA_DOT", allow_hyphen_values = true)]
     pub x0: Option<String>,
     /// Simulated time, s [default: run.duration_s, 10].
-    #[arg(long, value_name = "SECONDS")]
+    #[arg(long, value_name = "SECONDS", allow_hyphen_values = true)]
     pub duration: Option<f64>,
     /// The controller: the paper's MPC, or none (u = 0 N, for open-loop checks).
     #[arg(long, value_enum, default_value_t = ControllerArg::Mpc)]

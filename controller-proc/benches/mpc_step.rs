@@ -1,1 +1,75 @@
-fn main() {}
+//! MPC step cost, by path: the unconstrained fast path, and Clarabel on steps where constraints
+//! bind. States come from closed-loop runs; each iteration restores the step's memory first.
+
+use controller_proc::{Mpc, SolvePath};
+use divan::{Bencher, black_box};
+use hil_core::Config;
+use plant_proc::Plant;
+
+fn main() {
+    divan::main();
+}
+
+/// (previous state, previous force, state) of every step of a closed-loop run that took `path`.
+fn steps_taking(sets: &[&str], path: SolvePath) -> (Config, Vec<([f64; 4], f64, [f64; 4])>) {
+    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+    let config = Config::load(None, &sets).unwrap();
+    let mut plant = Plant::new(&config.plant);
+    let mut mpc = Mpc::new(&config.plant, &config.mpc);
+    let (mut prev, mut prev_u) = (plant.state(), 0.0);
+    let mut found = Vec::new();
+    for _ in 0..config.samples() {
+        let state = plant.state();
+        let step = mpc.step(&state).unwrap();
+        if step.path == path {
+            found.push((prev, prev_u, state));
+        }
+        (prev, prev_u) = (state, step.force_n);
+        plant.step(step.force_n, config.mpc.dt_s);
+    }
+    assert!(!found.is_empty(), "no {path:?} steps in {sets:?}");
+    (config, found)
+}
+
+fn bench_steps(bencher: Bencher, sets: &[&str], path: SolvePath, fast_path: bool) {
+    let (config, steps) = steps_taking(sets, path);
+    let mut mpc = Mpc::new(&config.plant, &config.mpc);
+    mpc.set_fast_path(fast_path);
+    let mut i = 0;
+    bencher.bench_local(|| {
+        let (prev, prev_u, state) = steps[i % steps.len()];
+        i += 1;
+        mpc.set_memory(prev, prev_u);
+        black_box(mpc.step(black_box(&state)).unwrap())
+    });
+}
+
+/// The default configuration's steps, all on the fast path.
+#[divan::bench]
+fn fast_path_default(bencher: Bencher) {
+    bench_steps(bencher, &[], SolvePath::Unconstrained, true);
+}
+
+/// The same states with the fast path off: what Clarabel costs when no constraint binds.
+#[divan::bench]
+fn clarabel_default_states(bencher: Bencher) {
+    bench_steps(bencher, &[], SolvePath::Unconstrained, false);
+}
+
+/// Policy "drop" from 0.6 rad: steps where the output constraints bind and Clarabel runs.
+#[divan::bench]
+fn clarabel_binding_drop(bencher: Bencher) {
+    bench_steps(bencher, &["mpc.output_constraints=drop", "plant.x0=[0.0, 0.0, 0.6, 0.0]"], SolvePath::Clarabel, true);
+}
+
+/// u_max = 50 N from 0.8 rad: steps where the force limit binds.
+#[divan::bench]
+fn clarabel_binding_force_limit(bencher: Bencher) {
+    bench_steps(bencher, &["mpc.u_max_n=50"], SolvePath::Clarabel, true);
+}
+
+/// Policy "soft" from 0.6 rad: the slack formulation.
+#[divan::bench]
+fn clarabel_binding_soft(bencher: Bencher) {
+    bench_steps(bencher, &["mpc.output_constraints=soft", "plant.x0=[0.0, 0.0, 0.6, 0.0]"], SolvePath::Clarabel, true);
+}

@@ -172,7 +172,9 @@ impl RowSetSolver {
         let q = vec![0.0; n];
         let b: Vec<f64> = rows.iter().map(|&r| layout.b0[r]).collect();
         let cones = [NonnegativeConeT(rows.len())];
-        let solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).expect("a well-formed QP");
+        let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).expect("a well-formed QP");
+        // One solve now creates Clarabel's internal timers, so later solves allocate nothing.
+        solver.solve();
         RowSetSolver { solver, rows, q, b }
     }
 

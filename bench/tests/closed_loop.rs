@@ -1,0 +1,60 @@
+//! The closed loop on the nonlinear plant: Coulomb friction leaves a limit cycle, without it the
+//! loop comes to rest, and the force limit holds.
+
+use bench::csv::Row;
+use bench::metrics::peak_to_peak;
+use bench::sim::{simulate, Controller};
+use hil_core::Config;
+
+fn run(sets: &[&str]) -> Vec<Row> {
+    let mut all = vec!["plant.x0=[0.0, 0.0, 0.2, 0.0]".to_string()];
+    all.extend(sets.iter().map(|s| s.to_string()));
+    let config = Config::load(None, &all).unwrap();
+    simulate(&config, Controller::Mpc).unwrap().rows
+}
+
+#[test]
+fn coulomb_friction_leaves_a_fluctuation_and_its_absence_does_not() {
+    let with = run(&[]);
+    let without = run(&["plant.mu=0"]);
+    let (pp_with, pp_without) = (
+        peak_to_peak(&with, 8.0, |r| r.state[2]),
+        peak_to_peak(&without, 8.0, |r| r.state[2]),
+    );
+    eprintln!("theta peak-to-peak over 8-10 s: mu 0.05 {pp_with:.3e} rad, mu 0 {pp_without:.3e} rad");
+    assert!(pp_with > 5e-3 && pp_with < 0.2, "mu = 0.05: {pp_with} rad");
+    assert!(pp_without < 1e-4, "mu = 0: {pp_without} rad");
+    // Both are upright and near the origin.
+    for rows in [&with, &without] {
+        let last = rows.last().unwrap();
+        assert!(last.state[2].abs() < 0.05 && last.state[0].abs() < 0.1, "{last:?}");
+    }
+}
+
+#[test]
+fn the_force_limit_holds() {
+    for start in [0.2, 0.5] {
+        let x0 = format!("plant.x0=[0.0, 0.0, {start}, 0.0]");
+        let rows = run(&["mpc.u_max_n=50", &x0]);
+        let worst = rows.iter().map(|r| r.force_n.abs()).fold(0.0, f64::max);
+        assert!(worst <= 50.0, "|u| reached {worst} N from {start} rad");
+        assert!(worst > 10.0, "the limit was never approached ({worst} N): the test tests nothing");
+    }
+}
+
+#[test]
+fn the_default_case_is_caught() {
+    // The embedded default (the paper's X0 = [0, 0, 0.8, 0]) must be a loop that works.
+    let config = Config::default();
+    let rows = simulate(&config, Controller::Mpc).unwrap().rows;
+    let last = rows.last().unwrap();
+    assert!(last.state[2].abs() < 0.05 && last.state[0].abs() < 0.1, "{last:?}");
+}
+
+#[test]
+fn without_a_controller_the_pendulum_falls() {
+    let config = Config::default();
+    let rows = simulate(&config, Controller::None).unwrap().rows;
+    assert!(rows.iter().all(|r| r.force_n == 0.0));
+    assert!(rows.iter().any(|r| r.state[2].abs() > std::f64::consts::FRAC_PI_2));
+}

@@ -1,0 +1,85 @@
+//! The hot loop allocates nothing after warm-up: a counting global allocator watches the plant
+//! step and the MPC step, on the fast path and on the Clarabel path.
+
+use controller_proc::{Mpc, SolvePath};
+use hil_core::Config;
+use plant_proc::Plant;
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+
+struct Counting;
+
+static COUNTING: AtomicBool = AtomicBool::new(false);
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        if COUNTING.load(Ordering::Relaxed) {
+            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        }
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        if COUNTING.load(Ordering::Relaxed) {
+            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        }
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// Allocations made by `f`.
+fn allocations_in<R>(f: impl FnOnce() -> R) -> (R, usize) {
+    ALLOCATIONS.store(0, Ordering::SeqCst);
+    COUNTING.store(true, Ordering::SeqCst);
+    let r = f();
+    COUNTING.store(false, Ordering::SeqCst);
+    (r, ALLOCATIONS.load(Ordering::SeqCst))
+}
+
+/// Runs the closed loop and returns (allocations in plant steps, in MPC steps, steps per path).
+fn count(sets: &[&str], fast_path: bool, x0: [f64; 4]) -> (usize, usize, [usize; 2]) {
+    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+    let config = Config::load(None, &sets).unwrap();
+    let mut plant = Plant::with_state(&config.plant, x0);
+    let mut mpc = Mpc::new(&config.plant, &config.mpc);
+    mpc.set_fast_path(fast_path);
+    // Warm-up: the first steps may size internal buffers.
+    for _ in 0..3 {
+        let u = mpc.step(&plant.state()).unwrap().force_n;
+        plant.step(u, config.mpc.dt_s);
+    }
+    let (mut in_plant, mut in_mpc, mut paths) = (0, 0, [0, 0]);
+    for _ in 0..100 {
+        let state = plant.state();
+        let (step, n) = allocations_in(|| mpc.step(&state).unwrap());
+        in_mpc += n;
+        match step.path {
+            SolvePath::Unconstrained => paths[0] += 1,
+            _ => paths[1] += 1,
+        }
+        let (_, n) = allocations_in(|| plant.step(step.force_n, config.mpc.dt_s));
+        in_plant += n;
+    }
+    (in_plant, in_mpc, paths)
+}
+
+#[test]
+fn plant_and_mpc_steps_do_not_allocate() {
+    // One test function: the counter is global, and the harness runs tests in parallel threads.
+    let (plant, mpc, paths) = count(&[], true, [0.0, 0.0, 0.2, 0.0]);
+    assert!(paths[0] > 90, "fast path ran only {} times", paths[0]);
+    assert_eq!((plant, mpc), (0, 0), "allocations on the fast path (plant, mpc)");
+
+    for policy in ["drop", "soft", "off"] {
+        let set = format!("mpc.output_constraints={policy}");
+        let (plant, mpc, paths) = count(&[&set], false, [0.0, 0.0, 0.8, 0.0]);
+        assert_eq!(paths[1], 100);
+        assert_eq!((plant, mpc), (0, 0), "allocations on the Clarabel path, policy {policy} (plant, mpc)");
+    }
+}
