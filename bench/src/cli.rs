@@ -155,6 +155,28 @@ pub fn summary(config: &Config, controller: Controller, outcome: &SimOutcome) ->
             "  QP steps             fast {}, clarabel {} (outputs dropped {}), failed {}; robust retries {}",
             c.unconstrained, c.clarabel, c.outputs_dropped, c.failed, c.retries
         );
+        if c.clarabel > 0 {
+            let _ = writeln!(
+                s,
+                "  constraint generation solved {} of the clarabel steps; {} working sets built",
+                c.generated, c.new_row_sets
+            );
+        }
+        let mut iterations: Vec<f64> = outcome
+            .samples
+            .iter()
+            .filter(|i| i.path == Some(SolvePath::Clarabel))
+            .map(|i| i.iterations as f64)
+            .collect();
+        if !iterations.is_empty() {
+            iterations.sort_by(f64::total_cmp);
+            let _ = writeln!(
+                s,
+                "  clarabel iterations  p50 {}  max {} (summed over a step's solves)",
+                metrics::quantile(&iterations, 0.5),
+                iterations[iterations.len() - 1]
+            );
+        }
         for path in [SolvePath::Unconstrained, SolvePath::Clarabel] {
             let mut us: Vec<f64> = outcome
                 .samples

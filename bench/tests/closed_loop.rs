@@ -32,13 +32,17 @@ fn coulomb_friction_leaves_a_fluctuation_and_its_absence_does_not() {
 }
 
 #[test]
-fn the_force_limit_holds() {
-    for start in [0.2, 0.5] {
+fn the_force_limit_holds_while_it_binds() {
+    // From 0.6 rad the 50 N limit binds and the loop still catches the pendulum; from 0.8 rad it
+    // binds for the whole run (the pendulum falls), and the limit holds all the same.
+    for (start, caught) in [(0.6, true), (0.8, false)] {
         let x0 = format!("plant.x0=[0.0, 0.0, {start}, 0.0]");
         let rows = run(&["mpc.u_max_n=50", &x0]);
         let worst = rows.iter().map(|r| r.force_n.abs()).fold(0.0, f64::max);
         assert!(worst <= 50.0, "|u| reached {worst} N from {start} rad");
-        assert!(worst > 10.0, "the limit was never approached ({worst} N): the test tests nothing");
+        assert!(worst > 49.9, "the limit never bound ({worst} N) from {start} rad: the test tests nothing");
+        let last = rows.last().unwrap();
+        assert_eq!(last.state[2].abs() < 0.05, caught, "from {start} rad: {last:?}");
     }
 }
 

@@ -62,10 +62,10 @@ fn clarabel_binding_drop(bencher: Bencher) {
     bench_steps(bencher, &["mpc.output_constraints=drop", "plant.x0=[0.0, 0.0, 0.6, 0.0]"], SolvePath::Clarabel, true);
 }
 
-/// u_max = 50 N from 0.8 rad: steps where the force limit binds.
+/// u_max = 50 N from 0.6 rad: steps where the force limit binds (and the loop catches it).
 #[divan::bench]
 fn clarabel_binding_force_limit(bencher: Bencher) {
-    bench_steps(bencher, &["mpc.u_max_n=50"], SolvePath::Clarabel, true);
+    bench_steps(bencher, &["mpc.u_max_n=50", "plant.x0=[0.0, 0.0, 0.6, 0.0]"], SolvePath::Clarabel, true);
 }
 
 /// Policy "soft" from 0.6 rad: the slack formulation.

@@ -51,6 +51,10 @@ pub struct PathCounts {
     pub outputs_dropped: u64,
     /// Clarabel solves that did not end "solved" and were retried with robust settings.
     pub retries: u64,
+    /// Clarabel steps solved by constraint generation (the rest used every row).
+    pub generated: u64,
+    /// Working sets met for the first time (each builds a solver: an allocation).
+    pub new_row_sets: u64,
 }
 
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -100,6 +104,10 @@ pub struct Mpc {
     full: SolverPair,
     /// Only the input and rate rows (policy "drop").
     hard: Option<SolverPair>,
+    /// Solvers over the working sets constraint generation has met (built on first use).
+    row_sets: RowSetCache,
+    /// The working set of this step, as a row bitmask.
+    working: Vec<u64>,
     fast_path: bool,
     prev_state: Option<[f64; 4]>,
     u_prev_n: f64,
@@ -139,6 +147,8 @@ impl Mpc {
             gain,
             full,
             hard,
+            row_sets: RowSetCache::new(n_rows, ROW_SET_CAPACITY, lean),
+            working: vec![0; n_rows.div_ceil(64)],
             fast_path: true,
             prev_state: None,
             u_prev_n: 0.0,
@@ -216,8 +226,10 @@ impl Mpc {
             outputs_dropped: false,
         };
         self.enforced_rows = self.layout.n_rows;
-        if !(self.fast_path && self.try_unconstrained()) {
-            step.path = self.solve_constrained(&mut step.iterations, &mut step.outputs_dropped);
+        let unconstrained_ok = self.try_unconstrained();
+        if !(self.fast_path && unconstrained_ok) {
+            step.path = if unconstrained_ok { None } else { self.solve_generated(&mut step.iterations) }
+                .unwrap_or_else(|| self.solve_constrained(&mut step.iterations, &mut step.outputs_dropped));
         }
         match step.path {
             SolvePath::Unconstrained => self.counts.unconstrained += 1,
@@ -237,6 +249,43 @@ impl Mpc {
         self.prev_state = Some(*state);
         self.u_prev_n = force_n;
         Ok(step)
+    }
+
+    /// Constraint generation: solve with the rows the unconstrained minimizer violates, add the
+    /// rows the answer violates, re-solve, until the answer meets every row; it is then the full
+    /// QP's solution. None when this does not end in "solved" (the full QP decides then: an
+    /// infeasible working set means an infeasible QP).
+    fn solve_generated(&mut self, iterations: &mut u32) -> Option<SolvePath> {
+        self.working.fill(0);
+        let violated = self.mark_violated();
+        debug_assert!(violated > 0);
+        for _ in 0..MAX_GENERATION_ROUNDS {
+            let solver = self.row_sets.get_or_build(&self.layout, &self.working, &mut self.counts)?;
+            let status = solver.solve(&self.q, &self.b);
+            *iterations += solver.iterations();
+            if status != SolverStatus::Solved {
+                return None;
+            }
+            self.z.copy_from_slice(solver.x());
+            solver.scatter_duals(&mut self.duals);
+            if self.mark_violated() == 0 {
+                self.counts.generated += 1;
+                return Some(SolvePath::Clarabel);
+            }
+        }
+        None
+    }
+
+    /// Adds the rows `z` violates to the working set; returns how many there were.
+    fn mark_violated(&mut self) -> usize {
+        let mut count = 0;
+        for r in 0..self.layout.n_rows {
+            if self.layout.row_dot(r, &self.z) > self.b[r] + 1e-9 * (1.0 + self.b[r].abs()) {
+                self.working[r / 64] |= 1 << (r % 64);
+                count += 1;
+            }
+        }
+        count
     }
 
     /// The unconstrained minimizer into `z`; true when it meets every constraint.
@@ -275,6 +324,39 @@ impl Mpc {
         }
         self.duals.fill(0.0);
         SolvePath::Failed
+    }
+}
+
+/// Working sets kept per controller; past this, steps that need a new one use every row.
+const ROW_SET_CAPACITY: usize = 64;
+/// Re-solves per step before constraint generation gives way to the full QP.
+const MAX_GENERATION_ROUNDS: usize = 6;
+
+/// Lean solvers keyed by their rows' bitmask.
+struct RowSetCache {
+    entries: Vec<(Vec<u64>, RowSetSolver)>,
+    capacity: usize,
+    n_rows: usize,
+    lean: bool,
+}
+
+impl RowSetCache {
+    fn new(n_rows: usize, capacity: usize, lean: bool) -> RowSetCache {
+        RowSetCache { entries: Vec::with_capacity(capacity), capacity, n_rows, lean }
+    }
+
+    /// The solver for `mask`, built (and counted) the first time; None when the cache is full.
+    fn get_or_build(&mut self, layout: &QpLayout, mask: &[u64], counts: &mut PathCounts) -> Option<&mut RowSetSolver> {
+        if let Some(i) = self.entries.iter().position(|(m, _)| m == mask) {
+            return Some(&mut self.entries[i].1);
+        }
+        if self.entries.len() == self.capacity {
+            return None;
+        }
+        counts.new_row_sets += 1;
+        let rows = (0..self.n_rows).filter(|r| mask[r / 64] & (1 << (r % 64)) != 0).collect();
+        self.entries.push((mask.to_vec(), RowSetSolver::new(layout, rows, settings(!self.lean))));
+        self.entries.last_mut().map(|(_, s)| s)
     }
 }
 

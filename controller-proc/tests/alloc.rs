@@ -42,31 +42,29 @@ fn allocations_in<R>(f: impl FnOnce() -> R) -> (R, usize) {
     (r, ALLOCATIONS.load(Ordering::SeqCst))
 }
 
-/// Runs the closed loop and returns (allocations in plant steps, in MPC steps, steps per path).
+/// Runs the closed loop twice with one controller; returns, for the second pass, (allocations in
+/// plant steps, in MPC steps, steps per path [fast, Clarabel]). The first pass is the warm-up: it
+/// meets every working set of constraint generation, each of which builds a solver once.
 fn count(sets: &[&str], fast_path: bool, x0: [f64; 4]) -> (usize, usize, [usize; 2]) {
     let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
     let config = Config::load(None, &sets).unwrap();
-    let mut plant = Plant::with_state(&config.plant, x0);
     let mut mpc = Mpc::new(&config.plant, &config.mpc);
     mpc.set_fast_path(fast_path);
-    // Warm-up: the first steps may size internal buffers.
-    for _ in 0..3 {
-        let u = mpc.step(&plant.state()).unwrap().force_n;
-        plant.step(u, config.mpc.dt_s);
-    }
-    let (mut in_plant, mut in_mpc, mut paths) = (0, 0, [0, 0]);
-    for _ in 0..100 {
-        let state = plant.state();
-        let (step, n) = allocations_in(|| mpc.step(&state).unwrap());
-        in_mpc += n;
-        match step.path {
-            SolvePath::Unconstrained => paths[0] += 1,
-            _ => paths[1] += 1,
+    let mut result = (0, 0, [0, 0]);
+    for _pass in 0..2 {
+        mpc.reset();
+        let mut plant = Plant::with_state(&config.plant, x0);
+        result = (0, 0, [0, 0]);
+        for _ in 0..100 {
+            let state = plant.state();
+            let (step, n) = allocations_in(|| mpc.step(&state).unwrap());
+            result.1 += n;
+            result.2[usize::from(step.path != SolvePath::Unconstrained)] += 1;
+            let (_, n) = allocations_in(|| plant.step(step.force_n, config.mpc.dt_s));
+            result.0 += n;
         }
-        let (_, n) = allocations_in(|| plant.step(step.force_n, config.mpc.dt_s));
-        in_plant += n;
     }
-    (in_plant, in_mpc, paths)
+    result
 }
 
 #[test]
