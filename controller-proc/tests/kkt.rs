@@ -94,6 +94,7 @@ fn fast_path_answers_equal_clarabels() {
         let state = plant.state();
         let a = fast.step(&state).unwrap();
         let b = clarabel.step(&state).unwrap();
+        assert_eq!(b.path, SolvePath::Clarabel, "with the fast path off, Clarabel answers");
         if a.path == SolvePath::Unconstrained {
             let (za, zb) = (fast.last_qp().z.to_vec(), clarabel.last_qp().z.to_vec());
             for (x, y) in za.iter().zip(&zb) {

@@ -5,12 +5,13 @@ use bench::csv::Row;
 use bench::metrics::peak_to_peak;
 use bench::sim::{simulate, Controller};
 use hil_core::Config;
+use hil_tests::config_with;
 
+/// 10 s of closed loop from 0.2 rad, with overrides after that start.
 fn run(sets: &[&str]) -> Vec<Row> {
-    let mut all = vec!["plant.x0=[0.0, 0.0, 0.2, 0.0]".to_string()];
-    all.extend(sets.iter().map(|s| s.to_string()));
-    let config = Config::load(None, &all).unwrap();
-    simulate(&config, Controller::Mpc).unwrap().rows
+    let mut all = vec!["plant.x0=[0.0, 0.0, 0.2, 0.0]"];
+    all.extend_from_slice(sets);
+    simulate(&config_with(&all), Controller::Mpc).unwrap().rows
 }
 
 #[test]
