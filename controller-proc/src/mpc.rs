@@ -83,10 +83,9 @@ struct SolverPair {
 }
 
 impl SolverPair {
-    /// `lean`: the fast solver runs without equilibration, regularization and refinement.
-    fn new(layout: &QpLayout, rows: std::ops::Range<usize>, lean: bool) -> SolverPair {
+    fn new(layout: &QpLayout, rows: std::ops::Range<usize>) -> SolverPair {
         SolverPair {
-            fast: RowSetSolver::new(layout, rows.clone().collect(), settings(!lean)),
+            fast: RowSetSolver::new(layout, rows.clone().collect(), settings(false)),
             robust: RowSetSolver::new(layout, rows.collect(), settings(true)),
         }
     }
@@ -132,12 +131,9 @@ impl Mpc {
         let chol = h.cholesky().expect("the Hessian is positive definite (w_du > 0)");
         let gain_m = -chol.solve(&q_x);
         let gain = (0..nc).flat_map(|i| (0..XA).map(move |j| (i, j))).map(|(i, j)| gain_m[(i, j)]).collect();
-        // The slack columns are scaled unlike the rest (slack_weight against H): without
-        // equilibration, Clarabel stops with slack and dual both nonzero.
-        let lean = mpc.output_constraints != OutputConstraints::Soft;
-        let full = SolverPair::new(&layout, 0..layout.n_rows, lean);
-        let hard = (mpc.output_constraints == OutputConstraints::Drop)
-            .then(|| SolverPair::new(&layout, 0..layout.n_hard_rows, true));
+        let full = SolverPair::new(&layout, 0..layout.n_rows);
+        let hard =
+            (mpc.output_constraints == OutputConstraints::Drop).then(|| SolverPair::new(&layout, 0..layout.n_hard_rows));
         let (n_vars, n_rows) = (layout.n_vars, layout.n_rows);
         Mpc {
             model,
@@ -147,7 +143,7 @@ impl Mpc {
             gain,
             full,
             hard,
-            row_sets: RowSetCache::new(n_rows, ROW_SET_CAPACITY, lean),
+            row_sets: RowSetCache::new(n_rows, ROW_SET_CAPACITY),
             working: vec![0; n_rows.div_ceil(64)],
             fast_path: true,
             prev_state: None,
@@ -337,12 +333,11 @@ struct RowSetCache {
     entries: Vec<(Vec<u64>, RowSetSolver)>,
     capacity: usize,
     n_rows: usize,
-    lean: bool,
 }
 
 impl RowSetCache {
-    fn new(n_rows: usize, capacity: usize, lean: bool) -> RowSetCache {
-        RowSetCache { entries: Vec::with_capacity(capacity), capacity, n_rows, lean }
+    fn new(n_rows: usize, capacity: usize) -> RowSetCache {
+        RowSetCache { entries: Vec::with_capacity(capacity), capacity, n_rows }
     }
 
     /// The solver for `mask`, built (and counted) the first time; None when the cache is full.
@@ -355,7 +350,7 @@ impl RowSetCache {
         }
         counts.new_row_sets += 1;
         let rows = (0..self.n_rows).filter(|r| mask[r / 64] & (1 << (r % 64)) != 0).collect();
-        self.entries.push((mask.to_vec(), RowSetSolver::new(layout, rows, settings(!self.lean))));
+        self.entries.push((mask.to_vec(), RowSetSolver::new(layout, rows, settings(false))));
         self.entries.last_mut().map(|(_, s)| s)
     }
 }

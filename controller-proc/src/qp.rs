@@ -15,7 +15,8 @@ pub const XA: usize = 6;
 /// The problem data, independent of any solver. Matrices are dense, row-major.
 #[derive(Clone, Debug)]
 pub struct QpLayout {
-    /// Decision variables: N_c increments, then (policy "soft") the y and theta slacks.
+    /// Decision variables: N_c increments, then (policy "soft") the y and theta slacks, scaled:
+    /// σ = sqrt(slack_weight) ε, where ε is the slack in m or rad.
     pub n_vars: usize,
     /// Control horizon N_c.
     pub nc: usize,
@@ -55,9 +56,12 @@ impl QpLayout {
                 p[i * n_vars + j] = h[(i, j)];
             }
         }
+        // Each slack is carried scaled, σ = sqrt(slack_weight) ε, so its Hessian entry is 2 like
+        // the cost's other terms and Clarabel needs no equilibration to converge on it.
+        let slack_scale = 1.0 / mpc.slack_weight.sqrt();
         if soft {
             for s in nc..n_vars {
-                p[s * n_vars + s] = 2.0 * mpc.slack_weight;
+                p[s * n_vars + s] = 2.0;
             }
         }
         let gq = gradient_map(&model.g, &q_diag) * &model.f;
@@ -109,8 +113,8 @@ impl QpLayout {
                     layout.a[high * n_vars + c] = model.g[(j, c)];
                 }
                 if soft {
-                    layout.a[low * n_vars + nc + j % 2] = -1.0;
-                    layout.a[high * n_vars + nc + j % 2] = -1.0;
+                    layout.a[low * n_vars + nc + j % 2] = -slack_scale;
+                    layout.a[high * n_vars + nc + j % 2] = -slack_scale;
                 }
                 layout.b0[low] = limit;
                 layout.b0[high] = limit;
