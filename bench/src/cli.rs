@@ -28,8 +28,31 @@ pub struct Cli {
 pub enum Command {
     /// Closed loop in one process, as fast as it runs, deterministic; prints a summary.
     Sim(SimArgs),
+    /// Plant and controller as separate processes over iceoryx2 shared memory, paced by the wall
+    /// clock (or in lockstep); reports per-hop latency histograms and deadline misses.
+    Run(RunArgs),
     /// Prints the effective configuration (embedded default, --config, --set) as TOML.
     Config(ConfigArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct RunArgs {
+    #[command(flatten)]
+    pub config: ConfigArgs,
+    #[command(flatten)]
+    pub run: LoopArgs,
+    /// The plant waits for each answer instead of the clock: deterministic, and its CSV equals
+    /// `sim --csv` byte for byte (latencies are then not real-time figures).
+    #[arg(long)]
+    pub lockstep: bool,
+    /// Write the trajectory here (as `sim --csv`): t s, y m, y_dot m/s, theta rad, theta_dot
+    /// rad/s, u N (the force applied after sample k).
+    #[arg(long, value_name = "FILE")]
+    pub csv: Option<PathBuf>,
+    /// Write the JSON report here (hops, deadline, processes, config), and one HdrHistogram
+    /// interval log per hop beside it (FILE stem + .<hop>.hlog, values in ns).
+    #[arg(long, value_name = "FILE.json")]
+    pub report: Option<PathBuf>,
 }
 
 /// Where the configuration comes from.
@@ -47,13 +70,8 @@ pub struct ConfigArgs {
 pub struct SimArgs {
     #[command(flatten)]
     pub config: ConfigArgs,
-    /// Initial state: cart position m, cart velocity m/s, angle rad (0 upright, positive
-    /// anticlockwise), angular velocity rad/s [default: plant.x0, 0,0,0.8,0].
-    #[arg(long, value_name = "Y,Y_DOT,THETA,THETA_DOT", allow_hyphen_values = true)]
-    pub x0: Option<String>,
-    /// Simulated time, s [default: run.duration_s, 10].
-    #[arg(long, value_name = "SECONDS", allow_hyphen_values = true)]
-    pub duration: Option<f64>,
+    #[command(flatten)]
+    pub run: LoopArgs,
     /// The controller: the paper's MPC, or none (u = 0 N, for open-loop checks).
     #[arg(long, value_enum, default_value_t = ControllerArg::Mpc)]
     pub controller: ControllerArg,
@@ -61,6 +79,33 @@ pub struct SimArgs {
     /// per control sample.
     #[arg(long, value_name = "FILE")]
     pub csv: Option<PathBuf>,
+}
+
+/// Where the loop starts and how long it runs (`sim` and `run`).
+#[derive(Args, Debug, Clone, Default)]
+pub struct LoopArgs {
+    /// Initial state: cart position m, cart velocity m/s, angle rad (0 upright, positive
+    /// anticlockwise), angular velocity rad/s [default: plant.x0, 0,0,0.8,0].
+    #[arg(long, value_name = "Y,Y_DOT,THETA,THETA_DOT", allow_hyphen_values = true)]
+    pub x0: Option<String>,
+    /// Duration, s: simulated time for `sim`, wall-clock time for `run` [default:
+    /// run.duration_s, 10].
+    #[arg(long, value_name = "SECONDS", allow_hyphen_values = true)]
+    pub duration: Option<f64>,
+}
+
+impl LoopArgs {
+    /// The flags as `--set` overrides.
+    fn sets(&self) -> Vec<String> {
+        let mut sets = Vec::new();
+        if let Some(x0) = &self.x0 {
+            sets.push(format!("plant.x0=[{x0}]"));
+        }
+        if let Some(d) = self.duration {
+            sets.push(format!("run.duration_s={d:?}"));
+        }
+        sets
+    }
 }
 
 #[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -86,6 +131,7 @@ impl ConfigArgs {
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Sim(args) => sim_command(&args),
+        Command::Run(args) => run_command(&args),
         Command::Config(args) => {
             print!("{}", args.load(&[])?.to_toml_string());
             Ok(())
@@ -94,14 +140,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
 }
 
 fn sim_command(args: &SimArgs) -> anyhow::Result<()> {
-    let mut extra = Vec::new();
-    if let Some(x0) = &args.x0 {
-        extra.push(format!("plant.x0=[{x0}]"));
-    }
-    if let Some(d) = args.duration {
-        extra.push(format!("run.duration_s={d:?}"));
-    }
-    let config = args.config.load(&extra)?;
+    let config = args.config.load(&args.run.sets())?;
     let controller = match args.controller {
         ControllerArg::Mpc => Controller::Mpc,
         ControllerArg::None => Controller::None,
@@ -111,6 +150,30 @@ fn sim_command(args: &SimArgs) -> anyhow::Result<()> {
         csv::write_file(path, &outcome.rows).with_context(|| format!("writing {}", path.display()))?;
     }
     print!("{}", summary(&config, controller, &outcome));
+    Ok(())
+}
+
+/// The run did not complete: its outputs are written, the exit status is non-zero.
+#[derive(Debug, thiserror::Error)]
+#[error("the run did not complete: {0}")]
+pub struct RunFailed(pub String);
+
+fn run_command(args: &RunArgs) -> anyhow::Result<()> {
+    let config = args.config.load(&args.run.sets())?;
+    let mode = if args.lockstep { crate::run::Mode::Lockstep } else { crate::run::Mode::RealTime };
+    let outcome = crate::run::run(&config, mode)?;
+    // Everything measured is written, whether or not the run completed.
+    if let Some(path) = &args.csv {
+        csv::write_file(path, &outcome.rows).with_context(|| format!("writing {}", path.display()))?;
+    }
+    if let Some(path) = &args.report {
+        crate::report::write_json(path, &outcome.report)?;
+        crate::report::write_hlogs(path, &outcome.hops, outcome.run_s)?;
+    }
+    print!("{}", crate::report::render(&outcome.report));
+    if outcome.failed {
+        return Err(RunFailed(outcome.report.outcome.clone()).into());
+    }
     Ok(())
 }
 

@@ -4,4 +4,6 @@
 pub mod cli;
 pub mod csv;
 pub mod metrics;
+pub mod report;
+pub mod run;
 pub mod sim;

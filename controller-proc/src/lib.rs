@@ -4,6 +4,7 @@
 
 pub mod model;
 mod mpc;
+pub mod process;
 mod qp;
 
 pub use mpc::{Mpc, MpcError, MpcStep, PathCounts, QpView, SolvePath};

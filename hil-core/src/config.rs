@@ -95,7 +95,19 @@ pub struct MpcConfig {
     pub slack_weight: f64,
 }
 
-/// `[run]`: how long a run lasts and when a force is late.
+/// How a process waits for its next message.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum WaitStrategy {
+    /// Sleep on an iceoryx2 event until the sender wakes us.
+    Block,
+    /// Poll without sleeping (a whole CPU).
+    Spin,
+    /// Sleep until shortly before the message is due, then poll; block if it is late.
+    Predictive,
+}
+
+/// `[run]`: how long a run lasts, when a force is late, and the real-time knobs.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RunConfig {
@@ -103,6 +115,24 @@ pub struct RunConfig {
     pub duration_s: f64,
     /// A force must reach the actuator this long after its state was sampled, µs.
     pub deadline_us: f64,
+    /// How plant-proc and controller-proc wait for messages.
+    pub wait: WaitStrategy,
+    /// Predictive: wake this long before a message is due, then poll, µs.
+    pub predictive_margin_us: f64,
+    /// Predictive: poll at most this long before falling back to blocking, µs.
+    pub predictive_spin_us: f64,
+    /// Pin plant-proc and controller-proc to `plant_cpu` and `controller_cpu`.
+    pub pin_cpus: bool,
+    /// CPU for plant-proc (with `pin_cpus`).
+    pub plant_cpu: usize,
+    /// CPU for controller-proc (with `pin_cpus`).
+    pub controller_cpu: usize,
+    /// SCHED_FIFO priority for both processes, 1..=99; 0 leaves the default scheduler.
+    pub fifo_priority: usize,
+    /// Lock the processes' memory (mlockall) so page faults cannot stall the loop.
+    pub lock_memory: bool,
+    /// Timer slack of both processes, ns (Linux's default 50 µs delays every wake-up).
+    pub timer_slack_ns: usize,
 }
 
 /// The whole configuration.
@@ -135,6 +165,7 @@ pub enum ConfigError {
 const ENUM_KEYS: &[(&str, &str, &[&str])] = &[
     ("plant", "model", &["lagrange", "paper"]),
     ("mpc", "output_constraints", &["drop", "soft", "off"]),
+    ("run", "wait", &["block", "spin", "predictive"]),
 ];
 
 impl Default for Config {
@@ -240,6 +271,24 @@ impl Config {
             r.deadline_us > 0.0 && r.deadline_us <= period_us,
             &format!("0 < deadline_us <= the control period, mpc.dt_s = {period_us} µs"),
         )?;
+        check(
+            "run.predictive_margin_us",
+            r.predictive_margin_us,
+            r.predictive_margin_us >= 0.0 && r.predictive_margin_us < period_us,
+            &format!("0 <= predictive_margin_us < the control period, {period_us} µs"),
+        )?;
+        check(
+            "run.predictive_spin_us",
+            r.predictive_spin_us,
+            r.predictive_spin_us >= 0.0 && r.predictive_spin_us < period_us,
+            &format!("0 <= predictive_spin_us < the control period, {period_us} µs"),
+        )?;
+        let cpus = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+        for (key, cpu) in [("run.plant_cpu", r.plant_cpu), ("run.controller_cpu", r.controller_cpu)] {
+            check_count(key, cpu, cpu < cpus || !r.pin_cpus, &format!("0 <= cpu < {cpus} (this host's CPUs)"))?;
+        }
+        check_count("run.fifo_priority", r.fifo_priority, r.fifo_priority <= 99, "0 (off) or 1..=99")?;
+        check_count("run.timer_slack_ns", r.timer_slack_ns, r.timer_slack_ns <= 1_000_000_000, "0..=1e9")?;
         Ok(())
     }
 

@@ -1,6 +1,12 @@
-//! What every pendulum-hil process must agree on: the configuration schema, its embedded default
-//! and its validation.
+//! What every pendulum-hil process must agree on: the configuration schema and its validation,
+//! the messages and services of a run, and the clocks and real-time knobs.
 
 pub mod config;
+pub mod inbox;
+pub mod ipc;
+pub mod messages;
+pub mod rt;
 
-pub use config::{Config, ConfigError, MpcConfig, OutputConstraints, PlantConfig, PlantModel, RunConfig};
+pub use config::{
+    Config, ConfigError, MpcConfig, OutputConstraints, PlantConfig, PlantModel, RunConfig, WaitStrategy,
+};

@@ -1,7 +1,9 @@
 //! The nonlinear cart-pole of the paper's Section 2 (Coulomb friction through the normal force,
-//! viscous cart friction, hinge damping), integrated over one control interval with the force held.
+//! viscous cart friction, hinge damping), integrated over one control interval with the force held,
+//! and the process that runs it in real time.
 
 mod integrator;
+pub mod process;
 mod model;
 
 pub use integrator::{DormandPrince, IntervalStats};

@@ -1,10 +1,43 @@
 //! Shared helpers for the integration tests in `tests/tests/`, which exercise the plant, the
-//! controller and the bench together.
+//! controller and the bench together, in-process or as the real binaries.
 
 use hil_core::Config;
+use std::path::PathBuf;
+use std::process::{Command, Output};
 
 /// The embedded default with `table.key=value` overrides, as `--set` would apply them.
 pub fn config_with(sets: &[&str]) -> Config {
     let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
     Config::load(None, &sets).unwrap_or_else(|e| panic!("{sets:?}: {e}"))
+}
+
+/// A workspace binary (hil-bench, plant-proc, controller-proc) of the profile under test:
+/// `target/<profile>/`, the parent of this test executable's `deps/` folder.
+pub fn bin(name: &str) -> PathBuf {
+    let exe = std::env::current_exe().expect("the test executable");
+    let dir = exe.parent().and_then(|deps| deps.parent()).expect("target/<profile>/deps");
+    let path = dir.join(name);
+    assert!(path.exists(), "{} is not built; `cargo test --workspace` builds it", path.display());
+    path
+}
+
+/// Runs `hil-bench args`, printing the command, its status and its output (shown on failure).
+pub fn hil_bench(args: &[&str]) -> Output {
+    let out = Command::new(bin("hil-bench")).args(args).output().expect("hil-bench runs");
+    eprintln!(
+        "$ hil-bench {}\nstatus: {}\nstdout:\n{}\nstderr:\n{}",
+        args.join(" "),
+        out.status,
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+/// A fresh folder for one test's files.
+pub fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("hil-tests-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
 }

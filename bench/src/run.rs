@@ -1,0 +1,301 @@
+//! `hil-bench run`: the plant and the controller as separate processes over iceoryx2. Creates
+//! the run's services, spawns and supervises the processes, taps the channels, and reports.
+
+use crate::csv::Row;
+use crate::report::{self, ProcessSummary, RunReport};
+use anyhow::{Context, Result, bail};
+use hil_core::Config;
+use hil_core::ipc::{self, Access, RunServices};
+use hil_core::messages::{Command, ForceMsg, PlantRecord};
+use hil_core::rt::now_ns;
+use iceoryx2::prelude::{Node, PortFactory};
+use iceoryx2::service::ipc::Service as Ipc;
+use std::os::unix::process::{CommandExt, ExitStatusExt};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Stdio};
+use std::time::{Duration, Instant};
+
+/// How `run` paces the plant.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Mode {
+    RealTime,
+    Lockstep,
+}
+
+/// Everything a finished (or failed) run produced.
+pub struct RunOutcome {
+    pub report: RunReport,
+    pub rows: Vec<Row>,
+    pub hops: Vec<report::Hop>,
+    /// Seconds from the start of sample 0 to the end of the run.
+    pub run_s: f64,
+    /// The run did not complete (a process died, or it was interrupted).
+    pub failed: bool,
+}
+
+/// Time allowed for the processes to open the services and connect.
+const CONNECT_TIMEOUT: Duration = Duration::from_secs(10);
+/// How long processes get to exit after STOP before they are killed.
+const EXIT_TIMEOUT: Duration = Duration::from_secs(3);
+
+/// A spawned process of the run.
+struct Proc {
+    name: &'static str,
+    child: Child,
+    ended: Option<(std::process::ExitStatus, u64)>,
+}
+
+impl Proc {
+    fn spawn(name: &'static str, bin_dir: &Path, run_id: &str, config_path: &Path, lockstep: bool) -> Result<Proc> {
+        let exe = bin_dir.join(name);
+        let mut command = std::process::Command::new(&exe);
+        command.arg("--run-id").arg(run_id).arg("--config").arg(config_path);
+        if lockstep {
+            command.arg("--lockstep");
+        }
+        // Own process group: Ctrl-C reaches hil-bench only, which then stops the run in order.
+        command.process_group(0).stdin(Stdio::null());
+        let child = command.spawn().with_context(|| format!("starting {}", exe.display()))?;
+        Ok(Proc { name, child, ended: None })
+    }
+
+    /// Notices the process's end; true if it ended just now.
+    fn poll(&mut self) -> bool {
+        if self.ended.is_none()
+            && let Ok(Some(status)) = self.child.try_wait()
+        {
+            self.ended = Some((status, now_ns()));
+            return true;
+        }
+        false
+    }
+
+    fn summary(&self, start_ns: u64, died: bool) -> ProcessSummary {
+        let (ended, ended_at_s) = match self.ended {
+            Some((status, at_ns)) => {
+                let text = match (status.code(), status.signal()) {
+                    (Some(code), _) => format!("exited {code}"),
+                    (None, Some(sig)) => format!("killed by signal {sig}"),
+                    _ => "ended".into(),
+                };
+                (text, Some((at_ns as f64 - start_ns as f64) * 1e-9))
+            }
+            None => ("still running".into(), None),
+        };
+        ProcessSummary { name: self.name.into(), pid: self.child.id(), ended, ended_at_s, died }
+    }
+}
+
+/// Where plant-proc and controller-proc are: `$HIL_BIN_DIR`, or beside this executable.
+fn bin_dir() -> Result<PathBuf> {
+    if let Some(dir) = std::env::var_os("HIL_BIN_DIR") {
+        return Ok(PathBuf::from(dir));
+    }
+    let exe = std::env::current_exe().context("locating hil-bench")?;
+    Ok(exe.parent().context("hil-bench has no folder")?.to_path_buf())
+}
+
+/// Runs the loop for `config.run.duration_s` (in lockstep: for that many samples).
+pub fn run(config: &Config, mode: Mode) -> Result<RunOutcome> {
+    // Set-up.
+    let run_id = format!("{}-{}", std::process::id(), now_ns() % 1_000_000_000_000);
+    let node = ipc::node(&format!("bench-{run_id}"))?;
+    // A run killed with -9 leaves its nodes' resources; remove them before creating ours.
+    let cleanup = node.try_cleanup_dead_nodes();
+    if cleanup.cleanups > 0 || cleanup.failed_cleanups > 0 {
+        eprintln!(
+            "hil-bench: removed {} dead iceoryx2 nodes of earlier runs ({} could not be removed)",
+            cleanup.cleanups, cleanup.failed_cleanups
+        );
+    }
+    let services = RunServices::new(&node, &run_id, Access::Create)?;
+    let records = services
+        .record
+        .subscriber_builder()
+        .buffer_size(ipc::TAP_BUFFER)
+        .create()
+        .map_err(|e| anyhow::anyhow!("creating the record tap: {e:?}"))?;
+    let forces = services
+        .force
+        .subscriber_builder()
+        .buffer_size(ipc::TAP_BUFFER)
+        .create()
+        .map_err(|e| anyhow::anyhow!("creating the force tap: {e:?}"))?;
+    let commands = services.command.publisher_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
+
+    let run_dir = std::env::temp_dir().join(format!("hil-bench-{run_id}"));
+    std::fs::create_dir_all(&run_dir).with_context(|| format!("creating {}", run_dir.display()))?;
+    let config_path = run_dir.join("config.toml");
+    std::fs::write(&config_path, config.to_toml_string()).context("writing the run's configuration")?;
+
+    let bins = bin_dir()?;
+    let lockstep = mode == Mode::Lockstep;
+    let mut procs = vec![
+        Proc::spawn("plant-proc", &bins, &run_id, &config_path, lockstep)?,
+        Proc::spawn("controller-proc", &bins, &run_id, &config_path, lockstep)?,
+    ];
+    let outcome = supervise(config, mode, &node, &services, &records, &forces, &commands, &mut procs);
+    // Whatever happened: stop everyone, reap, remove the run folder.
+    let _ = commands.send_copy(Command { kind: Command::STOP, start_ns: 0 });
+    let deadline = Instant::now() + EXIT_TIMEOUT;
+    for p in procs.iter_mut() {
+        while !p.poll() && p.ended.is_none() && Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        if p.ended.is_none() {
+            let _ = p.child.kill();
+            let _ = p.child.wait().map(|s| p.ended = Some((s, now_ns())));
+        }
+    }
+    let _ = std::fs::remove_dir_all(&run_dir);
+    let mut collected = outcome?;
+    let start_ns = collected.start_ns;
+    collected.report.processes = procs
+        .iter()
+        .map(|p| p.summary(start_ns, collected.died.as_deref() == Some(p.name)))
+        .collect();
+    Ok(RunOutcome {
+        failed: collected.died.is_some() || collected.interrupted,
+        report: collected.report,
+        rows: collected.rows,
+        hops: collected.hops,
+        run_s: collected.run_s,
+    })
+}
+
+struct Collected {
+    report: RunReport,
+    rows: Vec<Row>,
+    hops: Vec<report::Hop>,
+    start_ns: u64,
+    run_s: f64,
+    died: Option<&'static str>,
+    interrupted: bool,
+}
+
+#[allow(clippy::too_many_arguments)]
+fn supervise(
+    config: &Config,
+    mode: Mode,
+    node: &Node<Ipc>,
+    services: &RunServices,
+    records: &iceoryx2::port::subscriber::Subscriber<Ipc, PlantRecord, ()>,
+    forces: &iceoryx2::port::subscriber::Subscriber<Ipc, ForceMsg, ()>,
+    commands: &iceoryx2::port::publisher::Publisher<Ipc, Command, ()>,
+    procs: &mut [Proc],
+) -> Result<Collected> {
+    // Wait until every subscriber is connected: iceoryx2 drops what is sent before.
+    let connected = || {
+        services.command.dynamic_config().number_of_subscribers() >= 2
+            && services.state.dynamic_config().number_of_subscribers() >= 1
+            && services.force.dynamic_config().number_of_subscribers() >= 2
+            && services.record.dynamic_config().number_of_publishers() >= 1
+            && services.force.dynamic_config().number_of_publishers() >= 1
+            && services.state.dynamic_config().number_of_publishers() >= 1
+    };
+    let waiting_since = Instant::now();
+    while !connected() {
+        for p in procs.iter_mut() {
+            if p.poll() {
+                bail!("{} ended before connecting ({})", p.name, p.summary(0, true).ended);
+            }
+        }
+        if waiting_since.elapsed() > CONNECT_TIMEOUT {
+            bail!("plant-proc and controller-proc did not connect within {CONNECT_TIMEOUT:?}");
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+
+    let samples = config.samples();
+    let period_ns = (config.mpc.dt_s * 1e9).round() as u64;
+    let start_ns = now_ns() + 100_000_000;
+    commands
+        .send_copy(Command { kind: Command::START, start_ns })
+        .map_err(|e| anyhow::anyhow!("sending START: {e:?}"))?;
+
+    // Per cycle of the supervisor: drain the taps, watch the processes.
+    let mut got: Vec<PlantRecord> = Vec::with_capacity(samples);
+    let mut answers: Vec<Option<ForceMsg>> = vec![None; samples];
+    let mut died = None;
+    let mut interrupted = false;
+    let mut safe_since: Option<Instant> = None;
+    let poll = Duration::from_micros(((period_ns / 4) / 1000).clamp(100, 1000));
+    loop {
+        while let Some(r) = records.receive().map_err(|e| anyhow::anyhow!("{e:?}"))? {
+            got.push(*r);
+        }
+        while let Some(f) = forces.receive().map_err(|e| anyhow::anyhow!("{e:?}"))? {
+            if let Some(slot) = answers.get_mut(f.seq as usize) {
+                *slot = Some(*f);
+            }
+        }
+        if got.len() >= samples {
+            break;
+        }
+        if died.is_none() {
+            for p in procs.iter_mut() {
+                if p.poll() {
+                    died = Some(p.name);
+                    eprintln!("hil-bench: {} ended during the run ({}); safe state", p.name, p.summary(start_ns, true).ended);
+                    let _ = commands.send_copy(Command { kind: Command::SAFE, start_ns: 0 });
+                    safe_since = Some(Instant::now());
+                }
+            }
+        }
+        // After a death, keep recording a few periods of the safe state, then end.
+        if let Some(since) = safe_since
+            && since.elapsed() > Duration::from_nanos(3 * period_ns).max(Duration::from_millis(20))
+        {
+            break;
+        }
+        if node.wait(poll).is_err() {
+            interrupted = true;
+            eprintln!("hil-bench: interrupted; stopping the run and reporting what was measured");
+            break;
+        }
+        if mode == Mode::RealTime && now_ns() > start_ns + samples as u64 * period_ns + 2_000_000_000 {
+            eprintln!("hil-bench: the plant stopped reporting; ending the run");
+            break;
+        }
+    }
+    let end_ns = now_ns();
+    got.sort_by_key(|r| r.seq);
+    let rows = got
+        .iter()
+        .map(|r| Row { t_s: r.seq as f64 * config.mpc.dt_s, state: r.state, force_n: r.force_n })
+        .collect();
+    let hops = report::hops_from_records(&got);
+    let mut mpc_paths = [0u64; 3];
+    for r in got.iter().filter(|r| r.missed == 0) {
+        mpc_paths[(r.force.path as usize).min(2)] += 1;
+    }
+    let outcome = match (died, interrupted) {
+        (Some(name), _) => format!("{name} died"),
+        (None, true) => "interrupted".into(),
+        (None, false) if got.len() >= samples => "completed".into(),
+        _ => "incomplete".into(),
+    };
+    let report = RunReport {
+        mode: match mode {
+            Mode::RealTime => "real-time".into(),
+            Mode::Lockstep => "lockstep".into(),
+        },
+        samples_planned: samples as u64,
+        samples_recorded: got.len() as u64,
+        outcome,
+        hops: hops.iter().map(report::summarize).collect(),
+        deadline: report::deadline_summary(&got, &answers, config.run.deadline_us),
+        processes: Vec::new(),
+        mpc_paths,
+        config: config.clone(),
+    };
+    Ok(Collected {
+        report,
+        rows,
+        hops,
+        start_ns,
+        run_s: (end_ns.saturating_sub(start_ns)) as f64 * 1e-9,
+        died,
+        interrupted: interrupted || (died.is_none() && got.len() < samples),
+    })
+}

@@ -1,0 +1,37 @@
+use clap::Parser;
+use hil_core::Config;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// The MPC as a process of a hil-bench run (hil-bench starts it).
+#[derive(Parser)]
+#[command(version)]
+struct Args {
+    /// The run's id: its services are hil/<run-id>/...
+    #[arg(long)]
+    run_id: String,
+    /// The run's configuration (TOML, as hil-bench wrote it).
+    #[arg(long, value_name = "FILE")]
+    config: PathBuf,
+    /// The plant waits for each answer: states come as fast as they are answered.
+    #[arg(long)]
+    lockstep: bool,
+}
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    let result = Config::load(Some(&args.config), &[]).map_err(anyhow::Error::from).and_then(|config| {
+        let request = hil_core::rt::RtRequest::from_run(&config.run, config.run.controller_cpu);
+        for refused in hil_core::rt::apply(&request) {
+            eprintln!("controller-proc: the system refused {refused}; going on without it");
+        }
+        controller_proc::process::run(&config, &args.run_id, args.lockstep)
+    });
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("controller-proc: error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,68 @@
+//! The controller as a process: wait for a state, run the MPC, publish the force.
+
+use crate::{Mpc, SolvePath};
+use anyhow::Result;
+use hil_core::inbox::{Inbox, Outbox};
+use hil_core::ipc::{parent_is_gone, Access, Commands, RunServices};
+use hil_core::messages::{Command, ForceMsg, StateMsg};
+use hil_core::rt::now_ns;
+use hil_core::Config;
+
+/// Answers states until told to stop. `lockstep`: states come as fast as the plant can send
+/// them, so there is no due time to sleep towards.
+pub fn run(config: &Config, run_id: &str, lockstep: bool) -> Result<()> {
+    // Set-up: every allocation happens here.
+    let node = hil_core::ipc::node(&format!("controller-{run_id}"))?;
+    let services = RunServices::new(&node, run_id, Access::Open)?;
+    let states = Inbox::<StateMsg>::new(&services.state, &services.state_wakeup, &config.run)?;
+    let forces = Outbox::<ForceMsg>::new(&services.force, &services.force_wakeup)?;
+    let commands = Commands::new(&services)?;
+    let mut mpc = Mpc::new(&config.plant, &config.mpc);
+    let period_ns = (config.mpc.dt_s * 1e9).round() as u64;
+    let Some(start_ns) = commands.wait_for_start()? else { return Ok(()) };
+
+    // Per cycle.
+    let mut next_seq = 0u64;
+    let mut last_force_n = 0.0;
+    loop {
+        let due_ns = (!lockstep).then(|| start_ns + next_seq * period_ns);
+        let wait_until = due_ns.map_or(now_ns(), |d| d.max(now_ns())) + 20_000_000;
+        if let Some(state) = states.wait(due_ns, wait_until, |s| s.seq >= next_seq)? {
+            let received_ns = now_ns();
+            let (force_n, path, iterations) = match mpc.step(&state.state) {
+                Ok(step) => (step.force_n, path_code(step.path), step.iterations),
+                // A non-finite measurement: hold the force (the plant checks again).
+                Err(_) => (last_force_n, ForceMsg::PATH_FAILED, 0),
+            };
+            let solve_ns = now_ns() - received_ns;
+            last_force_n = force_n;
+            forces.send(|| ForceMsg {
+                seq: state.seq,
+                sampled_ns: state.sampled_ns,
+                received_ns,
+                sent_ns: now_ns(),
+                force_n,
+                solve_ns,
+                path,
+                iterations,
+            })?;
+            next_seq = state.seq + 1;
+        }
+        while let Some(c) = commands.poll()? {
+            if c.kind == Command::STOP {
+                return Ok(());
+            }
+        }
+        if parent_is_gone() {
+            anyhow::bail!("hil-bench went away");
+        }
+    }
+}
+
+fn path_code(path: SolvePath) -> u32 {
+    match path {
+        SolvePath::Unconstrained => ForceMsg::PATH_FAST,
+        SolvePath::Clarabel => ForceMsg::PATH_CLARABEL,
+        SolvePath::Failed => ForceMsg::PATH_FAILED,
+    }
+}

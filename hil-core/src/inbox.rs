@@ -1,0 +1,106 @@
+//! Receiving one kind of message with a wait strategy: block on an iceoryx2 event, spin, or
+//! sleep until shortly before the message is due and then spin (falling back to blocking).
+
+use crate::config::{RunConfig, WaitStrategy};
+use crate::rt::{now_ns, sleep_until_ns};
+use anyhow::Result;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+
+/// Longest single block, so a waiting process still looks at its commands, ns.
+const MAX_BLOCK_NS: u64 = 10_000_000;
+
+/// A subscriber (buffer of one: the newest message wins) and the event that announces it.
+pub struct Inbox<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> {
+    subscriber: Subscriber<ipc::Service, T, ()>,
+    listener: Listener<ipc::Service>,
+    strategy: WaitStrategy,
+    margin_ns: u64,
+    spin_ns: u64,
+}
+
+impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Inbox<T> {
+    pub fn new(channel: &crate::ipc::Channel<T>, wakeup: &crate::ipc::Wakeup, run: &RunConfig) -> Result<Inbox<T>> {
+        Ok(Inbox {
+            subscriber: channel
+                .subscriber_builder()
+                .buffer_size(1)
+                .create()
+                .map_err(|e| anyhow::anyhow!("creating subscriber: {e:?}"))?,
+            listener: wakeup.listener_builder().create().map_err(|e| anyhow::anyhow!("creating listener: {e:?}"))?,
+            strategy: run.wait,
+            margin_ns: (run.predictive_margin_us * 1e3) as u64,
+            spin_ns: (run.predictive_spin_us * 1e3) as u64,
+        })
+    }
+
+    /// The newest message that `accept`s, waiting until `deadline_ns`; `due_ns` is when it is
+    /// expected (the predictive strategy sleeps until `due_ns - margin`). None at the deadline.
+    pub fn wait(&self, due_ns: Option<u64>, deadline_ns: u64, accept: impl Fn(&T) -> bool) -> Result<Option<T>> {
+        if let (WaitStrategy::Predictive, Some(due)) = (self.strategy, due_ns) {
+            let wake = due.saturating_sub(self.margin_ns).min(deadline_ns);
+            if now_ns() < wake {
+                sleep_until_ns(wake);
+            }
+        }
+        let spin_until = match self.strategy {
+            WaitStrategy::Spin => deadline_ns,
+            WaitStrategy::Predictive => now_ns() + self.spin_ns,
+            WaitStrategy::Block => 0,
+        };
+        loop {
+            if let Some(found) = self.newest(&accept)? {
+                return Ok(Some(found));
+            }
+            let now = now_ns();
+            if now >= deadline_ns {
+                return Ok(None);
+            }
+            if now < spin_until {
+                std::hint::spin_loop();
+                continue;
+            }
+            let timeout = (deadline_ns - now).min(MAX_BLOCK_NS);
+            self.listener
+                .timed_wait(|_| {}, core::time::Duration::from_nanos(timeout))
+                .map_err(|e| anyhow::anyhow!("waiting for an event: {e:?}"))?;
+        }
+    }
+
+    /// The newest buffered message that `accept`s, without waiting.
+    pub fn newest(&self, accept: &impl Fn(&T) -> bool) -> Result<Option<T>> {
+        let mut found = None;
+        while let Some(sample) = self.subscriber.receive().map_err(|e| anyhow::anyhow!("receiving: {e:?}"))? {
+            if accept(&sample) {
+                found = Some(*sample);
+            }
+        }
+        Ok(found)
+    }
+}
+
+/// A publisher and the event that wakes blocked receivers.
+pub struct Outbox<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> {
+    publisher: Publisher<ipc::Service, T, ()>,
+    notifier: Notifier<ipc::Service>,
+}
+
+impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Outbox<T> {
+    pub fn new(channel: &crate::ipc::Channel<T>, wakeup: &crate::ipc::Wakeup) -> Result<Outbox<T>> {
+        Ok(Outbox {
+            publisher: channel.publisher_builder().create().map_err(|e| anyhow::anyhow!("creating publisher: {e:?}"))?,
+            notifier: wakeup.notifier_builder().create().map_err(|e| anyhow::anyhow!("creating notifier: {e:?}"))?,
+        })
+    }
+
+    /// Sends `make()` (called just before the send, so it can stamp the time) and wakes receivers.
+    pub fn send(&self, make: impl FnOnce() -> T) -> Result<()> {
+        let sample = self.publisher.loan_uninit().map_err(|e| anyhow::anyhow!("loaning a sample: {e:?}"))?;
+        sample.write_payload(make()).send().map_err(|e| anyhow::anyhow!("sending: {e:?}"))?;
+        self.notifier.notify().map_err(|e| anyhow::anyhow!("notifying: {e:?}"))?;
+        Ok(())
+    }
+}

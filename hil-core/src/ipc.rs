@@ -1,0 +1,138 @@
+//! The iceoryx2 services of one run, under `hil/<run-id>/...`, each created by hil-bench and
+//! opened by the processes with the same fixed limits: no history, newest sample wins.
+
+use crate::messages::{Command, ForceMsg, PlantRecord, StateMsg};
+use anyhow::{Context, Result};
+use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::{event, publish_subscribe};
+
+/// Publish-subscribe service of payload `T`.
+pub type Channel<T> = publish_subscribe::PortFactory<ipc::Service, T, ()>;
+/// Event service (wake-ups for the `block` and `predictive` wait strategies).
+pub type Wakeup = event::PortFactory<ipc::Service>;
+
+/// Largest buffer a subscriber may ask for; the loop's own subscribers ask for 1 (newest
+/// wins), hil-bench's taps for more so that they see every sample between two polls.
+pub const TAP_BUFFER: usize = 4096;
+
+/// Every service of one run.
+pub struct RunServices {
+    pub state: Channel<StateMsg>,
+    pub force: Channel<ForceMsg>,
+    pub record: Channel<PlantRecord>,
+    pub command: Channel<Command>,
+    pub state_wakeup: Wakeup,
+    pub force_wakeup: Wakeup,
+}
+
+/// `hil/<run-id>/<part>/<channel>`.
+pub fn service_name(run_id: &str, part: &str, channel: &str) -> String {
+    format!("hil/{run_id}/{part}/{channel}")
+}
+
+/// How a process gets at the services: hil-bench creates them, the processes open them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Access {
+    Create,
+    Open,
+}
+
+impl RunServices {
+    pub fn new(node: &Node<ipc::Service>, run_id: &str, access: Access) -> Result<RunServices> {
+        Ok(RunServices {
+            state: channel(node, &service_name(run_id, "plant", "state"), access)?,
+            force: channel(node, &service_name(run_id, "controller", "force"), access)?,
+            record: channel(node, &service_name(run_id, "plant", "record"), access)?,
+            command: channel(node, &service_name(run_id, "bench", "command"), access)?,
+            state_wakeup: wakeup(node, &service_name(run_id, "plant", "state-wakeup"), access)?,
+            force_wakeup: wakeup(node, &service_name(run_id, "controller", "force-wakeup"), access)?,
+        })
+    }
+}
+
+fn channel<T: std::fmt::Debug + ZeroCopySend + Copy + 'static>(
+    node: &Node<ipc::Service>,
+    name: &str,
+    access: Access,
+) -> Result<Channel<T>> {
+    let service_name: ServiceName = name.try_into().with_context(|| format!("service name {name:?}"))?;
+    let builder = node
+        .service_builder(&service_name)
+        .publish_subscribe::<T>()
+        .history_size(0)
+        .subscriber_max_buffer_size(TAP_BUFFER)
+        .enable_safe_overflow(true)
+        .max_publishers(2)
+        .max_subscribers(4)
+        .max_nodes(4);
+    match access {
+        Access::Create => builder.create().map_err(|e| anyhow::anyhow!("creating service {name}: {e:?}")),
+        Access::Open => builder.open().map_err(|e| anyhow::anyhow!("opening service {name}: {e:?}")),
+    }
+}
+
+fn wakeup(node: &Node<ipc::Service>, name: &str, access: Access) -> Result<Wakeup> {
+    let service_name: ServiceName = name.try_into().with_context(|| format!("service name {name:?}"))?;
+    let builder = node.service_builder(&service_name).event().max_notifiers(2).max_listeners(4).max_nodes(4);
+    match access {
+        Access::Create => builder.create().map_err(|e| anyhow::anyhow!("creating event {name}: {e:?}")),
+        Access::Open => builder.open().map_err(|e| anyhow::anyhow!("opening event {name}: {e:?}")),
+    }
+}
+
+/// A node named `name` (quiet unless IOX2_LOG_LEVEL says otherwise).
+pub fn node(name: &str) -> Result<Node<ipc::Service>> {
+    // iceoryx2 warns that it runs on its default configuration; only errors matter here.
+    set_log_level_from_env_or(LogLevel::Error);
+    let node_name: NodeName = name.try_into().with_context(|| format!("node name {name:?}"))?;
+    let node = NodeBuilder::new()
+        .name(&node_name)
+        .create::<ipc::Service>()
+        .map_err(|e| anyhow::anyhow!("creating iceoryx2 node {name}: {e:?}"))?;
+    Ok(node)
+}
+
+/// Commands from hil-bench, polled without waiting.
+pub struct Commands {
+    subscriber: iceoryx2::port::subscriber::Subscriber<ipc::Service, Command, ()>,
+}
+
+impl Commands {
+    pub fn new(services: &RunServices) -> Result<Commands> {
+        let subscriber = services
+            .command
+            .subscriber_builder()
+            .buffer_size(8)
+            .create()
+            .map_err(|e| anyhow::anyhow!("creating command subscriber: {e:?}"))?;
+        Ok(Commands { subscriber })
+    }
+
+    /// The next command, if one is waiting.
+    pub fn poll(&self) -> Result<Option<Command>> {
+        Ok(self.subscriber.receive().map_err(|e| anyhow::anyhow!("receiving a command: {e:?}"))?.map(|s| *s))
+    }
+
+    /// Waits for START (Some(start_ns)) or STOP (None), checking `alive` between polls.
+    pub fn wait_for_start(&self) -> Result<Option<u64>> {
+        loop {
+            match self.poll()? {
+                Some(c) if c.kind == Command::START => return Ok(Some(c.start_ns)),
+                Some(c) if c.kind == Command::STOP => return Ok(None),
+                _ => {}
+            }
+            if parent_is_gone() {
+                anyhow::bail!("hil-bench went away before the start");
+            }
+            std::thread::sleep(std::time::Duration::from_micros(200));
+        }
+    }
+}
+
+/// True when the process that spawned us has exited (we were re-parented).
+pub fn parent_is_gone() -> bool {
+    static PARENT: std::sync::OnceLock<i32> = std::sync::OnceLock::new();
+    // SAFETY: getppid cannot fail.
+    let now = unsafe { libc::getppid() };
+    *PARENT.get_or_init(|| now) != now
+}

@@ -1,0 +1,98 @@
+//! The messages the processes exchange over iceoryx2: fixed size, `#[repr(C)]`, no heap, each
+//! with an explicit type name so that a process built with another layout is refused.
+//!
+//! Timestamps are CLOCK_MONOTONIC nanoseconds of this host (see [`crate::rt::now_ns`]): a hop's
+//! latency is the difference of two of them, which is only meaningful on one host.
+
+use iceoryx2::prelude::ZeroCopySend;
+
+/// The plant's state at one control sample (plant-proc -> controller-proc).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("pendulum_hil::StateMsg/v1")]
+pub struct StateMsg {
+    /// Control sample k.
+    pub seq: u64,
+    /// When the state was sampled (the sample's scheduled time in lockstep), ns.
+    pub sampled_ns: u64,
+    /// When the message was sent, ns.
+    pub sent_ns: u64,
+    /// [y m, y_dot m/s, theta rad, theta_dot rad/s].
+    pub state: [f64; 4],
+}
+
+/// The controller's answer to one state (controller-proc -> plant-proc).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("pendulum_hil::ForceMsg/v1")]
+pub struct ForceMsg {
+    /// The sample k this force answers.
+    pub seq: u64,
+    /// The state's sampling time, copied, ns.
+    pub sampled_ns: u64,
+    /// When the controller received the state, ns.
+    pub received_ns: u64,
+    /// When the controller sent this force, ns.
+    pub sent_ns: u64,
+    /// Force to apply, N.
+    pub force_n: f64,
+    /// Time spent in the MPC step, ns.
+    pub solve_ns: u64,
+    /// 0 fast path, 1 Clarabel, 2 failed (force held).
+    pub path: u32,
+    /// Clarabel iterations of this step.
+    pub iterations: u32,
+}
+
+/// What the plant did in one control period (plant-proc -> hil-bench).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("pendulum_hil::PlantRecord/v1")]
+pub struct PlantRecord {
+    /// Control sample k.
+    pub seq: u64,
+    /// Scheduled time of the sample, ns.
+    pub scheduled_ns: u64,
+    /// When the plant woke up for it (lateness = woke - scheduled), ns.
+    pub woke_ns: u64,
+    /// The state sampled at k.
+    pub state: [f64; 4],
+    /// The force that answered sample k, or the held one after a miss, N.
+    pub force_n: f64,
+    /// The answer as the controller sent it (the bench relates it to the force message).
+    pub force: ForceMsg,
+    /// When the plant applied the answer, ns (0 when it missed its deadline).
+    pub applied_ns: u64,
+    /// 1 when the answer missed its deadline (or never came): the previous force was kept.
+    pub missed: u32,
+    /// 1 when the force was zeroed by the safe state.
+    pub safe: u32,
+    /// Friction at the sample: Coulomb, viscous, normal, N.
+    pub friction_n: [f64; 3],
+}
+
+/// Commands from hil-bench to the processes.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("pendulum_hil::Command/v1")]
+pub struct Command {
+    /// [`Command::START`], [`Command::SAFE`] or [`Command::STOP`].
+    pub kind: u32,
+    /// For START: the time of sample 0, ns.
+    pub start_ns: u64,
+}
+
+impl Command {
+    /// Begin the run: sample 0 is at `start_ns`.
+    pub const START: u32 = 1;
+    /// Go to the safe state: zero force, keep running until STOP.
+    pub const SAFE: u32 = 2;
+    /// End the run and exit.
+    pub const STOP: u32 = 3;
+}
+
+impl ForceMsg {
+    pub const PATH_FAST: u32 = 0;
+    pub const PATH_CLARABEL: u32 = 1;
+    pub const PATH_FAILED: u32 = 2;
+}

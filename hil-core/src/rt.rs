@@ -1,0 +1,78 @@
+//! Clocks and the real-time knobs of Linux: CLOCK_MONOTONIC, absolute sleeps, timer slack, CPU
+//! affinity, SCHED_FIFO and memory locking. Knobs the system refuses are reported, not fatal.
+
+/// CLOCK_MONOTONIC now, ns.
+pub fn now_ns() -> u64 {
+    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: ts is a valid timespec; CLOCK_MONOTONIC always exists on Linux.
+    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+}
+
+/// Sleeps until CLOCK_MONOTONIC reaches `deadline_ns` (TIMER_ABSTIME: no drift).
+pub fn sleep_until_ns(deadline_ns: u64) {
+    let ts = libc::timespec {
+        tv_sec: (deadline_ns / 1_000_000_000) as libc::time_t,
+        tv_nsec: (deadline_ns % 1_000_000_000) as libc::c_long,
+    };
+    loop {
+        // SAFETY: ts is valid; a null remainder is allowed with TIMER_ABSTIME.
+        let r = unsafe { libc::clock_nanosleep(libc::CLOCK_MONOTONIC, libc::TIMER_ABSTIME, &ts, std::ptr::null_mut()) };
+        if r != libc::EINTR {
+            return;
+        }
+    }
+}
+
+/// The real-time settings one process asks for.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct RtRequest {
+    /// CPU to pin to, if any.
+    pub cpu: Option<usize>,
+    /// SCHED_FIFO priority (1..=99), if any.
+    pub fifo_priority: Option<i32>,
+    /// mlockall(MCL_CURRENT | MCL_FUTURE).
+    pub lock_memory: bool,
+    /// Timer slack, ns (the default 50 µs makes every wake-up that late).
+    pub timer_slack_ns: u64,
+}
+
+impl RtRequest {
+    /// What `[run]` asks for a process pinned (with `pin_cpus`) to `cpu`.
+    pub fn from_run(run: &crate::RunConfig, cpu: usize) -> RtRequest {
+        RtRequest {
+            cpu: run.pin_cpus.then_some(cpu),
+            fifo_priority: (run.fifo_priority > 0).then_some(run.fifo_priority as i32),
+            lock_memory: run.lock_memory,
+            timer_slack_ns: run.timer_slack_ns as u64,
+        }
+    }
+}
+
+/// Applies `request` to the calling process; returns one line per knob the system refused.
+pub fn apply(request: &RtRequest) -> Vec<String> {
+    let mut refused = Vec::new();
+    // SAFETY: plain syscalls with valid arguments.
+    unsafe {
+        if libc::prctl(libc::PR_SET_TIMERSLACK, request.timer_slack_ns.max(1) as libc::c_ulong, 0, 0, 0) != 0 {
+            refused.push(format!("timer slack {} ns: {}", request.timer_slack_ns, std::io::Error::last_os_error()));
+        }
+        if let Some(cpu) = request.cpu {
+            let mut set: libc::cpu_set_t = std::mem::zeroed();
+            libc::CPU_SET(cpu, &mut set);
+            if libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) != 0 {
+                refused.push(format!("CPU affinity {cpu}: {}", std::io::Error::last_os_error()));
+            }
+        }
+        if let Some(priority) = request.fifo_priority {
+            let param = libc::sched_param { sched_priority: priority };
+            if libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) != 0 {
+                refused.push(format!("SCHED_FIFO priority {priority}: {}", std::io::Error::last_os_error()));
+            }
+        }
+        if request.lock_memory && libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) != 0 {
+            refused.push(format!("mlockall: {}", std::io::Error::last_os_error()));
+        }
+    }
+    refused
+}

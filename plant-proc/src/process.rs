@@ -1,0 +1,115 @@
+//! The plant as a real-time process: every control period, at an absolute time, sample and
+//! publish the state, wait for the answer until the deadline, apply it when it arrives (or keep
+//! the previous force and record a miss), and report what happened to hil-bench.
+
+use crate::Plant;
+use anyhow::Result;
+use hil_core::inbox::{Inbox, Outbox};
+use hil_core::ipc::{parent_is_gone, Access, Commands, RunServices};
+use hil_core::messages::{Command, ForceMsg, PlantRecord, StateMsg};
+use hil_core::rt::{now_ns, sleep_until_ns};
+use hil_core::Config;
+
+/// How the plant is paced.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Pacing {
+    /// By the wall clock: the measuring mode.
+    RealTime,
+    /// Each answer awaited before the next sample: deterministic, equal to `sim`.
+    Lockstep,
+}
+
+/// Runs the plant for the configured duration; returns when done or told to stop.
+pub fn run(config: &Config, run_id: &str, pacing: Pacing) -> Result<()> {
+    // Set-up: every allocation happens here.
+    let node = hil_core::ipc::node(&format!("plant-{run_id}"))?;
+    let services = RunServices::new(&node, run_id, Access::Open)?;
+    let states = Outbox::<StateMsg>::new(&services.state, &services.state_wakeup)?;
+    let forces = Inbox::<ForceMsg>::new(&services.force, &services.force_wakeup, &config.run)?;
+    let records = services.record.publisher_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
+    let commands = Commands::new(&services)?;
+    let mut plant = Plant::new(&config.plant);
+    let samples = config.samples() as u64;
+    let period_ns = (config.mpc.dt_s * 1e9).round() as u64;
+    let deadline_ns = (config.run.deadline_us * 1e3).round() as u64;
+    let Some(start_ns) = commands.wait_for_start()? else { return Ok(()) };
+
+    // Per cycle. In real time the plant evolves in wall time: it is integrated up to the
+    // moment it is sampled and up to the moment the answer arrives, with the force that acts.
+    let mut force_n = 0.0;
+    let mut safe = false;
+    let mut plant_time_ns = start_ns;
+    for k in 0..samples {
+        let scheduled_ns = start_ns + k * period_ns;
+        if pacing == Pacing::RealTime || k == 0 {
+            sleep_until_ns(scheduled_ns);
+        }
+        let woke_ns = now_ns();
+        if pacing == Pacing::RealTime {
+            plant.step(force_n, woke_ns.saturating_sub(plant_time_ns) as f64 * 1e-9);
+            plant_time_ns = woke_ns;
+        }
+        let state = plant.state();
+        states.send(|| StateMsg { seq: k, sampled_ns: woke_ns, sent_ns: now_ns(), state })?;
+
+        let answer = match pacing {
+            Pacing::RealTime => forces.wait(None, scheduled_ns + deadline_ns, |f| f.seq == k)?,
+            Pacing::Lockstep => loop {
+                if let Some(f) = forces.wait(None, now_ns() + 20_000_000, |f| f.seq == k)? {
+                    break Some(f);
+                }
+                if stop_requested(&commands, &mut safe)? || parent_is_gone() {
+                    break None;
+                }
+            },
+        };
+        let applied_ns = if answer.is_some() { now_ns() } else { 0 };
+        if pacing == Pacing::RealTime && answer.is_some() {
+            // The old force acts until the new one arrives.
+            plant.step(force_n, applied_ns.saturating_sub(plant_time_ns) as f64 * 1e-9);
+            plant_time_ns = applied_ns;
+        }
+        if let Some(f) = answer
+            && f.force_n.is_finite()
+        {
+            force_n = f.force_n;
+        }
+        if safe {
+            force_n = 0.0;
+        }
+        let friction = plant.friction(force_n);
+        if pacing == Pacing::Lockstep {
+            // As `sim`: the answer acts from the sample on, for one whole period.
+            plant.step(force_n, config.mpc.dt_s);
+        }
+        let record = PlantRecord {
+            seq: k,
+            scheduled_ns,
+            woke_ns,
+            state,
+            force_n,
+            force: answer.unwrap_or_default(),
+            applied_ns,
+            missed: u32::from(answer.is_none()),
+            safe: u32::from(safe),
+            friction_n: [friction.coulomb_n, friction.viscous_n, friction.normal_n],
+        };
+        records.send_copy(record).map_err(|e| anyhow::anyhow!("sending a record: {e:?}"))?;
+        if stop_requested(&commands, &mut safe)? || parent_is_gone() {
+            break;
+        }
+    }
+    Ok(())
+}
+
+/// Applies waiting commands; true on STOP. SAFE zeroes the force from now on.
+fn stop_requested(commands: &Commands, safe: &mut bool) -> Result<bool> {
+    while let Some(c) = commands.poll()? {
+        match c.kind {
+            Command::STOP => return Ok(true),
+            Command::SAFE => *safe = true,
+            _ => {}
+        }
+    }
+    Ok(false)
+}

@@ -1,0 +1,136 @@
+//! `hil-bench run`: the real processes over iceoryx2, as a user runs them. No timing is
+//! asserted: only counts, equalities and what the safety logic did.
+
+use bench::csv::read_rows;
+use hil_tests::{bin, hil_bench, scratch};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn json(path: &std::path::Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+#[test]
+fn lockstep_equals_sim_byte_for_byte() {
+    let dir = scratch("lockstep");
+    for (name, sets) in [("default", vec![]), ("frictionless", vec!["--set", "plant.mu=0"])] {
+        let (run_csv, sim_csv) = (dir.join(format!("{name}-run.csv")), dir.join(format!("{name}-sim.csv")));
+        let mut run_args = vec!["run", "--lockstep", "--csv", run_csv.to_str().unwrap()];
+        run_args.extend(&sets);
+        assert!(hil_bench(&run_args).status.success());
+        let mut sim_args = vec!["sim", "--csv", sim_csv.to_str().unwrap()];
+        sim_args.extend(&sets);
+        assert!(hil_bench(&sim_args).status.success());
+        let (a, b) = (std::fs::read(&run_csv).unwrap(), std::fs::read(&sim_csv).unwrap());
+        assert!(a == b, "{name}: run --lockstep and sim differ");
+        assert_eq!(read_rows(&String::from_utf8(a).unwrap()).unwrap().len(), 200);
+    }
+}
+
+#[test]
+fn a_real_time_run_fills_every_histogram() {
+    let dir = scratch("realtime");
+    let report = dir.join("report.json");
+    let out = hil_bench(&["run", "--duration", "2", "--report", report.to_str().unwrap(), "--set", "plant.x0=[0,0,0.2,0]"]);
+    assert!(out.status.success());
+    let r = json(&report);
+    let samples = 40; // 2 s at 0.05 s
+    assert_eq!(r["samples_recorded"], samples);
+    let misses = r["deadline"]["misses"].as_u64().unwrap();
+    let hops = r["hops"].as_array().unwrap();
+    assert_eq!(hops.len(), 5);
+    for hop in hops {
+        let (name, count) = (hop["name"].as_str().unwrap(), hop["count"].as_u64().unwrap());
+        let expected = if name == "plant_wakeup_lateness" { samples } else { samples - misses };
+        assert_eq!(count, expected, "{name}");
+        assert!(hop["min_us"].as_f64().unwrap() <= hop["p50_us"].as_f64().unwrap());
+        assert!(hop["p50_us"].as_f64().unwrap() <= hop["max_us"].as_f64().unwrap());
+        let hlog = dir.join(format!("report.{name}.hlog"));
+        let text = std::fs::read_to_string(&hlog).unwrap();
+        assert!(text.contains("#[StartTime:") && text.lines().any(|l| l.starts_with("Tag=")), "{hlog:?}");
+    }
+    assert!(hops.iter().any(|h| h["name"].as_str().unwrap().contains("loop")));
+    assert_eq!(r["config"]["mpc"]["np"], 15);
+    let procs = r["processes"].as_array().unwrap();
+    assert!(procs.iter().all(|p| p["ended"] == "exited 0" && p["died"] == false), "{procs:?}");
+}
+
+/// The pid of `name` whose parent is `parent`, once it exists.
+fn child_pid(parent: u32, name: &str) -> u32 {
+    let until = Instant::now() + Duration::from_secs(10);
+    while Instant::now() < until {
+        for entry in std::fs::read_dir("/proc").unwrap().flatten() {
+            let Ok(pid) = entry.file_name().to_string_lossy().parse::<u32>() else { continue };
+            let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else { continue };
+            // pid (comm) state ppid ...
+            let Some((comm, rest)) = stat.split_once(") ") else { continue };
+            let ppid: u32 = rest.split_whitespace().nth(1).and_then(|p| p.parse().ok()).unwrap_or(0);
+            if ppid == parent && comm.ends_with(&format!("({name}")) {
+                return pid;
+            }
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    panic!("no {name} under pid {parent}");
+}
+
+#[test]
+fn killing_the_controller_brings_the_safe_state_and_the_next_run_starts_cleanly() {
+    let dir = scratch("kill");
+    let (report, csv) = (dir.join("report.json"), dir.join("run.csv"));
+    let bench = Command::new(bin("hil-bench"))
+        .args(["run", "--duration", "6", "--report", report.to_str().unwrap(), "--csv", csv.to_str().unwrap()])
+        .args(["--set", "plant.x0=[0,0,0.2,0]"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let controller = child_pid(bench.id(), "controller-proc");
+    std::thread::sleep(Duration::from_millis(1500));
+    // SAFETY: sending SIGKILL to a pid we just looked up.
+    assert_eq!(unsafe { libc::kill(controller as i32, libc::SIGKILL) }, 0);
+    let out = bench.wait_with_output().unwrap();
+    let (stdout, stderr) = (String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    eprintln!("status {}\nstdout:\n{stdout}\nstderr:\n{stderr}", out.status);
+    assert!(!out.status.success(), "the bench must fail");
+    assert!(stdout.contains("controller-proc died") && stderr.contains("controller-proc"));
+
+    let r = json(&report);
+    let died: Vec<_> = r["processes"].as_array().unwrap().iter().filter(|p| p["died"] == true).collect();
+    assert_eq!(died.len(), 1);
+    assert_eq!(died[0]["name"], "controller-proc");
+    assert_eq!(died[0]["ended"], "killed by signal 9");
+    let rows = read_rows(&std::fs::read_to_string(&csv).unwrap()).unwrap();
+    assert!(rows.len() < 120 && rows.len() > 20, "{} rows", rows.len());
+    // The plant ends at zero force: the safe state reached it.
+    assert_eq!(rows.last().unwrap().force_n, 0.0, "last rows {:?}", &rows[rows.len().saturating_sub(3)..]);
+
+    // The killed node's shared memory is cleaned up by the next run, which succeeds.
+    let out = hil_bench(&["run", "--duration", "1"]);
+    assert!(out.status.success());
+}
+
+#[test]
+fn two_benches_at_once_do_not_see_each_other() {
+    let dir = scratch("two");
+    let runs: Vec<_> = ["0.2", "0.5"]
+        .iter()
+        .map(|theta| {
+            let csv = dir.join(format!("run-{theta}.csv"));
+            let child = Command::new(bin("hil-bench"))
+                .args(["run", "--lockstep", "--duration", "5", "--csv", csv.to_str().unwrap()])
+                .args(["--x0".to_string(), format!("0,0,{theta},0")].iter().map(String::as_str).collect::<Vec<_>>())
+                .stdout(Stdio::null())
+                .spawn()
+                .unwrap();
+            (theta, csv, child)
+        })
+        .collect();
+    for (theta, csv, mut child) in runs {
+        assert!(child.wait().unwrap().success(), "run from {theta}");
+        let sim = dir.join(format!("sim-{theta}.csv"));
+        let x0 = format!("0,0,{theta},0");
+        assert!(hil_bench(&["sim", "--duration", "5", "--x0", &x0, "--csv", sim.to_str().unwrap()]).status.success());
+        assert!(std::fs::read(&csv).unwrap() == std::fs::read(&sim).unwrap(), "run from {theta} saw foreign samples");
+    }
+}
