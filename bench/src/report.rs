@@ -75,6 +75,10 @@ pub struct ProcessSummary {
     pub ended_at_s: Option<f64>,
     /// True when it ended before the run was over.
     pub died: bool,
+    /// CPU time it used, user + system, s.
+    pub cpu_s: Option<f64>,
+    /// That CPU time as a share of the run's wall time, % of one CPU.
+    pub cpu_percent: Option<f64>,
 }
 
 /// The whole report.
@@ -95,24 +99,29 @@ pub struct RunReport {
 
 /// The hops of the shared-memory loop, filled from the plant's records.
 pub fn hops_from_records(records: &[PlantRecord]) -> Vec<Hop> {
-    let mut hops = vec![
-        Hop::new("state_to_controller", "state sampled (plant) -> received by the controller"),
-        Hop::new("solve", "MPC step in the controller"),
-        Hop::new("force_to_applied", "force sent (controller) -> applied by the plant"),
-        Hop::new("loop_sample_to_applied", "state sampled -> its force applied: the whole loop"),
-        Hop::new("plant_wakeup_lateness", "plant's scheduled sample time -> its wake-up (cyclictest)"),
-    ];
+    let mut to_controller = Hop::new("state_to_controller", "state sampled (plant) -> received by the controller");
+    let mut publish = Hop::new("state_publish", "state sampled -> sent: the plant catching up to the sample and loaning");
+    let mut transport = Hop::new("state_transport", "state sent (plant) -> received by the controller: iceoryx2 and the wait");
+    let mut solve = Hop::new("solve", "MPC step in the controller");
+    let mut to_applied = Hop::new("force_to_applied", "force sent (controller) -> applied by the plant");
+    let mut whole = Hop::new("loop_sample_to_applied", "state sampled -> its force applied: the whole loop");
+    let mut overhead =
+        Hop::new("loop_overhead_beyond_solve", "the whole loop minus the MPC step: what transport and waiting cost");
+    let mut lateness = Hop::new("plant_wakeup_lateness", "plant's scheduled sample time -> its wake-up (cyclictest)");
     for r in records {
         let f = &r.force;
         if r.missed == 0 {
-            hops[0].record(f.sampled_ns, f.received_ns);
-            hops[1].histogram.saturating_record(f.solve_ns.max(1));
-            hops[2].record(f.sent_ns, r.applied_ns);
-            hops[3].record(f.sampled_ns, r.applied_ns);
+            to_controller.record(f.sampled_ns, f.received_ns);
+            publish.record(f.sampled_ns, f.state_sent_ns);
+            transport.record(f.state_sent_ns, f.received_ns);
+            solve.histogram.saturating_record(f.solve_ns.max(1));
+            to_applied.record(f.sent_ns, r.applied_ns);
+            whole.record(f.sampled_ns, r.applied_ns);
+            overhead.record(f.sampled_ns + f.solve_ns, r.applied_ns);
         }
-        hops[4].record(r.scheduled_ns, r.woke_ns);
+        lateness.record(r.scheduled_ns, r.woke_ns);
     }
-    hops
+    vec![to_controller, publish, transport, solve, to_applied, whole, overhead, lateness]
 }
 
 pub fn summarize(hop: &Hop) -> HopSummary {
@@ -170,13 +179,13 @@ pub fn render(report: &RunReport) -> String {
     );
     let _ = writeln!(
         s,
-        "  {:<24} {:>8} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9}   (µs)",
+        "  {:<27} {:>7} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9}   (µs)",
         "hop", "count", "min", "p50", "p90", "p99", "p99.9", "max"
     );
     for h in &report.hops {
         let _ = writeln!(
             s,
-            "  {:<24} {:>8} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>9.1}",
+            "  {:<27} {:>7} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>9.1}",
             h.name, h.count, h.min_us, h.p50_us, h.p90_us, h.p99_us, h.p999_us, h.max_us
         );
     }
@@ -191,7 +200,11 @@ pub fn render(report: &RunReport) -> String {
     for p in &report.processes {
         let when = p.ended_at_s.map(|t| format!(" at {t:.3} s")).unwrap_or_default();
         let died = if p.died { " (died during the run)" } else { "" };
-        let _ = writeln!(s, "  {} pid {}: {}{when}{died}", p.name, p.pid, p.ended);
+        let cpu = match (p.cpu_s, p.cpu_percent) {
+            (Some(c), Some(pc)) => format!(", CPU {c:.3} s ({pc:.1} % of one CPU)"),
+            _ => String::new(),
+        };
+        let _ = writeln!(s, "  {} pid {}: {}{when}{died}{cpu}", p.name, p.pid, p.ended);
     }
     s
 }

@@ -42,7 +42,8 @@ const EXIT_TIMEOUT: Duration = Duration::from_secs(3);
 struct Proc {
     name: &'static str,
     child: Child,
-    ended: Option<(std::process::ExitStatus, u64)>,
+    /// Exit status, when hil-bench saw it (ns), and the CPU time it used (user + system, s).
+    ended: Option<(std::process::ExitStatus, u64, f64)>,
 }
 
 impl Proc {
@@ -59,20 +60,36 @@ impl Proc {
         Ok(Proc { name, child, ended: None })
     }
 
-    /// Notices the process's end; true if it ended just now.
+    /// Notices the process's end (reaping it with its CPU usage); true if it ended just now.
     fn poll(&mut self) -> bool {
-        if self.ended.is_none()
-            && let Ok(Some(status)) = self.child.try_wait()
-        {
-            self.ended = Some((status, now_ns()));
-            return true;
+        if self.ended.is_some() {
+            return false;
         }
-        false
+        let mut status = 0;
+        // SAFETY: an all-zero rusage is valid; wait4 only reaps our own child.
+        let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
+        let pid = unsafe { libc::wait4(self.child.id() as i32, &mut status, libc::WNOHANG, &mut usage) };
+        if pid <= 0 {
+            return false;
+        }
+        let seconds = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+        let cpu_s = seconds(usage.ru_utime) + seconds(usage.ru_stime);
+        self.ended = Some((std::process::ExitStatus::from_raw(status), now_ns(), cpu_s));
+        true
     }
 
-    fn summary(&self, start_ns: u64, died: bool) -> ProcessSummary {
+    /// Kills the process and reaps it.
+    fn kill(&mut self) {
+        let _ = self.child.kill();
+        while !self.poll() && self.ended.is_none() {
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
+
+    fn summary(&self, start_ns: u64, run_s: f64, died: bool) -> ProcessSummary {
+        let cpu_s = self.ended.map(|(_, _, cpu)| cpu);
         let (ended, ended_at_s) = match self.ended {
-            Some((status, at_ns)) => {
+            Some((status, at_ns, _)) => {
                 let text = match (status.code(), status.signal()) {
                     (Some(code), _) => format!("exited {code}"),
                     (None, Some(sig)) => format!("killed by signal {sig}"),
@@ -82,7 +99,15 @@ impl Proc {
             }
             None => ("still running".into(), None),
         };
-        ProcessSummary { name: self.name.into(), pid: self.child.id(), ended, ended_at_s, died }
+        ProcessSummary {
+            name: self.name.into(),
+            pid: self.child.id(),
+            ended,
+            ended_at_s,
+            died,
+            cpu_s,
+            cpu_percent: cpu_s.map(|c| if run_s > 0.0 { 100.0 * c / run_s } else { 0.0 }),
+        }
     }
 }
 
@@ -143,8 +168,7 @@ pub fn run(config: &Config, mode: Mode) -> Result<RunOutcome> {
             std::thread::sleep(Duration::from_millis(2));
         }
         if p.ended.is_none() {
-            let _ = p.child.kill();
-            let _ = p.child.wait().map(|s| p.ended = Some((s, now_ns())));
+            p.kill();
         }
     }
     let _ = std::fs::remove_dir_all(&run_dir);
@@ -152,7 +176,7 @@ pub fn run(config: &Config, mode: Mode) -> Result<RunOutcome> {
     let start_ns = collected.start_ns;
     collected.report.processes = procs
         .iter()
-        .map(|p| p.summary(start_ns, collected.died.as_deref() == Some(p.name)))
+        .map(|p| p.summary(start_ns, collected.run_s, collected.died == Some(p.name)))
         .collect();
     Ok(RunOutcome {
         failed: collected.died.is_some() || collected.interrupted,
@@ -197,7 +221,7 @@ fn supervise(
     while !connected() {
         for p in procs.iter_mut() {
             if p.poll() {
-                bail!("{} ended before connecting ({})", p.name, p.summary(0, true).ended);
+                bail!("{} ended before connecting ({})", p.name, p.summary(0, 0.0, true).ended);
             }
         }
         if waiting_since.elapsed() > CONNECT_TIMEOUT {
@@ -236,7 +260,8 @@ fn supervise(
             for p in procs.iter_mut() {
                 if p.poll() {
                     died = Some(p.name);
-                    eprintln!("hil-bench: {} ended during the run ({}); safe state", p.name, p.summary(start_ns, true).ended);
+                    let how = p.summary(start_ns, 0.0, true).ended;
+                    eprintln!("hil-bench: {} ended during the run ({how}); safe state", p.name);
                     let _ = commands.send_copy(Command { kind: Command::SAFE, start_ns: 0 });
                     safe_since = Some(Instant::now());
                 }

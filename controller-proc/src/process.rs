@@ -39,6 +39,7 @@ pub fn run(config: &Config, run_id: &str, lockstep: bool) -> Result<()> {
             forces.send(|| ForceMsg {
                 seq: state.seq,
                 sampled_ns: state.sampled_ns,
+                state_sent_ns: state.sent_ns,
                 received_ns,
                 sent_ns: now_ns(),
                 force_n,

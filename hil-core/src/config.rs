@@ -244,7 +244,7 @@ impl Config {
         )?;
 
         let m = &self.mpc;
-        check_count("mpc.np", m.np, m.np >= 1 && m.np <= 200, "1 <= np <= 200")?;
+        check_count("mpc.np", m.np, m.np >= 1 && m.np <= 5000, "1 <= np <= 5000")?;
         check_count("mpc.nc", m.nc, m.nc >= 1 && m.nc <= m.np, &format!("1 <= nc <= mpc.np = {}", m.np))?;
         check("mpc.dt_s", m.dt_s, m.dt_s >= 1e-5 && m.dt_s <= 1.0, "1e-5 <= dt_s <= 1")?;
         positive("mpc.u_max_n", m.u_max_n)?;

@@ -40,10 +40,11 @@ pub enum Access {
 impl RunServices {
     pub fn new(node: &Node<ipc::Service>, run_id: &str, access: Access) -> Result<RunServices> {
         Ok(RunServices {
-            state: channel(node, &service_name(run_id, "plant", "state"), access)?,
-            force: channel(node, &service_name(run_id, "controller", "force"), access)?,
-            record: channel(node, &service_name(run_id, "plant", "record"), access)?,
-            command: channel(node, &service_name(run_id, "bench", "command"), access)?,
+            // Only the loop subscribes to the state: one slot is all it needs.
+            state: channel(node, &service_name(run_id, "plant", "state"), access, 1)?,
+            force: channel(node, &service_name(run_id, "controller", "force"), access, TAP_BUFFER)?,
+            record: channel(node, &service_name(run_id, "plant", "record"), access, TAP_BUFFER)?,
+            command: channel(node, &service_name(run_id, "bench", "command"), access, 8)?,
             state_wakeup: wakeup(node, &service_name(run_id, "plant", "state-wakeup"), access)?,
             force_wakeup: wakeup(node, &service_name(run_id, "controller", "force-wakeup"), access)?,
         })
@@ -54,13 +55,14 @@ fn channel<T: std::fmt::Debug + ZeroCopySend + Copy + 'static>(
     node: &Node<ipc::Service>,
     name: &str,
     access: Access,
+    max_buffer: usize,
 ) -> Result<Channel<T>> {
     let service_name: ServiceName = name.try_into().with_context(|| format!("service name {name:?}"))?;
     let builder = node
         .service_builder(&service_name)
         .publish_subscribe::<T>()
         .history_size(0)
-        .subscriber_max_buffer_size(TAP_BUFFER)
+        .subscriber_max_buffer_size(max_buffer)
         .enable_safe_overflow(true)
         .max_publishers(2)
         .max_subscribers(4)

@@ -24,12 +24,14 @@ pub struct StateMsg {
 /// The controller's answer to one state (controller-proc -> plant-proc).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
-#[type_name("pendulum_hil::ForceMsg/v1")]
+#[type_name("pendulum_hil::ForceMsg/v2")]
 pub struct ForceMsg {
     /// The sample k this force answers.
     pub seq: u64,
     /// The state's sampling time, copied, ns.
     pub sampled_ns: u64,
+    /// When the plant sent the state, copied, ns.
+    pub state_sent_ns: u64,
     /// When the controller received the state, ns.
     pub received_ns: u64,
     /// When the controller sent this force, ns.
@@ -47,7 +49,7 @@ pub struct ForceMsg {
 /// What the plant did in one control period (plant-proc -> hil-bench).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
-#[type_name("pendulum_hil::PlantRecord/v1")]
+#[type_name("pendulum_hil::PlantRecord/v2")]
 pub struct PlantRecord {
     /// Control sample k.
     pub seq: u64,

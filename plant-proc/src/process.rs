@@ -34,8 +34,8 @@ pub fn run(config: &Config, run_id: &str, pacing: Pacing) -> Result<()> {
     let deadline_ns = (config.run.deadline_us * 1e3).round() as u64;
     let Some(start_ns) = commands.wait_for_start()? else { return Ok(()) };
 
-    // Per cycle. In real time the plant evolves in wall time: it is integrated up to the
-    // moment it is sampled and up to the moment the answer arrives, with the force that acts.
+    // Per cycle. In real time the plant evolves in wall time: the force that acts until the
+    // answer arrives is integrated up to that moment, the new one from then on.
     let mut force_n = 0.0;
     let mut safe = false;
     let mut plant_time_ns = start_ns;
@@ -46,8 +46,9 @@ pub fn run(config: &Config, run_id: &str, pacing: Pacing) -> Result<()> {
         }
         let woke_ns = now_ns();
         if pacing == Pacing::RealTime {
+            // Only the wake-up lateness is left to integrate: the rest was done ahead.
             plant.step(force_n, woke_ns.saturating_sub(plant_time_ns) as f64 * 1e-9);
-            plant_time_ns = woke_ns;
+            plant_time_ns = plant_time_ns.max(woke_ns);
         }
         let state = plant.state();
         states.send(|| StateMsg { seq: k, sampled_ns: woke_ns, sent_ns: now_ns(), state })?;
@@ -78,9 +79,18 @@ pub fn run(config: &Config, run_id: &str, pacing: Pacing) -> Result<()> {
             force_n = 0.0;
         }
         let friction = plant.friction(force_n);
-        if pacing == Pacing::Lockstep {
+        match pacing {
             // As `sim`: the answer acts from the sample on, for one whole period.
-            plant.step(force_n, config.mpc.dt_s);
+            Pacing::Lockstep => {
+                plant.step(force_n, config.mpc.dt_s);
+            }
+            // Integrate ahead to the next sample while idle (no other force comes this period),
+            // so that sampling costs only the wake-up lateness.
+            Pacing::RealTime => {
+                let next_ns = scheduled_ns + period_ns;
+                plant.step(force_n, next_ns.saturating_sub(plant_time_ns) as f64 * 1e-9);
+                plant_time_ns = plant_time_ns.max(next_ns);
+            }
         }
         let record = PlantRecord {
             seq: k,

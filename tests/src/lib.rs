@@ -12,13 +12,41 @@ pub fn config_with(sets: &[&str]) -> Config {
 }
 
 /// A workspace binary (hil-bench, plant-proc, controller-proc) of the profile under test:
-/// `target/<profile>/`, the parent of this test executable's `deps/` folder.
+/// `target/<profile>/`, the parent of this test executable's `deps/` folder. Cargo builds other
+/// packages' binaries only for `cargo test --workspace`; a binary older than its sources is
+/// refused rather than tested.
 pub fn bin(name: &str) -> PathBuf {
     let exe = std::env::current_exe().expect("the test executable");
     let dir = exe.parent().and_then(|deps| deps.parent()).expect("target/<profile>/deps");
     let path = dir.join(name);
-    assert!(path.exists(), "{} is not built; `cargo test --workspace` builds it", path.display());
+    let built = std::fs::metadata(&path)
+        .and_then(|m| m.modified())
+        .unwrap_or_else(|_| panic!("{} is not built; run `cargo test --workspace`", path.display()));
+    let workspace = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+    for src in ["hil-core/src", "plant-proc/src", "controller-proc/src", "bench/src"] {
+        if let Some(newer) = newest_file(&workspace.join(src)).filter(|(t, _)| *t > built) {
+            panic!("{} is older than {}; run `cargo test --workspace`", path.display(), newer.1.display());
+        }
+    }
     path
+}
+
+fn newest_file(dir: &std::path::Path) -> Option<(std::time::SystemTime, PathBuf)> {
+    let mut newest: Option<(std::time::SystemTime, PathBuf)> = None;
+    for entry in std::fs::read_dir(dir).ok()?.flatten() {
+        let path = entry.path();
+        let candidate = if path.is_dir() {
+            newest_file(&path)
+        } else {
+            entry.metadata().and_then(|m| m.modified()).ok().map(|t| (t, path))
+        };
+        if let Some(c) = candidate
+            && newest.as_ref().is_none_or(|n| c.0 > n.0)
+        {
+            newest = Some(c);
+        }
+    }
+    newest
 }
 
 /// Runs `hil-bench args`, printing the command, its status and its output (shown on failure).

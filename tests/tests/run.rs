@@ -38,7 +38,7 @@ fn a_real_time_run_fills_every_histogram() {
     assert_eq!(r["samples_recorded"], samples);
     let misses = r["deadline"]["misses"].as_u64().unwrap();
     let hops = r["hops"].as_array().unwrap();
-    assert_eq!(hops.len(), 5);
+    assert_eq!(hops.len(), 8);
     for hop in hops {
         let (name, count) = (hop["name"].as_str().unwrap(), hop["count"].as_u64().unwrap());
         let expected = if name == "plant_wakeup_lateness" { samples } else { samples - misses };
