@@ -8,7 +8,7 @@ use hil_core::Config;
 use hil_core::ipc::{self, Access, RunServices};
 use hil_core::messages::{Command, ForceMsg, PlantRecord};
 use hil_core::rt::now_ns;
-use iceoryx2::prelude::{Node, PortFactory};
+use iceoryx2::prelude::Node;
 use iceoryx2::service::ipc::Service as Ipc;
 use std::os::unix::process::{CommandExt, ExitStatusExt};
 use std::path::{Path, PathBuf};
@@ -209,14 +209,7 @@ fn supervise(
     procs: &mut [Proc],
 ) -> Result<Collected> {
     // Wait until every subscriber is connected: iceoryx2 drops what is sent before.
-    let connected = || {
-        services.command.dynamic_config().number_of_subscribers() >= 2
-            && services.state.dynamic_config().number_of_subscribers() >= 1
-            && services.force.dynamic_config().number_of_subscribers() >= 2
-            && services.record.dynamic_config().number_of_publishers() >= 1
-            && services.force.dynamic_config().number_of_publishers() >= 1
-            && services.state.dynamic_config().number_of_publishers() >= 1
-    };
+    let connected = || services.loop_connected(1);
     let waiting_since = Instant::now();
     while !connected() {
         for p in procs.iter_mut() {

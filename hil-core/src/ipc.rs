@@ -25,6 +25,20 @@ pub struct RunServices {
     pub force_wakeup: Wakeup,
 }
 
+impl RunServices {
+    /// True when plant and controller are both connected: each subscribes to the commands, the
+    /// controller to the state, the plant to the force (beside `force_taps` other subscribers),
+    /// and each publishes its channel. iceoryx2 drops what is sent before a subscriber exists.
+    pub fn loop_connected(&self, force_taps: usize) -> bool {
+        self.command.dynamic_config().number_of_subscribers() >= 2
+            && self.state.dynamic_config().number_of_subscribers() >= 1
+            && self.force.dynamic_config().number_of_subscribers() > force_taps
+            && self.state.dynamic_config().number_of_publishers() >= 1
+            && self.force.dynamic_config().number_of_publishers() >= 1
+            && self.record.dynamic_config().number_of_publishers() >= 1
+    }
+}
+
 /// `hil/<run-id>/<part>/<channel>`.
 pub fn service_name(run_id: &str, part: &str, channel: &str) -> String {
     format!("hil/{run_id}/{part}/{channel}")

@@ -134,3 +134,32 @@ fn two_benches_at_once_do_not_see_each_other() {
         assert!(std::fs::read(&csv).unwrap() == std::fs::read(&sim).unwrap(), "run from {theta} saw foreign samples");
     }
 }
+
+#[test]
+fn sigint_and_sigterm_stop_the_run_and_it_still_reports() {
+    let dir = scratch("signal");
+    for (signal, name) in [(libc::SIGINT, "int"), (libc::SIGTERM, "term")] {
+        let (report, csv) = (dir.join(format!("{name}.json")), dir.join(format!("{name}.csv")));
+        let bench = Command::new(bin("hil-bench"))
+            .args(["run", "--duration", "10", "--report", report.to_str().unwrap(), "--csv", csv.to_str().unwrap()])
+            .args(["--set", "plant.x0=[0,0,0.2,0]"])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        child_pid(bench.id(), "controller-proc");
+        std::thread::sleep(Duration::from_millis(1500));
+        // SAFETY: signalling our own child.
+        assert_eq!(unsafe { libc::kill(bench.id() as i32, signal) }, 0);
+        let out = bench.wait_with_output().unwrap();
+        eprintln!("{name}: status {}\n{}", out.status, String::from_utf8_lossy(&out.stdout));
+        assert!(!out.status.success());
+        let r = json(&report);
+        assert_eq!(r["outcome"], "interrupted");
+        let recorded = r["samples_recorded"].as_u64().unwrap();
+        assert!(recorded > 10 && recorded < 200, "{recorded} samples");
+        // Both processes were stopped in order, not killed.
+        assert!(r["processes"].as_array().unwrap().iter().all(|p| p["ended"] == "exited 0"), "{}", r["processes"]);
+        assert_eq!(read_rows(&std::fs::read_to_string(&csv).unwrap()).unwrap().len() as u64, recorded);
+    }
+}
