@@ -4,7 +4,7 @@
 
 use anyhow::{Context, Result};
 use hdrhistogram::Histogram;
-use hdrhistogram::serialization::V2Serializer;
+use hdrhistogram::serialization::V2DeflateSerializer;
 use hdrhistogram::serialization::interval_log::{IntervalLogWriterBuilder, Tag};
 use hil_core::Config;
 use hil_core::messages::{ForceMsg, PlantRecord};
@@ -231,7 +231,8 @@ pub fn write_hlogs(report_path: &Path, hops: &[Hop], run_s: f64) -> Result<Vec<P
         let path = PathBuf::from(format!("{}.{}.hlog", stem.display(), hop.name));
         let mut bytes = Vec::new();
         {
-            let mut serializer = V2Serializer::new();
+            // Compressed V2: what HdrHistogram's own log readers (Java, Python, Go) expect.
+            let mut serializer = V2DeflateSerializer::new();
             let mut writer = IntervalLogWriterBuilder::new()
                 .add_comment(&format!("pendulum-hil hop {}: {} (values in ns)", hop.name, hop.description))
                 .with_start_time(std::time::SystemTime::now())
