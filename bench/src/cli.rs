@@ -31,8 +31,34 @@ pub enum Command {
     /// Plant and controller as separate processes over iceoryx2 shared memory, paced by the wall
     /// clock (or in lockstep); reports per-hop latency histograms and deadline misses.
     Run(RunArgs),
+    /// Every experiment of the paper's Section 4 (Figs. 5-13, Table 3) and the region of
+    /// attraction: CSVs, PNGs and report.md with a verdict on each of the paper's conclusions.
+    Reproduce(ReproduceArgs),
     /// Prints the effective configuration (embedded default, --config, --set) as TOML.
     Config(ConfigArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct ReproduceArgs {
+    #[command(flatten)]
+    pub config: ConfigArgs,
+    /// Folder for the results (replaced as a whole when the run succeeds).
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// Plant model(s) to run every experiment with.
+    #[arg(long, value_enum, default_value_t = ModelArg::Both)]
+    pub model: ModelArg,
+    /// 3 instead of 20 repetitions for Table 3, 0.1 rad instead of 0.05 rad steps for the
+    /// region of attraction.
+    #[arg(long)]
+    pub quick: bool,
+}
+
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ModelArg {
+    Lagrange,
+    Paper,
+    Both,
 }
 
 #[derive(Args, Debug)]
@@ -132,6 +158,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Sim(args) => sim_command(&args),
         Command::Run(args) => run_command(&args),
+        Command::Reproduce(args) => reproduce_command(&args),
         Command::Config(args) => {
             print!("{}", args.load(&[])?.to_toml_string());
             Ok(())
@@ -174,6 +201,29 @@ fn run_command(args: &RunArgs) -> anyhow::Result<()> {
     if outcome.failed {
         return Err(RunFailed(outcome.report.outcome.clone()).into());
     }
+    Ok(())
+}
+
+fn reproduce_command(args: &ReproduceArgs) -> anyhow::Result<()> {
+    use hil_core::PlantModel;
+    let base = args.config.load(&[])?;
+    let models = match args.model {
+        ModelArg::Lagrange => vec![PlantModel::Lagrange],
+        ModelArg::Paper => vec![PlantModel::Paper],
+        ModelArg::Both => vec![PlantModel::Lagrange, PlantModel::Paper],
+    };
+    let options = crate::reproduce::Options { base, models, quick: args.quick };
+    // Drawn on stderr, and not at all when stderr is not a terminal.
+    let progress = indicatif::ProgressBar::new(crate::reproduce::planned_simulations(&options));
+    progress.set_style(
+        indicatif::ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} simulations, {elapsed}")
+            .expect("a valid template")
+            .progress_chars("=> "),
+    );
+    progress.set_message("reproducing");
+    let report = crate::reproduce::reproduce(&options, &args.out, &progress)?;
+    progress.finish_and_clear();
+    println!("wrote {} (and the CSVs and PNGs beside it)", report.display());
     Ok(())
 }
 

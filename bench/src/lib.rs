@@ -1,9 +1,11 @@
-//! The `hil-bench` command's library: the one-process closed loop, trajectory metrics and the
-//! trajectory CSV.
+//! The `hil-bench` command's library: the one-process closed loop, the multi-process run and its
+//! report, the reproduction of the paper's experiments, trajectory metrics, CSV and plots.
 
 pub mod cli;
 pub mod csv;
 pub mod metrics;
+pub mod plot;
 pub mod report;
+pub mod reproduce;
 pub mod run;
 pub mod sim;

@@ -37,12 +37,22 @@ pub struct SimOutcome {
 }
 
 pub fn simulate(config: &Config, controller: Controller) -> Result<SimOutcome, MpcError> {
+    simulate_with(config, controller, true)
+}
+
+/// As [`simulate`]; `fast_path: false` makes Clarabel solve every step's QP (for timing the
+/// solver itself; the trajectory is the same to solver precision).
+pub fn simulate_with(config: &Config, controller: Controller, fast_path: bool) -> Result<SimOutcome, MpcError> {
     let started = Instant::now();
     let n = config.samples();
     let dt_s = config.mpc.dt_s;
     let mut plant = Plant::new(&config.plant);
     let mut mpc = match controller {
-        Controller::Mpc => Some(Mpc::new(&config.plant, &config.mpc)),
+        Controller::Mpc => {
+            let mut mpc = Mpc::new(&config.plant, &config.mpc);
+            mpc.set_fast_path(fast_path);
+            Some(mpc)
+        }
         Controller::None => None,
     };
     let mut rows = Vec::with_capacity(n);

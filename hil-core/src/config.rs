@@ -199,6 +199,16 @@ impl Config {
         layered.finish()
     }
 
+    /// This configuration with `table.key=value` overrides applied, validated.
+    pub fn with_sets(&self, sets: &[String]) -> Result<Config, ConfigError> {
+        let mut layered = Layered::default_layer();
+        layered.overlay_text(&self.to_toml_string(), "configuration")?;
+        for arg in sets {
+            layered.overlay_set(arg)?;
+        }
+        layered.finish()
+    }
+
     /// The configuration as TOML text, loadable by `Config::load`.
     pub fn to_toml_string(&self) -> String {
         toml::to_string(self).expect("the configuration serializes to TOML")

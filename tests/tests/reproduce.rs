@@ -1,0 +1,69 @@
+//! `hil-bench reproduce --quick`: every file, figures that are really drawn, and curves that are
+//! exactly what `sim` computes.
+
+use hil_tests::{hil_bench, scratch};
+
+/// Fraction of pixels that are not white, and the number of distinct colours.
+fn ink(path: &std::path::Path) -> (f64, usize) {
+    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
+    let mut reader = decoder.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size().unwrap()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    let channels = info.color_type.samples();
+    let pixels: Vec<&[u8]> = buf[..info.buffer_size()].chunks(channels).collect();
+    let inked = pixels.iter().filter(|p| p.iter().take(3).any(|&c| c < 250)).count();
+    let mut colours: Vec<&[u8]> = pixels.clone();
+    colours.sort();
+    colours.dedup();
+    (inked as f64 / pixels.len() as f64, colours.len())
+}
+
+#[test]
+fn reproduce_quick_writes_every_file_and_fig5_black_is_sim() {
+    let dir = scratch("reproduce");
+    let out = dir.join("results");
+    let result = hil_bench(&["reproduce", "--quick", "--model", "both", "--out", out.to_str().unwrap()]);
+    assert!(result.status.success());
+    for model in ["lagrange", "paper"] {
+        for fig in 5..=13 {
+            let png = out.join(format!("fig{fig:02}_{model}.png"));
+            let (share, colours) = ink(&png);
+            assert!(share > 0.01 && colours > 4, "{png:?} looks blank: {share} inked, {colours} colours");
+        }
+        for (group, cases) in [
+            ("figs05-07", ["black", "blue", "red"]),
+            ("figs08-10", ["nc2", "nc5", "nc8"]),
+            ("figs11-13", ["np10", "np15", "np20"]),
+        ] {
+            for case in cases {
+                let csv = out.join(format!("{group}_{model}_{case}.csv"));
+                let rows = bench::csv::read_rows(&std::fs::read_to_string(&csv).unwrap()).unwrap();
+                assert_eq!(rows.len(), 200, "{csv:?}");
+            }
+        }
+    }
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    for section in [
+        "## Definitions",
+        "## Figs. 5-7",
+        "## Figs. 8-10",
+        "## Figs. 11-13",
+        "## Table 3",
+        "## Region of attraction",
+        "## Verdicts",
+        "Conclusion (3)",
+        "Conclusion (4)",
+        "Conclusion (5)",
+        "Conclusion (6)",
+    ] {
+        assert!(report.contains(section), "report.md lacks {section:?}");
+    }
+    assert!(!std::fs::read_dir(&dir).unwrap().any(|e| e.unwrap().file_name().to_string_lossy().contains("partial")));
+
+    let sim_csv = dir.join("sim.csv");
+    assert!(hil_bench(&["sim", "--csv", sim_csv.to_str().unwrap()]).status.success());
+    assert!(
+        std::fs::read(&sim_csv).unwrap() == std::fs::read(out.join("figs05-07_lagrange_black.csv")).unwrap(),
+        "Fig. 5's black curve differs from sim --csv"
+    );
+}
