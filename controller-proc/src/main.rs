@@ -1,5 +1,4 @@
 use clap::Parser;
-use hil_core::Config;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -20,13 +19,9 @@ struct Args {
 
 fn main() -> ExitCode {
     let args = Args::parse();
-    let result = Config::load(Some(&args.config), &[]).map_err(anyhow::Error::from).and_then(|config| {
-        let request = hil_core::rt::RtRequest::from_run(&config.run, config.run.controller_cpu);
-        for refused in hil_core::rt::apply(&request) {
-            eprintln!("controller-proc: the system refused {refused}; going on without it");
-        }
-        controller_proc::process::run(&config, &args.run_id, args.lockstep)
-    });
+    let result = hil_core::rt::start_process("controller-proc", &args.config, |run| run.controller_cpu)
+        .map_err(anyhow::Error::from)
+        .and_then(|config| controller_proc::process::run(&config, &args.run_id, args.lockstep));
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

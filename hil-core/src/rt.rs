@@ -76,3 +76,18 @@ pub fn apply(request: &RtRequest) -> Vec<String> {
     }
     refused
 }
+
+/// A process's start: its configuration from `config_path`, then the real-time knobs of `[run]`
+/// with the process pinned (if asked) to the CPU `cpu_of` picks. Refused knobs are reported once
+/// on stderr, prefixed with `process`, and the process goes on without them.
+pub fn start_process(
+    process: &str,
+    config_path: &std::path::Path,
+    cpu_of: fn(&crate::RunConfig) -> usize,
+) -> Result<crate::Config, crate::ConfigError> {
+    let config = crate::Config::load(Some(config_path), &[])?;
+    for refused in apply(&RtRequest::from_run(&config.run, cpu_of(&config.run))) {
+        eprintln!("{process}: the system refused {refused}; going on without it");
+    }
+    Ok(config)
+}

@@ -1,5 +1,4 @@
 use clap::Parser;
-use hil_core::Config;
 use plant_proc::process::{run, Pacing};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -21,13 +20,9 @@ struct Args {
 
 fn main() -> ExitCode {
     let args = Args::parse();
-    let result = Config::load(Some(&args.config), &[]).map_err(anyhow::Error::from).and_then(|config| {
-        let request = hil_core::rt::RtRequest::from_run(&config.run, config.run.plant_cpu);
-        for refused in hil_core::rt::apply(&request) {
-            eprintln!("plant-proc: the system refused {refused}; going on without it");
-        }
-        run(&config, &args.run_id, if args.lockstep { Pacing::Lockstep } else { Pacing::RealTime })
-    });
+    let result = hil_core::rt::start_process("plant-proc", &args.config, |run| run.plant_cpu)
+        .map_err(anyhow::Error::from)
+        .and_then(|config| run(&config, &args.run_id, if args.lockstep { Pacing::Lockstep } else { Pacing::RealTime }));
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

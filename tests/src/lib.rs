@@ -2,7 +2,9 @@
 //! controller and the bench together, in-process or as the real binaries.
 
 use hil_core::Config;
+use std::alloc::{GlobalAlloc, Layout, System};
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::process::{Command, Output};
 
 /// The embedded default with `table.key=value` overrides, as `--set` would apply them.
@@ -68,4 +70,49 @@ pub fn scratch(name: &str) -> PathBuf {
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     dir
+}
+
+/// A global allocator that counts allocations while counting is on. A test binary installs it
+/// with `#[global_allocator] static GLOBAL: hil_tests::Counting = hil_tests::Counting;`.
+pub struct Counting;
+
+static COUNTING: AtomicBool = AtomicBool::new(false);
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+// SAFETY: forwards to the system allocator; counting touches only atomics.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        if COUNTING.load(Ordering::Relaxed) {
+            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        }
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        if COUNTING.load(Ordering::Relaxed) {
+            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        }
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+/// Starts counting allocations from zero (process-wide: every thread's count).
+pub fn start_counting() {
+    ALLOCATIONS.store(0, Ordering::SeqCst);
+    COUNTING.store(true, Ordering::SeqCst);
+}
+
+/// Stops counting; returns the allocations since [`start_counting`].
+pub fn stop_counting() -> usize {
+    COUNTING.store(false, Ordering::SeqCst);
+    ALLOCATIONS.load(Ordering::SeqCst)
+}
+
+/// What `f` returns and the allocations it made.
+pub fn allocations_in<R>(f: impl FnOnce() -> R) -> (R, usize) {
+    start_counting();
+    let r = f();
+    (r, stop_counting())
 }

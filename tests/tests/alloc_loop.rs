@@ -10,35 +10,10 @@
 use hil_core::ipc::{self, Access, RunServices};
 use hil_core::messages::Command;
 use hil_tests::config_with;
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
-struct Counting;
-
-static COUNTING: AtomicBool = AtomicBool::new(false);
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
-            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        }
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
-            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        }
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: hil_tests::Counting = hil_tests::Counting;
 
 #[test]
 fn process_loops_allocate_nothing_after_start() {
@@ -70,13 +45,11 @@ fn process_loops_allocate_nothing_after_start() {
         let start_ns = hil_core::rt::now_ns() + 20_000_000;
         commands.send_copy(Command { kind: Command::START, start_ns }).unwrap();
         std::thread::sleep(Duration::from_millis(150));
-        ALLOCATIONS.store(0, Ordering::SeqCst);
         let window_start_ns = hil_core::rt::now_ns();
-        COUNTING.store(true, Ordering::SeqCst);
+        hil_tests::start_counting();
         std::thread::sleep(Duration::from_millis(300));
-        COUNTING.store(false, Ordering::SeqCst);
+        let counted = hil_tests::stop_counting();
         let window_end_ns = hil_core::rt::now_ns();
-        let counted = ALLOCATIONS.load(Ordering::SeqCst);
         // Count the cycles of the window from the plant's records, while it still publishes.
         let (mut cycles, mut fast) = (0, 0);
         loop {
