@@ -53,8 +53,18 @@ impl DormandPrince {
         DormandPrince { rtol, atol, next_step_s: 0.0 }
     }
 
-    /// Integrates ẋ = f(x) from 0 to `interval_s` in place.
-    pub fn integrate(&mut self, x: &mut State, interval_s: f64, f: impl Fn(&State) -> State) -> IntervalStats {
+    /// Integrates ẋ = f(x, mode) from 0 to `interval_s` in place. `mode(x)` is evaluated at the
+    /// start of each step and held for all its stages: a right-hand side that switches (viscous
+    /// friction appearing at |v| = v_c) is then smooth within every step, and the error control
+    /// does not chase the switch with ever smaller steps (it did: millions of rejected steps when
+    /// the cart hovered at v_c). A switch takes effect at the next step; steps there are short.
+    pub fn integrate<M: Copy + PartialEq>(
+        &mut self,
+        x: &mut State,
+        interval_s: f64,
+        mode: impl Fn(&State) -> M,
+        f: impl Fn(&State, M) -> State,
+    ) -> IntervalStats {
         let mut stats = IntervalStats::default();
         if !(interval_s > 0.0) {
             return stats;
@@ -63,8 +73,14 @@ impl DormandPrince {
         let mut h = if self.next_step_s > 0.0 { self.next_step_s.min(interval_s) } else { interval_s * 1e-3 };
         let mut t = 0.0;
         let mut k = [[0.0; 4]; 7];
-        k[0] = f(x);
+        let mut m = mode(x);
+        k[0] = f(x, m);
         while t < interval_s {
+            let start_mode = mode(x);
+            if start_mode != m {
+                m = start_mode;
+                k[0] = f(x, m);
+            }
             let last = t + h >= interval_s * (1.0 - 1e-12);
             let step = if last { interval_s - t } else { h };
             let mut stage = [0.0; 4];
@@ -76,7 +92,7 @@ impl DormandPrince {
                     }
                     stage[i] = x[i] + step * acc;
                 }
-                k[s] = f(&stage);
+                k[s] = f(&stage, m);
             }
             // stage now holds the fifth-order solution (row 7 of A is its weights, FSAL).
             let mut err = 0.0f64;

@@ -46,8 +46,12 @@ impl Plant {
     /// Advances the state by `interval_s` with the force `force_n` held (zero-order hold).
     pub fn step(&mut self, force_n: f64, interval_s: f64) -> IntervalStats {
         let params = &self.params;
-        self.integrator
-            .integrate(&mut self.state, interval_s, |x| params.derivative(x, force_n).dx)
+        self.integrator.integrate(
+            &mut self.state,
+            interval_s,
+            |x| params.viscous_engaged(x),
+            |x, viscous| params.derivative_in_mode(x, force_n, viscous).dx,
+        )
     }
 
     /// The friction forces acting now, with `force_n` applied (for logging).

@@ -89,12 +89,23 @@ impl PlantParams {
     /// μ |F_N| f_c: the "lagrange" model takes the normal force's sign into account (a rail that
     /// holds the cart down as well as up); "paper" uses F_N as printed.
     pub fn derivative(&self, x: &State, u_n: f64) -> Derivative {
+        self.derivative_in_mode(x, u_n, self.viscous_engaged(x))
+    }
+
+    /// Whether viscous friction acts in state `x` (f_v of Fig. 3: |y_dot| >= v_c).
+    pub fn viscous_engaged(&self, x: &State) -> bool {
+        viscous_coefficient(x[1], self.vc_mps) == 1.0
+    }
+
+    /// The state derivative with viscous friction on or off as given, whatever the velocity
+    /// (the integrator holds that switch for a whole step).
+    pub fn derivative_in_mode(&self, x: &State, u_n: f64, viscous: bool) -> Derivative {
         let [_, y_dot, theta, theta_dot] = *x;
         let (big_m, m, l, g) = (self.cart_mass_kg, self.pole_mass_kg, self.half_length_m, self.gravity_mps2);
         let total_mass = big_m + m;
         let (sin, cos) = theta.sin_cos();
         let fc = coulomb_coefficient(y_dot, self.v0_mps, self.vc_mps);
-        let viscous_n = -self.cart_viscous_ns_per_m * y_dot * viscous_coefficient(y_dot, self.vc_mps);
+        let viscous_n = if viscous { -self.cart_viscous_ns_per_m * y_dot } else { 0.0 };
 
         // Pendulum: cos θ ÿ + 4L/3 θ̈ = g sin θ - c_m θ̇ / (m L)  [+ ẏ θ̇ sin θ in the paper's Eq. (9)].
         let mut pendulum_rhs = g * sin - self.hinge_damping_nms_per_rad * theta_dot / (m * l);

@@ -79,21 +79,35 @@ pub struct Counting;
 static COUNTING: AtomicBool = AtomicBool::new(false);
 static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
 
-// SAFETY: forwards to the system allocator; counting touches only atomics.
+thread_local! {
+    /// Allocations of this thread while [`allocations_in`] counts them (no destructor, so it
+    /// can be touched from inside the allocator).
+    static THREAD_COUNT: std::cell::Cell<Option<usize>> = const { std::cell::Cell::new(None) };
+}
+
+fn count_one() {
+    if COUNTING.load(Ordering::Relaxed) {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+    }
+    THREAD_COUNT.with(|c| {
+        if let Some(n) = c.get() {
+            c.set(Some(n + 1));
+        }
+    });
+}
+
+// SAFETY: forwards to the system allocator; counting touches only atomics and a const
+// thread-local without destructor.
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
-            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        }
+        count_one();
         unsafe { System.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
-            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        }
+        count_one();
         unsafe { System.realloc(ptr, layout, new_size) }
     }
 }
@@ -110,9 +124,11 @@ pub fn stop_counting() -> usize {
     ALLOCATIONS.load(Ordering::SeqCst)
 }
 
-/// What `f` returns and the allocations it made.
+/// What `f` returns and the allocations it made on this thread (the test harness's own
+/// threads may allocate meanwhile; they are not counted).
 pub fn allocations_in<R>(f: impl FnOnce() -> R) -> (R, usize) {
-    start_counting();
+    THREAD_COUNT.with(|c| c.set(Some(0)));
     let r = f();
-    (r, stop_counting())
+    let n = THREAD_COUNT.with(|c| c.replace(None)).unwrap_or(0);
+    (r, n)
 }
