@@ -15,7 +15,7 @@ pub fn run(config: &Config, run_id: &str, lockstep: bool) -> Result<()> {
     let node = hil_core::ipc::node(&format!("controller-{run_id}"))?;
     let services = RunServices::new(&node, run_id, Access::Open)?;
     let states = Inbox::<StateMsg>::new(&services.state, &services.state_wakeup, &config.run)?;
-    let forces = Outbox::<ForceMsg>::new(&services.force, &services.force_wakeup)?;
+    let mut forces = Outbox::<ForceMsg>::new(&services.force, &services.force_wakeup)?;
     let commands = Commands::new(&services)?;
     let mut mpc = Mpc::new(&config.plant, &config.mpc);
     let period_ns = (config.mpc.dt_s * 1e9).round() as u64;
@@ -26,6 +26,7 @@ pub fn run(config: &Config, run_id: &str, lockstep: bool) -> Result<()> {
     let mut last_force_n = 0.0;
     loop {
         let due_ns = (!lockstep).then(|| start_ns + next_seq * period_ns);
+        forces.prepare()?;
         let wait_until = due_ns.map_or(now_ns(), |d| d.max(now_ns())) + 20_000_000;
         if let Some(state) = states.wait(due_ns, wait_until, |s| s.seq >= next_seq)? {
             let received_ns = now_ns();

@@ -82,10 +82,14 @@ impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Inbox<T> {
     }
 }
 
-/// A publisher and the event that wakes blocked receivers.
+type Loan<T> = iceoryx2::sample_mut_uninit::SampleMutUninit<ipc::Service, core::mem::MaybeUninit<T>, ()>;
+
+/// A publisher and the event that wakes blocked receivers. A sample can be loaned ahead
+/// ([`Outbox::prepare`], while the process is idle) so that sending costs only the write.
 pub struct Outbox<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> {
     publisher: Publisher<ipc::Service, T, ()>,
     notifier: Notifier<ipc::Service>,
+    loaned: Option<Loan<T>>,
 }
 
 impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Outbox<T> {
@@ -93,12 +97,23 @@ impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Outbox<T> {
         Ok(Outbox {
             publisher: channel.publisher_builder().create().map_err(|e| anyhow::anyhow!("creating publisher: {e:?}"))?,
             notifier: wakeup.notifier_builder().create().map_err(|e| anyhow::anyhow!("creating notifier: {e:?}"))?,
+            loaned: None,
         })
     }
 
-    /// Sends `make()` (called just before the send, so it can stamp the time) and wakes receivers.
-    pub fn send(&self, make: impl FnOnce() -> T) -> Result<()> {
-        let sample = self.publisher.loan_uninit().map_err(|e| anyhow::anyhow!("loaning a sample: {e:?}"))?;
+    /// Loans the next sample now, off the time-critical path.
+    pub fn prepare(&mut self) -> Result<()> {
+        if self.loaned.is_none() {
+            self.loaned = Some(self.publisher.loan_uninit().map_err(|e| anyhow::anyhow!("loaning a sample: {e:?}"))?);
+        }
+        Ok(())
+    }
+
+    /// Sends `make()` (called just before the send, so it can stamp the time) in the prepared
+    /// sample (or a fresh loan) and wakes receivers.
+    pub fn send(&mut self, make: impl FnOnce() -> T) -> Result<()> {
+        self.prepare()?;
+        let sample = self.loaned.take().expect("prepared above");
         sample.write_payload(make()).send().map_err(|e| anyhow::anyhow!("sending: {e:?}"))?;
         self.notifier.notify().map_err(|e| anyhow::anyhow!("notifying: {e:?}"))?;
         Ok(())

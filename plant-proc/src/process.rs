@@ -24,7 +24,7 @@ pub fn run(config: &Config, run_id: &str, pacing: Pacing) -> Result<()> {
     // Set-up: every allocation happens here.
     let node = hil_core::ipc::node(&format!("plant-{run_id}"))?;
     let services = RunServices::new(&node, run_id, Access::Open)?;
-    let states = Outbox::<StateMsg>::new(&services.state, &services.state_wakeup)?;
+    let mut states = Outbox::<StateMsg>::new(&services.state, &services.state_wakeup)?;
     let forces = Inbox::<ForceMsg>::new(&services.force, &services.force_wakeup, &config.run)?;
     let records = services.record.publisher_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
     let commands = Commands::new(&services)?;
@@ -41,6 +41,7 @@ pub fn run(config: &Config, run_id: &str, pacing: Pacing) -> Result<()> {
     let mut plant_time_ns = start_ns;
     for k in 0..samples {
         let scheduled_ns = start_ns + k * period_ns;
+        states.prepare()?;
         if pacing == Pacing::RealTime || k == 0 {
             sleep_until_ns(scheduled_ns);
         }
