@@ -56,7 +56,12 @@ impl Proc {
         }
         // Own process group: Ctrl-C reaches hil-bench only, which then stops the run in order.
         command.process_group(0).stdin(Stdio::null());
-        let child = command.spawn().with_context(|| format!("starting {}", exe.display()))?;
+        let child = command.spawn().with_context(|| {
+            format!(
+                "starting {} (build every binary with `cargo build --release --workspace`, or point $HIL_BIN_DIR at them)",
+                exe.display()
+            )
+        })?;
         Ok(Proc { name, child, ended: None })
     }
 
@@ -155,10 +160,17 @@ pub fn run(config: &Config, mode: Mode) -> Result<RunOutcome> {
 
     let bins = bin_dir()?;
     let lockstep = mode == Mode::Lockstep;
-    let mut procs = vec![
-        Proc::spawn("plant-proc", &bins, &run_id, &config_path, lockstep)?,
-        Proc::spawn("controller-proc", &bins, &run_id, &config_path, lockstep)?,
-    ];
+    let mut procs = Vec::with_capacity(2);
+    for name in ["plant-proc", "controller-proc"] {
+        match Proc::spawn(name, &bins, &run_id, &config_path, lockstep) {
+            Ok(p) => procs.push(p),
+            Err(e) => {
+                procs.iter_mut().for_each(Proc::kill);
+                let _ = std::fs::remove_dir_all(&run_dir);
+                return Err(e);
+            }
+        }
+    }
     let outcome = supervise(config, mode, &node, &services, &records, &forces, &commands, &mut procs);
     // Whatever happened: stop everyone, reap, remove the run folder.
     let _ = commands.send_copy(Command { kind: Command::STOP, start_ns: 0 });
