@@ -95,7 +95,6 @@ impl SolverPair {
 pub struct Mpc {
     pub model: PredictionModel,
     layout: QpLayout,
-    policy: OutputConstraints,
     u_max_n: f64,
     /// Unconstrained minimizer ΔU* = gain X_a, N_c x 6.
     gain: Vec<f64>,
@@ -138,7 +137,6 @@ impl Mpc {
         Mpc {
             model,
             layout,
-            policy: mpc.output_constraints,
             u_max_n: mpc.u_max_n,
             gain,
             full,
@@ -178,14 +176,6 @@ impl Mpc {
 
     pub fn counts(&self) -> PathCounts {
         self.counts
-    }
-
-    pub fn layout(&self) -> &QpLayout {
-        &self.layout
-    }
-
-    pub fn policy(&self) -> OutputConstraints {
-        self.policy
     }
 
     /// The QP of the last step and its solution.
