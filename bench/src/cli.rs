@@ -71,6 +71,13 @@ pub struct RunArgs {
     /// `sim --csv` byte for byte (latencies are then not real-time figures).
     #[arg(long)]
     pub lockstep: bool,
+    /// The loop: `sil`, plant and controller over shared memory; `can`, the plant's drive
+    /// emulator on a CAN bus, can-bridge between the bus and the controller.
+    #[arg(long, value_enum, default_value_t = LoopArg::Sil)]
+    pub mode: LoopArg,
+    /// The CAN interface (sets can.interface), e.g. vcan0 or can0.
+    #[arg(long, value_name = "IFACE")]
+    pub can_if: Option<String>,
     /// Write the trajectory here (as `sim --csv`): t s, y m, y_dot m/s, theta rad, theta_dot
     /// rad/s, u N (the force applied after sample k).
     #[arg(long, value_name = "FILE")]
@@ -79,6 +86,12 @@ pub struct RunArgs {
     /// interval log per hop beside it (FILE stem + .<hop>.hlog, values in ns).
     #[arg(long, value_name = "FILE.json")]
     pub report: Option<PathBuf>,
+}
+
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LoopArg {
+    Sil,
+    Can,
 }
 
 /// Where the configuration comes from.
@@ -186,9 +199,17 @@ fn sim_command(args: &SimArgs) -> anyhow::Result<()> {
 pub struct RunFailed(pub String);
 
 fn run_command(args: &RunArgs) -> anyhow::Result<()> {
-    let config = args.config.load(&args.run.sets())?;
+    let mut sets = args.run.sets();
+    if let Some(interface) = &args.can_if {
+        sets.push(format!("can.interface={interface:?}"));
+    }
+    let config = args.config.load(&sets)?;
     let mode = if args.lockstep { crate::run::Mode::Lockstep } else { crate::run::Mode::RealTime };
-    let outcome = crate::run::run(&config, mode)?;
+    let kind = match args.mode {
+        LoopArg::Sil => crate::run::LoopKind::Sil,
+        LoopArg::Can => crate::run::LoopKind::Can,
+    };
+    let outcome = crate::run::run(&config, mode, kind)?;
     // Everything measured is written, whether or not the run completed.
     if let Some(path) = &args.csv {
         csv::write_file(path, &outcome.rows).with_context(|| format!("writing {}", path.display()))?;

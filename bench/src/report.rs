@@ -7,7 +7,7 @@ use hdrhistogram::Histogram;
 use hdrhistogram::serialization::V2DeflateSerializer;
 use hdrhistogram::serialization::interval_log::{IntervalLogWriterBuilder, Tag};
 use hil_core::Config;
-use hil_core::messages::{ForceMsg, PlantRecord};
+use hil_core::messages::{BridgeRecord, BusCounters, ForceMsg, PlantRecord};
 use serde::Serialize;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -81,6 +81,70 @@ pub struct ProcessSummary {
     pub cpu_percent: Option<f64>,
 }
 
+/// What can-bridge saw and did (CAN loop).
+#[derive(Serialize, Debug, Clone, PartialEq)]
+pub struct CanSummary {
+    pub interface: String,
+    /// Frames taken off the bus, used and refused by reason (can-bridge's final counts).
+    pub frames_used: u64,
+    pub frames_unknown_id: u64,
+    pub frames_wrong_length: u64,
+    pub frames_non_finite: u64,
+    pub frames_wrong_format: u64,
+    pub error_frames: u64,
+    pub bus_off: u64,
+    /// States can-bridge published, torque frames it sent, forces it clamped to u_max_n.
+    pub states_published: u64,
+    pub torque_frames: u64,
+    pub forces_clamped: u64,
+    /// Safety actions of the bridge: (seconds after sample 0, what).
+    pub events: Vec<(f64, String)>,
+    /// The emulated drive's watchdog expired at this time (seconds after sample 0).
+    pub drive_watchdog_at_s: Option<f64>,
+}
+
+impl CanSummary {
+    pub fn new(interface: &str, bridge: &[BridgeRecord], plant: &[PlantRecord], start_ns: u64) -> CanSummary {
+        let at = |ns: u64| (ns as f64 - start_ns as f64) * 1e-9;
+        let counters = bridge
+            .iter()
+            .rev()
+            .find(|b| b.kind == BridgeRecord::EVENT_EXIT || b.kind == BridgeRecord::STATE)
+            .map_or(BusCounters::default(), |b| b.counters);
+        let events = bridge
+            .iter()
+            .filter_map(|b| {
+                let what = match b.kind {
+                    BridgeRecord::EVENT_FORCE_TIMEOUT => "no force within can.force_timeout_s: zero torque, drive idle",
+                    BridgeRecord::EVENT_DRIVE_FAULT => "drive fault or bus off: zero torque, drive idle",
+                    BridgeRecord::EVENT_STOPPED => "stopped: zero torque, drive idle",
+                    _ => return None,
+                };
+                Some((at(b.from_ns), what.to_string()))
+            })
+            .collect();
+        let watchdog = plant
+            .iter()
+            .find(|r| r.axis_error & 0x800 != 0)
+            .map(|r| at(r.scheduled_ns));
+        CanSummary {
+            interface: interface.into(),
+            frames_used: counters.used,
+            frames_unknown_id: counters.unknown_id,
+            frames_wrong_length: counters.wrong_length,
+            frames_non_finite: counters.non_finite,
+            frames_wrong_format: counters.wrong_format,
+            error_frames: counters.error_frames,
+            bus_off: counters.bus_off,
+            states_published: bridge.iter().filter(|b| b.kind == BridgeRecord::STATE).count() as u64,
+            torque_frames: bridge.iter().filter(|b| b.kind == BridgeRecord::TORQUE).count() as u64,
+            forces_clamped: bridge.iter().filter(|b| b.kind == BridgeRecord::TORQUE && b.clamped != 0).count() as u64,
+            events,
+            drive_watchdog_at_s: watchdog,
+        }
+    }
+}
+
 /// The whole report.
 #[derive(Serialize, Debug, Clone)]
 pub struct RunReport {
@@ -94,13 +158,21 @@ pub struct RunReport {
     pub processes: Vec<ProcessSummary>,
     /// MPC steps by path: fast, clarabel, failed.
     pub mpc_paths: [u64; 3],
+    /// The CAN loop's bus and safety figures (absent in the shared-memory loop).
+    pub can: Option<CanSummary>,
     pub config: Config,
 }
 
-/// The hops of the shared-memory loop, filled from the plant's records.
-pub fn hops_from_records(records: &[PlantRecord]) -> Vec<Hop> {
+/// The hops of the loop, filled from the plant's records (with `force` filled in by hil-bench
+/// for the CAN loop). In the CAN loop the state is "sampled" where can-bridge received the
+/// pair's first encoder frame, and sent where the bridge published it.
+pub fn hops_from_records(records: &[PlantRecord], can: bool) -> Vec<Hop> {
     let mut to_controller = Hop::new("state_to_controller", "state sampled (plant) -> received by the controller");
-    let mut publish = Hop::new("state_publish", "state sampled -> sent: the plant catching up to the sample and loaning");
+    let mut publish = if can {
+        Hop::new("state_publish", "encoder frame received (bridge, kernel stamp) -> state published by can-bridge")
+    } else {
+        Hop::new("state_publish", "state sampled -> sent: the plant catching up to the sample and loaning")
+    };
     let mut transport = Hop::new("state_transport", "state sent (plant) -> received by the controller: iceoryx2 and the wait");
     let mut solve = Hop::new("solve", "MPC step in the controller");
     let mut to_applied = Hop::new("force_to_applied", "force sent (controller) -> applied by the plant");
@@ -116,12 +188,34 @@ pub fn hops_from_records(records: &[PlantRecord]) -> Vec<Hop> {
             transport.record(f.state_sent_ns, f.received_ns);
             solve.histogram.saturating_record(f.solve_ns.max(1));
             to_applied.record(f.sent_ns, r.applied_ns);
-            whole.record(f.sampled_ns, r.applied_ns);
-            overhead.record(f.sampled_ns + f.solve_ns, r.applied_ns);
+            whole.record(r.woke_ns, r.applied_ns);
+            overhead.record(r.woke_ns + f.solve_ns, r.applied_ns);
         }
         lateness.record(r.scheduled_ns, r.woke_ns);
     }
     vec![to_controller, publish, transport, solve, to_applied, whole, overhead, lateness]
+}
+
+/// The CAN loop's own hops: `records` with `force` filled in, and can-bridge's torque records.
+pub fn can_hops(records: &[PlantRecord], torques: &[BridgeRecord]) -> Vec<Hop> {
+    let mut to_bridge =
+        Hop::new("can_encoder_to_bridge", "plant sampled -> its first encoder frame received by can-bridge (kernel stamp)");
+    let mut force_to_frame =
+        Hop::new("can_force_to_frame", "force received by can-bridge -> its Set_Input_Torque frame written");
+    let mut frame_to_drive =
+        Hop::new("can_frame_to_drive", "torque frame written (bridge) -> received by the drive (kernel stamp)");
+    let mut drive_read = Hop::new("can_drive_read", "torque frame received (kernel stamp) -> read and applied by the drive");
+    for t in torques.iter().filter(|t| t.kind == BridgeRecord::TORQUE) {
+        force_to_frame.record(t.from_ns, t.to_ns);
+    }
+    for r in records.iter().filter(|r| r.missed == 0 && r.torque_frame_index > 0) {
+        to_bridge.record(r.woke_ns, r.force.sampled_ns);
+        if let Some(t) = torques.iter().find(|t| t.kind == BridgeRecord::TORQUE && t.torque_frame_index == r.torque_frame_index) {
+            frame_to_drive.record(t.to_ns, r.torque_frame_rx_ns);
+        }
+        drive_read.record(r.torque_frame_rx_ns, r.applied_ns);
+    }
+    vec![to_bridge, force_to_frame, frame_to_drive, drive_read]
 }
 
 pub fn summarize(hop: &Hop) -> HopSummary {
@@ -156,6 +250,12 @@ pub fn deadline_summary(records: &[PlantRecord], late: &[Option<ForceMsg>], dead
         summary.misses += 1;
         if summary.first_missed_seqs.len() < 10 {
             summary.first_missed_seqs.push(r.seq);
+        }
+        // A drive applies a late torque when it comes (CAN loop): its lateness is known exactly.
+        if r.applied_ns != 0 {
+            let lateness_ns = r.applied_ns.saturating_sub(r.scheduled_ns + deadline_ns);
+            summary.worst_lateness_us = summary.worst_lateness_us.max(lateness_ns as f64 / 1e3);
+            continue;
         }
         match late.get(r.seq as usize).copied().flatten() {
             Some(f) => {
@@ -197,6 +297,29 @@ pub fn render(report: &RunReport) -> String {
     );
     let [fast, clarabel, failed] = report.mpc_paths;
     let _ = writeln!(s, "  MPC steps: fast {fast}, clarabel {clarabel}, failed {failed}");
+    if let Some(c) = &report.can {
+        let _ = writeln!(
+            s,
+            "  CAN {}: {} states published, {} torque frames ({} clamped); frames used {}, refused: unknown id {}, wrong length {}, non-finite {}, wrong format {}, error frames {} (bus off {})",
+            c.interface,
+            c.states_published,
+            c.torque_frames,
+            c.forces_clamped,
+            c.frames_used,
+            c.frames_unknown_id,
+            c.frames_wrong_length,
+            c.frames_non_finite,
+            c.frames_wrong_format,
+            c.error_frames,
+            c.bus_off
+        );
+        for (t, what) in &c.events {
+            let _ = writeln!(s, "  can-bridge at {t:.3} s: {what}");
+        }
+        if let Some(t) = c.drive_watchdog_at_s {
+            let _ = writeln!(s, "  drive watchdog expired by {t:.3} s: zero torque, axis idle");
+        }
+    }
     for p in &report.processes {
         let when = p.ended_at_s.map(|t| format!(" at {t:.3} s")).unwrap_or_default();
         let died = if p.died { " (died during the run)" } else { "" };

@@ -1,12 +1,13 @@
-//! `hil-bench run`: the plant and the controller as separate processes over iceoryx2. Creates
-//! the run's services, spawns and supervises the processes, taps the channels, and reports.
+//! `hil-bench run`: the plant and the controller as separate processes over iceoryx2 (and, in
+//! the CAN loop, can-bridge between the controller and the plant's drive emulator on a CAN bus).
+//! Creates the run's services, spawns and supervises the processes, taps the channels, reports.
 
 use crate::csv::Row;
 use crate::report::{self, ProcessSummary, RunReport};
 use anyhow::{Context, Result, bail};
 use hil_core::Config;
 use hil_core::ipc::{self, Access, RunServices};
-use hil_core::messages::{Command, ForceMsg, PlantRecord};
+use hil_core::messages::{BridgeRecord, Command, ForceMsg, PlantRecord};
 use hil_core::rt::now_ns;
 use iceoryx2::prelude::Node;
 use iceoryx2::service::ipc::Service as Ipc;
@@ -20,6 +21,15 @@ use std::time::{Duration, Instant};
 pub enum Mode {
     RealTime,
     Lockstep,
+}
+
+/// Which loop runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LoopKind {
+    /// plant-proc <-> controller-proc over shared memory.
+    Sil,
+    /// plant-proc's drive emulator <-> CAN bus (`[can]`) <-> can-bridge <-> controller-proc.
+    Can,
 }
 
 /// Everything a finished (or failed) run produced.
@@ -47,10 +57,17 @@ struct Proc {
 }
 
 impl Proc {
-    fn spawn(name: &'static str, bin_dir: &Path, run_id: &str, config_path: &Path, lockstep: bool) -> Result<Proc> {
+    fn spawn(
+        name: &'static str,
+        bin_dir: &Path,
+        run_id: &str,
+        config_path: &Path,
+        lockstep: bool,
+        extra_args: &[&str],
+    ) -> Result<Proc> {
         let exe = bin_dir.join(name);
         let mut command = std::process::Command::new(&exe);
-        command.arg("--run-id").arg(run_id).arg("--config").arg(config_path);
+        command.arg("--run-id").arg(run_id).arg("--config").arg(config_path).args(extra_args);
         if lockstep {
             command.arg("--lockstep");
         }
@@ -126,7 +143,7 @@ fn bin_dir() -> Result<PathBuf> {
 }
 
 /// Runs the loop for `config.run.duration_s` (in lockstep: for that many samples).
-pub fn run(config: &Config, mode: Mode) -> Result<RunOutcome> {
+pub fn run(config: &Config, mode: Mode, kind: LoopKind) -> Result<RunOutcome> {
     // Set-up.
     let run_id = format!("{}-{}", std::process::id(), now_ns() % 1_000_000_000_000);
     let node = ipc::node(&format!("bench-{run_id}"))?;
@@ -151,6 +168,12 @@ pub fn run(config: &Config, mode: Mode) -> Result<RunOutcome> {
         .buffer_size(ipc::TAP_BUFFER)
         .create()
         .map_err(|e| anyhow::anyhow!("creating the force tap: {e:?}"))?;
+    let bridge_records = services
+        .bridge_record
+        .subscriber_builder()
+        .buffer_size(ipc::TAP_BUFFER)
+        .create()
+        .map_err(|e| anyhow::anyhow!("creating the bridge record tap: {e:?}"))?;
     let commands = services.command.publisher_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
 
     let run_dir = std::env::temp_dir().join(format!("hil-bench-{run_id}"));
@@ -160,9 +183,13 @@ pub fn run(config: &Config, mode: Mode) -> Result<RunOutcome> {
 
     let bins = bin_dir()?;
     let lockstep = mode == Mode::Lockstep;
-    let mut procs = Vec::with_capacity(2);
-    for name in ["plant-proc", "controller-proc"] {
-        match Proc::spawn(name, &bins, &run_id, &config_path, lockstep) {
+    let processes: &[(&'static str, &[&str])] = match kind {
+        LoopKind::Sil => &[("plant-proc", &[]), ("controller-proc", &[])],
+        LoopKind::Can => &[("plant-proc", &["--io", "can"]), ("can-bridge", &[]), ("controller-proc", &[])],
+    };
+    let mut procs = Vec::with_capacity(processes.len());
+    for (name, extra_args) in processes {
+        match Proc::spawn(name, &bins, &run_id, &config_path, lockstep, extra_args) {
             Ok(p) => procs.push(p),
             Err(e) => {
                 procs.iter_mut().for_each(Proc::kill);
@@ -171,7 +198,8 @@ pub fn run(config: &Config, mode: Mode) -> Result<RunOutcome> {
             }
         }
     }
-    let outcome = supervise(config, mode, &node, &services, &records, &forces, &commands, &mut procs);
+    let taps = Taps { records: &records, forces: &forces, bridge: &bridge_records };
+    let outcome = supervise(config, mode, kind, &node, &services, &taps, &commands, &mut procs);
     // Whatever happened: stop everyone, reap, remove the run folder.
     let _ = commands.send_copy(Command { kind: Command::STOP, start_ns: 0 });
     let deadline = Instant::now() + EXIT_TIMEOUT;
@@ -209,19 +237,27 @@ struct Collected {
     interrupted: bool,
 }
 
+/// hil-bench's subscribers on the run's channels.
+struct Taps<'a> {
+    records: &'a iceoryx2::port::subscriber::Subscriber<Ipc, PlantRecord, ()>,
+    forces: &'a iceoryx2::port::subscriber::Subscriber<Ipc, ForceMsg, ()>,
+    bridge: &'a iceoryx2::port::subscriber::Subscriber<Ipc, BridgeRecord, ()>,
+}
+
 #[allow(clippy::too_many_arguments)]
 fn supervise(
     config: &Config,
     mode: Mode,
+    kind: LoopKind,
     node: &Node<Ipc>,
     services: &RunServices,
-    records: &iceoryx2::port::subscriber::Subscriber<Ipc, PlantRecord, ()>,
-    forces: &iceoryx2::port::subscriber::Subscriber<Ipc, ForceMsg, ()>,
+    taps: &Taps,
     commands: &iceoryx2::port::publisher::Publisher<Ipc, Command, ()>,
     procs: &mut [Proc],
 ) -> Result<Collected> {
+    let (records, forces) = (taps.records, taps.forces);
     // Wait until every subscriber is connected: iceoryx2 drops what is sent before.
-    let connected = || services.loop_connected(1);
+    let connected = || services.loop_connected(procs_len(kind), 1);
     let waiting_since = Instant::now();
     while !connected() {
         for p in procs.iter_mut() {
@@ -230,7 +266,8 @@ fn supervise(
             }
         }
         if waiting_since.elapsed() > CONNECT_TIMEOUT {
-            bail!("plant-proc and controller-proc did not connect within {CONNECT_TIMEOUT:?}");
+            let names: Vec<&str> = procs.iter().map(|p| p.name).collect();
+            bail!("{} did not connect within {CONNECT_TIMEOUT:?}", names.join(", "));
         }
         std::thread::sleep(Duration::from_millis(1));
     }
@@ -238,16 +275,23 @@ fn supervise(
     let samples = config.samples();
     let period_ns = (config.mpc.dt_s * 1e9).round() as u64;
     let start_ns = now_ns() + 100_000_000;
+    let names: Vec<&str> = procs.iter().map(|p| p.name).collect();
+    eprintln!("hil-bench: {} connected; sample 0 in 100 ms", names.join(", "));
     commands
         .send_copy(Command { kind: Command::START, start_ns })
         .map_err(|e| anyhow::anyhow!("sending START: {e:?}"))?;
 
     // Per cycle of the supervisor: drain the taps, watch the processes.
     let mut got: Vec<PlantRecord> = Vec::with_capacity(samples);
+    let mut bridge: Vec<BridgeRecord> = Vec::with_capacity(if kind == LoopKind::Can { 2 * samples + 16 } else { 0 });
     let mut answers: Vec<Option<ForceMsg>> = vec![None; samples];
     let mut died = None;
     let mut interrupted = false;
     let mut safe_since: Option<Instant> = None;
+    let after_death = match kind {
+        LoopKind::Sil => Duration::ZERO,
+        LoopKind::Can => Duration::from_secs_f64(config.can.watchdog_timeout_s.max(config.can.force_timeout_s)),
+    };
     let poll = Duration::from_micros(((period_ns / 4) / 1000).clamp(100, 1000));
     loop {
         while let Some(r) = records.receive().map_err(|e| anyhow::anyhow!("{e:?}"))? {
@@ -257,6 +301,9 @@ fn supervise(
             if let Some(slot) = answers.get_mut(f.seq as usize) {
                 *slot = Some(*f);
             }
+        }
+        while let Some(b) = taps.bridge.receive().map_err(|e| anyhow::anyhow!("{e:?}"))? {
+            bridge.push(*b);
         }
         if got.len() >= samples {
             break;
@@ -272,9 +319,10 @@ fn supervise(
                 }
             }
         }
-        // After a death, keep recording a few periods of the safe state, then end.
+        // After a death, keep recording a few periods of the safe state, then end. On CAN the
+        // drive's own watchdog may be what makes it safe (a dead bridge): record past it.
         if let Some(since) = safe_since
-            && since.elapsed() > Duration::from_nanos(3 * period_ns).max(Duration::from_millis(20))
+            && since.elapsed() > Duration::from_nanos(3 * period_ns).max(Duration::from_millis(20)) + after_death
         {
             break;
         }
@@ -290,11 +338,26 @@ fn supervise(
     }
     let end_ns = now_ns();
     got.sort_by_key(|r| r.seq);
+    if kind == LoopKind::Can {
+        // The bridge's final counters come as it exits (after STOP); wait briefly for them.
+        let _ = commands.send_copy(Command { kind: Command::STOP, start_ns: 0 });
+        let until = Instant::now() + Duration::from_millis(500);
+        while !bridge.iter().any(|b| b.kind == BridgeRecord::EVENT_EXIT) && Instant::now() < until {
+            while let Some(b) = taps.bridge.receive().map_err(|e| anyhow::anyhow!("{e:?}"))? {
+                bridge.push(*b);
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        attach_forces(&mut got, &bridge, &answers);
+    }
     let rows = got
         .iter()
         .map(|r| Row { t_s: r.seq as f64 * config.mpc.dt_s, state: r.state, force_n: r.force_n })
         .collect();
-    let hops = report::hops_from_records(&got);
+    let mut hops = report::hops_from_records(&got, kind == LoopKind::Can);
+    if kind == LoopKind::Can {
+        hops.extend(report::can_hops(&got, &bridge));
+    }
     let mut mpc_paths = [0u64; 3];
     for r in got.iter().filter(|r| r.missed == 0) {
         mpc_paths[(r.force.path as usize).min(2)] += 1;
@@ -306,9 +369,11 @@ fn supervise(
         _ => "incomplete".into(),
     };
     let report = RunReport {
-        mode: match mode {
-            Mode::RealTime => "real-time".into(),
-            Mode::Lockstep => "lockstep".into(),
+        mode: match (mode, kind) {
+            (Mode::RealTime, LoopKind::Sil) => "real-time".into(),
+            (Mode::Lockstep, LoopKind::Sil) => "lockstep".into(),
+            (Mode::RealTime, LoopKind::Can) => format!("real-time, CAN on {}", config.can.interface),
+            (Mode::Lockstep, LoopKind::Can) => format!("lockstep, CAN on {}", config.can.interface),
         },
         samples_planned: samples as u64,
         samples_recorded: got.len() as u64,
@@ -317,6 +382,7 @@ fn supervise(
         deadline: report::deadline_summary(&got, &answers, config.run.deadline_us),
         processes: Vec::new(),
         mpc_paths,
+        can: (kind == LoopKind::Can).then(|| report::CanSummary::new(&config.can.interface, &bridge, &got, start_ns)),
         config: config.clone(),
     };
     Ok(Collected {
@@ -328,4 +394,30 @@ fn supervise(
         died,
         interrupted: interrupted || (died.is_none() && got.len() < samples),
     })
+}
+
+fn procs_len(kind: LoopKind) -> usize {
+    match kind {
+        LoopKind::Sil => 2,
+        LoopKind::Can => 3,
+    }
+}
+
+/// CAN loop: the drive knows only the torque frame it applied; the bridge's records say which
+/// force that frame carried, and the force tap holds the controller's message for it.
+fn attach_forces(records: &mut [PlantRecord], bridge: &[BridgeRecord], answers: &[Option<ForceMsg>]) {
+    let mut seq_of_frame: Vec<u64> = Vec::new();
+    for b in bridge.iter().filter(|b| b.kind == BridgeRecord::TORQUE) {
+        let index = b.torque_frame_index as usize;
+        if seq_of_frame.len() <= index {
+            seq_of_frame.resize(index + 1, u64::MAX);
+        }
+        seq_of_frame[index] = b.seq;
+    }
+    for r in records.iter_mut().filter(|r| r.torque_frame_index > 0) {
+        let seq = seq_of_frame.get(r.torque_frame_index as usize).copied().unwrap_or(u64::MAX);
+        if let Some(Some(f)) = answers.get(seq as usize) {
+            r.force = *f;
+        }
+    }
 }

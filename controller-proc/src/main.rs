@@ -19,7 +19,7 @@ struct Args {
 
 fn main() -> ExitCode {
     let args = Args::parse();
-    let result = hil_core::rt::start_process("controller-proc", &args.config, |run| run.controller_cpu)
+    let result = hil_core::rt::start_process("controller-proc", &args.config, |c| c.run.controller_cpu)
         .map_err(anyhow::Error::from)
         .and_then(|config| controller_proc::process::run(&config, &args.run_id, args.lockstep));
     match result {

@@ -135,6 +135,47 @@ pub struct RunConfig {
     pub timer_slack_ns: usize,
 }
 
+/// `[can]`: the CAN loop (ODrive CAN Simple): the bus, the nodes, the mechanical mapping between
+/// the cart-pole and the drive's revolutions and torque, and the timeouts.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CanConfig {
+    /// SocketCAN interface, e.g. "vcan0" or "can0".
+    pub interface: String,
+    /// CAN Simple node id of the cart's motor drive, 0..=63.
+    pub cart_node_id: usize,
+    /// CAN Simple node id of the pendulum's encoder, 0..=63.
+    pub pendulum_node_id: usize,
+    /// Rate at which both nodes send Get_Encoder_Estimates, Hz; a whole multiple of the control
+    /// rate 1/mpc.dt_s (the bridge publishes every n-th pair); 0 means the control rate.
+    pub encoder_rate_hz: f64,
+    /// Radius of the pulley that turns motor torque into cart force, m (F = τ / r; y = 2π r rev).
+    pub pulley_radius_m: f64,
+    /// The cart drive's position at y = 0, rev.
+    pub cart_zero_rev: f64,
+    /// The pendulum encoder's position with the pendulum upright (θ = 0), rev.
+    pub pendulum_zero_rev: f64,
+    /// Counts per revolution of the pendulum encoder: the emulator reports positions in steps of
+    /// 1/cpr rev, as a real encoder does; 0 reports them unquantized.
+    pub pendulum_cpr: usize,
+    /// The bridge zeroes the torque and idles the drive when no force answers a state this long, s.
+    pub force_timeout_s: f64,
+    /// The drive (and the emulator) zero the torque and go idle when no torque command came this
+    /// long, s (ODrive's axis watchdog).
+    pub watchdog_timeout_s: f64,
+    /// The emulator's Heartbeat period, s.
+    pub heartbeat_period_s: f64,
+    /// CPU for can-bridge (with `run.pin_cpus`).
+    pub bridge_cpu: usize,
+}
+
+impl CanConfig {
+    /// Encoder pairs per control period (>= 1).
+    pub fn pairs_per_sample(&self, dt_s: f64) -> u64 {
+        if self.encoder_rate_hz == 0.0 { 1 } else { (self.encoder_rate_hz * dt_s).round().max(1.0) as u64 }
+    }
+}
+
 /// The whole configuration.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -142,6 +183,7 @@ pub struct Config {
     pub plant: PlantConfig,
     pub mpc: MpcConfig,
     pub run: RunConfig,
+    pub can: CanConfig,
 }
 
 /// A configuration that cannot be used; every variant names where the problem is.
@@ -299,6 +341,44 @@ impl Config {
         }
         check_count("run.fifo_priority", r.fifo_priority, r.fifo_priority <= 99, "0 (off) or 1..=99")?;
         check_count("run.timer_slack_ns", r.timer_slack_ns, r.timer_slack_ns <= 1_000_000_000, "0..=1e9")?;
+
+        let c = &self.can;
+        if c.interface.is_empty() || c.interface.len() >= 16 || c.interface.contains(['/', ' ', '\0']) {
+            return Err(ConfigError::OutOfRange {
+                key: "can.interface".into(),
+                value: format!("{:?}", c.interface),
+                allowed: "a network interface name of 1 to 15 characters, e.g. \"vcan0\"".into(),
+            });
+        }
+        check_count("can.cart_node_id", c.cart_node_id, c.cart_node_id <= 63, "0..=63 (6-bit CAN Simple node id)")?;
+        check_count(
+            "can.pendulum_node_id",
+            c.pendulum_node_id,
+            c.pendulum_node_id <= 63 && c.pendulum_node_id != c.cart_node_id,
+            &format!("0..=63, not can.cart_node_id = {}", c.cart_node_id),
+        )?;
+        let per_sample = c.encoder_rate_hz * m.dt_s;
+        check(
+            "can.encoder_rate_hz",
+            c.encoder_rate_hz,
+            c.encoder_rate_hz == 0.0
+                || (per_sample >= 1.0 - 1e-9 && (per_sample - per_sample.round()).abs() < 1e-6 && c.encoder_rate_hz <= 10_000.0),
+            &format!("0 (the control rate) or a whole multiple of 1/mpc.dt_s = {} Hz, at most 10000 Hz", 1.0 / m.dt_s),
+        )?;
+        positive("can.pulley_radius_m", c.pulley_radius_m)?;
+        check("can.cart_zero_rev", c.cart_zero_rev, c.cart_zero_rev.abs() <= 1e6, "|cart_zero_rev| <= 1e6")?;
+        check("can.pendulum_zero_rev", c.pendulum_zero_rev, c.pendulum_zero_rev.abs() <= 1e6, "|pendulum_zero_rev| <= 1e6")?;
+        check_count("can.pendulum_cpr", c.pendulum_cpr, c.pendulum_cpr <= 1 << 24, "0 (unquantized) or 1..=16777216")?;
+        for (key, value) in [
+            ("can.force_timeout_s", c.force_timeout_s),
+            ("can.watchdog_timeout_s", c.watchdog_timeout_s),
+        ] {
+            // A timeout shorter than a period would fire between every two answers.
+            check(key, value, value > m.dt_s && value <= 60.0, &format!("mpc.dt_s = {} s < value <= 60 s", m.dt_s))?;
+        }
+        within("can.heartbeat_period_s", c.heartbeat_period_s, 1e-3, 10.0)?;
+        let cpus = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+        check_count("can.bridge_cpu", c.bridge_cpu, c.bridge_cpu < cpus || !r.pin_cpus, &format!("0 <= cpu < {cpus} (this host's CPUs)"))?;
         Ok(())
     }
 

@@ -1,7 +1,7 @@
 //! The iceoryx2 services of one run, under `hil/<run-id>/...`, each created by hil-bench and
 //! opened by the processes with the same fixed limits: no history, newest sample wins.
 
-use crate::messages::{Command, ForceMsg, PlantRecord, StateMsg};
+use crate::messages::{BridgeRecord, Command, ForceMsg, PlantRecord, StateMsg};
 use anyhow::{Context, Result};
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::{event, publish_subscribe};
@@ -20,17 +20,21 @@ pub struct RunServices {
     pub state: Channel<StateMsg>,
     pub force: Channel<ForceMsg>,
     pub record: Channel<PlantRecord>,
+    /// can-bridge's records (CAN loop only).
+    pub bridge_record: Channel<BridgeRecord>,
     pub command: Channel<Command>,
     pub state_wakeup: Wakeup,
     pub force_wakeup: Wakeup,
 }
 
 impl RunServices {
-    /// True when plant and controller are both connected: each subscribes to the commands, the
-    /// controller to the state, the plant to the force (beside `force_taps` other subscribers),
-    /// and each publishes its channel. iceoryx2 drops what is sent before a subscriber exists.
-    pub fn loop_connected(&self, force_taps: usize) -> bool {
-        self.command.dynamic_config().number_of_subscribers() >= 2
+    /// True when the loop's `processes` are all connected: each subscribes to the commands, the
+    /// controller to the state, the plant (or can-bridge) to the force (beside `force_taps` other
+    /// subscribers), and each publishes its channel. iceoryx2 drops what is sent before a
+    /// subscriber exists. With can-bridge (three processes) its records must be published too.
+    pub fn loop_connected(&self, processes: usize, force_taps: usize) -> bool {
+        self.command.dynamic_config().number_of_subscribers() >= processes
+            && (processes < 3 || self.bridge_record.dynamic_config().number_of_publishers() >= 1)
             && self.state.dynamic_config().number_of_subscribers() >= 1
             && self.force.dynamic_config().number_of_subscribers() > force_taps
             && self.state.dynamic_config().number_of_publishers() >= 1
@@ -58,6 +62,7 @@ impl RunServices {
             state: channel(node, &service_name(run_id, "plant", "state"), access, 1)?,
             force: channel(node, &service_name(run_id, "controller", "force"), access, TAP_BUFFER)?,
             record: channel(node, &service_name(run_id, "plant", "record"), access, TAP_BUFFER)?,
+            bridge_record: channel(node, &service_name(run_id, "bridge", "record"), access, TAP_BUFFER)?,
             command: channel(node, &service_name(run_id, "bench", "command"), access, 8)?,
             state_wakeup: wakeup(node, &service_name(run_id, "plant", "state-wakeup"), access)?,
             force_wakeup: wakeup(node, &service_name(run_id, "controller", "force-wakeup"), access)?,
@@ -80,7 +85,7 @@ fn channel<T: std::fmt::Debug + ZeroCopySend + Copy + 'static>(
         .enable_safe_overflow(true)
         .max_publishers(2)
         .max_subscribers(4)
-        .max_nodes(4);
+        .max_nodes(8);
     match access {
         Access::Create => builder.create().map_err(|e| anyhow::anyhow!("creating service {name}: {e:?}")),
         Access::Open => builder.open().map_err(|e| anyhow::anyhow!("opening service {name}: {e:?}")),
@@ -89,7 +94,7 @@ fn channel<T: std::fmt::Debug + ZeroCopySend + Copy + 'static>(
 
 fn wakeup(node: &Node<ipc::Service>, name: &str, access: Access) -> Result<Wakeup> {
     let service_name: ServiceName = name.try_into().with_context(|| format!("service name {name:?}"))?;
-    let builder = node.service_builder(&service_name).event().max_notifiers(2).max_listeners(4).max_nodes(4);
+    let builder = node.service_builder(&service_name).event().max_notifiers(2).max_listeners(4).max_nodes(8);
     match access {
         Access::Create => builder.create().map_err(|e| anyhow::anyhow!("creating event {name}: {e:?}")),
         Access::Open => builder.open().map_err(|e| anyhow::anyhow!("opening event {name}: {e:?}")),

@@ -49,7 +49,7 @@ pub struct ForceMsg {
 /// What the plant did in one control period (plant-proc -> hil-bench).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
-#[type_name("pendulum_hil::PlantRecord/v2")]
+#[type_name("pendulum_hil::PlantRecord/v3")]
 pub struct PlantRecord {
     /// Control sample k.
     pub seq: u64,
@@ -71,6 +71,78 @@ pub struct PlantRecord {
     pub safe: u32,
     /// Friction at the sample: Coulomb, viscous, normal, N.
     pub friction_n: [f64; 3],
+    /// CAN loop: the number of the torque frame that answered (counting from 1 every
+    /// Set_Input_Torque the drive received); 0 in the shared-memory loop or after a miss.
+    pub torque_frame_index: u64,
+    /// CAN loop: the kernel's receive timestamp of that frame, ns (0 otherwise).
+    pub torque_frame_rx_ns: u64,
+    /// CAN loop: the emulated drive's axis state and axis error at the end of the period.
+    pub axis_state: u32,
+    pub axis_error: u32,
+}
+
+/// Frames can-bridge took off the bus, used and refused by reason (counts since its start).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ZeroCopySend)]
+#[type_name("pendulum_hil::BusCounters/v1")]
+pub struct BusCounters {
+    /// Encoder estimates and heartbeats of our nodes, used.
+    pub used: u64,
+    /// Frames of other nodes or of commands the bridge does not read (including its own kind
+    /// sent by someone else).
+    pub unknown_id: u64,
+    /// Frames of ours with the wrong payload length.
+    pub wrong_length: u64,
+    /// Frames of ours carrying NaN or infinite values.
+    pub non_finite: u64,
+    /// Extended-id and remote-request frames.
+    pub wrong_format: u64,
+    /// Error frames from the CAN controller.
+    pub error_frames: u64,
+    /// Bus-off error frames among them.
+    pub bus_off: u64,
+}
+
+/// What can-bridge did: one record per state published, per torque frame sent, and per event
+/// (can-bridge -> hil-bench).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("pendulum_hil::BridgeRecord/v1")]
+pub struct BridgeRecord {
+    /// [`BridgeRecord::STATE`], [`BridgeRecord::TORQUE`] or one of the events.
+    pub kind: u32,
+    /// State: its sample number. Torque: the force's sample number, or u64::MAX for a zero
+    /// torque the bridge sent on its own (start, stop, timeout, fault).
+    pub seq: u64,
+    /// Torque: torque frames sent so far, this one included.
+    pub torque_frame_index: u64,
+    /// State: the kernel receive time of the pair's first encoder frame. Torque: when the
+    /// force was received. Events: when it happened. ns.
+    pub from_ns: u64,
+    /// State: when it was published. Torque: when the frame was written. ns.
+    pub to_ns: u64,
+    /// Torque: the torque sent, N m.
+    pub torque_nm: f64,
+    /// Torque: 1 when the controller's force was beyond u_max_n and was clamped.
+    pub clamped: u32,
+    /// The cart drive's last heartbeat: axis state and axis error.
+    pub axis_state: u32,
+    pub axis_error: u32,
+    /// The bus so far.
+    pub counters: BusCounters,
+}
+
+impl BridgeRecord {
+    pub const STATE: u32 = 1;
+    pub const TORQUE: u32 = 2;
+    /// No force answered a state within `can.force_timeout_s`: zero torque, drive idle.
+    pub const EVENT_FORCE_TIMEOUT: u32 = 10;
+    /// The drive reported an axis error, or the bus went off: zero torque, drive idle.
+    pub const EVENT_DRIVE_FAULT: u32 = 11;
+    /// The bridge stopped (STOP or SAFE): zero torque, drive idle.
+    pub const EVENT_STOPPED: u32 = 12;
+    /// Sent at exit with the final counters.
+    pub const EVENT_EXIT: u32 = 13;
 }
 
 /// Commands from hil-bench to the processes.

@@ -83,10 +83,10 @@ pub fn apply(request: &RtRequest) -> Vec<String> {
 pub fn start_process(
     process: &str,
     config_path: &std::path::Path,
-    cpu_of: fn(&crate::RunConfig) -> usize,
+    cpu_of: fn(&crate::Config) -> usize,
 ) -> Result<crate::Config, crate::ConfigError> {
     let config = crate::Config::load(Some(config_path), &[])?;
-    for refused in apply(&RtRequest::from_run(&config.run, cpu_of(&config.run))) {
+    for refused in apply(&RtRequest::from_run(&config.run, cpu_of(&config))) {
         eprintln!("{process}: the system refused {refused}; going on without it");
     }
     Ok(config)

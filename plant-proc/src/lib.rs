@@ -1,7 +1,10 @@
 //! The nonlinear cart-pole of the paper's Section 2 (Coulomb friction through the normal force,
 //! viscous cart friction, hinge damping), integrated over one control interval with the force held,
-//! and the process that runs it in real time.
+//! the process that runs it in real time, and the ODrive drive emulator that attaches it to a
+//! CAN bus.
 
+pub mod drive;
+pub mod emulator;
 mod integrator;
 pub mod process;
 mod model;

@@ -104,6 +104,7 @@ pub fn run(config: &Config, run_id: &str, pacing: Pacing) -> Result<()> {
             missed: u32::from(answer.is_none()),
             safe: u32::from(safe),
             friction_n: [friction.coulomb_n, friction.viscous_n, friction.normal_n],
+            ..PlantRecord::default()
         };
         records.send_copy(record).map_err(|e| anyhow::anyhow!("sending a record: {e:?}"))?;
         if stop_requested(&commands, &mut safe)? || parent_is_gone() {

@@ -13,7 +13,7 @@ pub fn config_with(sets: &[&str]) -> Config {
     Config::load(None, &sets).unwrap_or_else(|e| panic!("{sets:?}: {e}"))
 }
 
-/// A workspace binary (hil-bench, plant-proc, controller-proc) of the profile under test:
+/// A workspace binary (hil-bench, plant-proc, controller-proc, can-bridge) of the profile under test:
 /// `target/<profile>/`, the parent of this test executable's `deps/` folder. Cargo builds other
 /// packages' binaries only for `cargo test --workspace`; a binary older than its sources is
 /// refused rather than tested.
@@ -25,7 +25,7 @@ pub fn bin(name: &str) -> PathBuf {
         .and_then(|m| m.modified())
         .unwrap_or_else(|_| panic!("{} is not built; run `cargo test --workspace`", path.display()));
     let workspace = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
-    for src in ["hil-core/src", "plant-proc/src", "controller-proc/src", "bench/src"] {
+    for src in ["hil-core/src", "plant-proc/src", "controller-proc/src", "can-bridge/src", "bench/src"] {
         if let Some(newer) = newest_file(&workspace.join(src)).filter(|(t, _)| *t > built) {
             panic!("{} is older than {}; run `cargo test --workspace`", path.display(), newer.1.display());
         }
@@ -62,6 +62,30 @@ pub fn hil_bench(args: &[&str]) -> Output {
         String::from_utf8_lossy(&out.stderr)
     );
     out
+}
+
+/// A JSON file, parsed.
+pub fn json(path: &std::path::Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+/// The pid of `name` whose parent is `parent`, once it exists.
+pub fn child_pid(parent: u32, name: &str) -> u32 {
+    let until = std::time::Instant::now() + std::time::Duration::from_secs(10);
+    while std::time::Instant::now() < until {
+        for entry in std::fs::read_dir("/proc").unwrap().flatten() {
+            let Ok(pid) = entry.file_name().to_string_lossy().parse::<u32>() else { continue };
+            let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else { continue };
+            // pid (comm) state ppid ...
+            let Some((comm, rest)) = stat.split_once(") ") else { continue };
+            let ppid: u32 = rest.split_whitespace().nth(1).and_then(|p| p.parse().ok()).unwrap_or(0);
+            if ppid == parent && comm.ends_with(&format!("({name}")) {
+                return pid;
+            }
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    panic!("no {name} under pid {parent}");
 }
 
 /// A fresh folder for one test's files.

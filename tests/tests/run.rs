@@ -2,13 +2,9 @@
 //! asserted: only counts, equalities and what the safety logic did.
 
 use bench::csv::read_rows;
-use hil_tests::{bin, hil_bench, scratch};
+use hil_tests::{bin, child_pid, hil_bench, json, scratch};
 use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
-
-fn json(path: &std::path::Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
-}
+use std::time::Duration;
 
 #[test]
 fn lockstep_equals_sim_byte_for_byte() {
@@ -53,25 +49,6 @@ fn a_real_time_run_fills_every_histogram() {
     assert_eq!(r["config"]["mpc"]["np"], 15);
     let procs = r["processes"].as_array().unwrap();
     assert!(procs.iter().all(|p| p["ended"] == "exited 0" && p["died"] == false), "{procs:?}");
-}
-
-/// The pid of `name` whose parent is `parent`, once it exists.
-fn child_pid(parent: u32, name: &str) -> u32 {
-    let until = Instant::now() + Duration::from_secs(10);
-    while Instant::now() < until {
-        for entry in std::fs::read_dir("/proc").unwrap().flatten() {
-            let Ok(pid) = entry.file_name().to_string_lossy().parse::<u32>() else { continue };
-            let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else { continue };
-            // pid (comm) state ppid ...
-            let Some((comm, rest)) = stat.split_once(") ") else { continue };
-            let ppid: u32 = rest.split_whitespace().nth(1).and_then(|p| p.parse().ok()).unwrap_or(0);
-            if ppid == parent && comm.ends_with(&format!("({name}")) {
-                return pid;
-            }
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    panic!("no {name} under pid {parent}");
 }
 
 #[test]

@@ -1,0 +1,117 @@
+//! A SocketCAN raw socket with receive timeouts and kernel receive timestamps, converted to
+//! this host's CLOCK_MONOTONIC so that they compare with every other stamp of a run.
+
+use crate::codec::Frame;
+use anyhow::{Context, Result};
+use hil_core::rt::now_ns;
+use socketcan::{CanFrame, CanSocket, EmbeddedFrame, Frame as _, Socket, SocketOptions};
+use std::os::fd::AsRawFd;
+use std::time::UNIX_EPOCH;
+
+/// What came off the bus.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Received {
+    /// A data frame: raw id (without flags), 29-bit?, payload.
+    Data { id: u32, extended: bool, len: u8, data: [u8; 8] },
+    /// A remote-request frame.
+    Remote { id: u32 },
+    /// An error frame; `bus_off` when the controller went bus-off.
+    Error { bus_off: bool },
+}
+
+/// One received frame and when it arrived.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Arrival {
+    pub frame: Received,
+    /// The kernel's receive timestamp (SO_TIMESTAMPNS) on CLOCK_MONOTONIC, ns; the read time when
+    /// the socket gave none.
+    pub rx_ns: u64,
+    /// When the read returned, ns.
+    pub read_ns: u64,
+}
+
+/// A raw CAN socket bound to one interface.
+pub struct Bus {
+    socket: CanSocket,
+    /// CLOCK_REALTIME - CLOCK_MONOTONIC at open, ns (the kernel stamps frames on the former).
+    realtime_offset_ns: i128,
+}
+
+impl Bus {
+    /// Opens `interface`, asking for receive timestamps and error frames.
+    pub fn open(interface: &str) -> Result<Bus> {
+        let socket = CanSocket::open(interface).with_context(|| {
+            format!(
+                "opening CAN interface {interface:?} (does it exist and is it up? `ip link show {interface}`; \
+                 a kernel without CAN support says 'Address family not supported')"
+            )
+        })?;
+        socket.set_recv_timestamp(true).context("asking for CAN receive timestamps")?;
+        socket.set_error_filter_accept_all().context("asking for CAN error frames")?;
+        let realtime_ns = std::time::SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_nanos() as i128);
+        Ok(Bus { socket, realtime_offset_ns: realtime_ns - now_ns() as i128 })
+    }
+
+    /// Sends a frame; returns when the write was issued, ns (a local receiver's kernel stamp
+    /// can precede the write's return: vcan delivers inside the call).
+    pub fn send(&self, frame: &Frame) -> Result<u64> {
+        let id = socketcan::StandardId::new(frame.id).context("identifier beyond 11 bits")?;
+        let can_frame = CanFrame::new(id, frame.payload()).context("payload longer than 8 bytes")?;
+        let sent_ns = now_ns();
+        self.socket.write_frame(&can_frame).context("writing a CAN frame")?;
+        Ok(sent_ns)
+    }
+
+    /// The next frame, waiting until CLOCK_MONOTONIC reaches `deadline_ns`; None then.
+    pub fn receive_until(&self, deadline_ns: u64) -> Result<Option<Arrival>> {
+        loop {
+            let now = now_ns();
+            if !self.readable_within(deadline_ns.saturating_sub(now))? {
+                if now_ns() >= deadline_ns {
+                    return Ok(None);
+                }
+                continue;
+            }
+            let (frame, stamps) = match self.socket.read_frame_with_timestamps() {
+                Ok(read) => read,
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+                Err(e) => return Err(e).context("reading a CAN frame"),
+            };
+            let read_ns = now_ns();
+            let rx_ns = stamps
+                .socket
+                .and_then(|t| t.duration_since(UNIX_EPOCH).ok())
+                .map(|d| (d.as_nanos() as i128 - self.realtime_offset_ns).clamp(0, read_ns as i128) as u64)
+                .unwrap_or(read_ns);
+            let frame = match frame {
+                CanFrame::Data(f) => {
+                    let mut data = [0u8; 8];
+                    data[..f.data().len()].copy_from_slice(f.data());
+                    Received::Data { id: f.raw_id(), extended: f.is_extended(), len: f.data().len() as u8, data }
+                }
+                CanFrame::Remote(f) => Received::Remote { id: f.raw_id() },
+                CanFrame::Error(f) => Received::Error { bus_off: matches!(f.into_error(), socketcan::CanError::BusOff) },
+            };
+            return Ok(Some(Arrival { frame, rx_ns, read_ns }));
+        }
+    }
+
+    /// poll(2) for input for at most `timeout_ns`.
+    fn readable_within(&self, timeout_ns: u64) -> Result<bool> {
+        let mut fd = libc::pollfd { fd: self.socket.as_raw_fd(), events: libc::POLLIN, revents: 0 };
+        let timeout = libc::timespec {
+            tv_sec: (timeout_ns / 1_000_000_000) as libc::time_t,
+            tv_nsec: (timeout_ns % 1_000_000_000) as libc::c_long,
+        };
+        // SAFETY: one valid pollfd, a valid timespec, no signal mask.
+        let r = unsafe { libc::ppoll(&mut fd, 1, &timeout, std::ptr::null()) };
+        if r < 0 {
+            let e = std::io::Error::last_os_error();
+            if e.kind() == std::io::ErrorKind::Interrupted {
+                return Ok(false);
+            }
+            return Err(e).context("waiting for a CAN frame");
+        }
+        Ok(r > 0)
+    }
+}

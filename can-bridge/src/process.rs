@@ -1,0 +1,231 @@
+//! can-bridge as a process: two loops over one CAN socket. The receive loop turns encoder
+//! frames into states and publishes them; the send loop turns each force into a
+//! Set_Input_Torque frame (clamped to u_max_n) and keeps the drive safe: zero torque, then idle,
+//! on STOP, SAFE, a drive fault, or no force for `can.force_timeout_s`.
+
+use crate::assembler::Assembler;
+use crate::bus::Bus;
+use crate::codec::{self, Message};
+use crate::mapping::Mapping;
+use anyhow::{Context, Result};
+use hil_core::Config;
+use hil_core::inbox::{Inbox, Outbox};
+use hil_core::ipc::{Access, Commands, RunServices, parent_is_gone};
+use hil_core::messages::{BridgeRecord, Command, ForceMsg, StateMsg};
+use hil_core::rt::now_ns;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering};
+
+/// What the two loops share (lock-free).
+#[derive(Default)]
+struct Shared {
+    /// Sample 0's time from START, ns (0: not started yet).
+    start_ns: AtomicU64,
+    stop: AtomicBool,
+    /// When the first state was published, ns (0: none yet).
+    first_state_ns: AtomicU64,
+    /// Cart drive's last heartbeat, and 1 once it reported an error or the bus went off.
+    axis_state: AtomicU32,
+    axis_error: AtomicU32,
+    fault: AtomicBool,
+}
+
+/// Runs the bridge until STOP. `lockstep`: the force timeout is off (answers may take any time).
+pub fn run(config: &Config, run_id: &str, lockstep: bool) -> Result<()> {
+    let bus = Arc::new(Bus::open(&config.can.interface)?);
+    let shared = Arc::new(Shared::default());
+    let receiver = {
+        let (bus, shared, config, run_id) = (bus.clone(), shared.clone(), config.clone(), run_id.to_string());
+        std::thread::Builder::new()
+            .name("bus-to-state".into())
+            .spawn(move || receive_loop(&config, &run_id, &bus, &shared))
+            .context("starting the receive loop")?
+    };
+    let sent = send_loop(config, run_id, &bus, &shared, lockstep);
+    shared.stop.store(true, Ordering::Relaxed);
+    let received = receiver.join().map_err(|_| anyhow::anyhow!("the receive loop panicked"))?;
+    sent.and(received)
+}
+
+/// Bus -> state.
+fn receive_loop(config: &Config, run_id: &str, bus: &Bus, shared: &Shared) -> Result<()> {
+    // Set-up.
+    let node = hil_core::ipc::node(&format!("bridge-rx-{run_id}"))?;
+    let services = RunServices::new(&node, run_id, Access::Open)?;
+    let mut states = Outbox::<StateMsg>::new(&services.state, &services.state_wakeup)?;
+    let records = services.bridge_record.publisher_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
+    let can = &config.can;
+    let mut assembler = Assembler::new(
+        Mapping::new(can),
+        can.cart_node_id as u8,
+        can.pendulum_node_id as u8,
+        can.pairs_per_sample(config.mpc.dt_s),
+    );
+    let mut seq = 0u64;
+
+    // Frames wait in the socket until START says when sample 0 is; older ones are stale.
+    let mut start_ns = 0;
+    while start_ns == 0 && !shared.stop.load(Ordering::Relaxed) {
+        std::thread::sleep(std::time::Duration::from_micros(100));
+        start_ns = shared.start_ns.load(Ordering::Acquire);
+    }
+
+    // Per frame.
+    while !shared.stop.load(Ordering::Relaxed) {
+        states.prepare()?;
+        let Some(arrival) = bus.receive_until(now_ns() + 5_000_000)? else { continue };
+        // (1 ms of slack: the kernel stamps on CLOCK_REALTIME, converted once at open.)
+        if arrival.rx_ns + 1_000_000 < start_ns {
+            continue;
+        }
+        let assembled = assembler.on_arrival(&arrival);
+        let drive = assembler.drive;
+        shared.axis_state.store(u32::from(drive.axis_state), Ordering::Relaxed);
+        shared.axis_error.store(drive.axis_error, Ordering::Relaxed);
+        if drive.axis_error != 0 || assembler.counters.bus_off > 0 {
+            shared.fault.store(true, Ordering::Relaxed);
+        }
+        let Some(assembled) = assembled else { continue };
+        let mut sent_ns = 0;
+        states.send(|| {
+            sent_ns = now_ns();
+            StateMsg { seq, sampled_ns: assembled.first_rx_ns, sent_ns, state: assembled.state }
+        })?;
+        let _ = shared.first_state_ns.compare_exchange(0, sent_ns, Ordering::Relaxed, Ordering::Relaxed);
+        let record = BridgeRecord {
+            kind: BridgeRecord::STATE,
+            seq,
+            from_ns: assembled.first_rx_ns,
+            to_ns: sent_ns,
+            axis_state: u32::from(drive.axis_state),
+            axis_error: drive.axis_error,
+            counters: assembler.counters,
+            ..BridgeRecord::default()
+        };
+        records.send_copy(record).map_err(|e| anyhow::anyhow!("sending a bridge record: {e:?}"))?;
+        seq += 1;
+    }
+
+    // After the run: the final counters.
+    let record = BridgeRecord {
+        kind: BridgeRecord::EVENT_EXIT,
+        seq,
+        from_ns: now_ns(),
+        counters: assembler.counters,
+        axis_state: u32::from(assembler.drive.axis_state),
+        axis_error: assembler.drive.axis_error,
+        ..BridgeRecord::default()
+    };
+    records.send_copy(record).map_err(|e| anyhow::anyhow!("sending the final bridge record: {e:?}"))?;
+    Ok(())
+}
+
+/// Force -> torque frame, and the drive's safety.
+fn send_loop(config: &Config, run_id: &str, bus: &Bus, shared: &Shared, lockstep: bool) -> Result<()> {
+    // Set-up.
+    let node = hil_core::ipc::node(&format!("bridge-tx-{run_id}"))?;
+    let services = RunServices::new(&node, run_id, Access::Open)?;
+    let forces = Inbox::<ForceMsg>::new(&services.force, &services.force_wakeup, &config.run)?;
+    let records = services.bridge_record.publisher_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
+    let commands = Commands::new(&services)?;
+    let mapping = Mapping::new(&config.can);
+    let cart = config.can.cart_node_id as u8;
+    let u_max_n = config.mpc.u_max_n;
+    let timeout_ns = (config.can.force_timeout_s * 1e9) as u64;
+    let poll_ns = ((config.mpc.dt_s * 1e9) as u64 / 4).clamp(100_000, 5_000_000);
+    let Some(start_ns) = commands.wait_for_start()? else { return Ok(()) };
+    shared.start_ns.store(start_ns, Ordering::Release);
+
+    // Start the drive: clear its errors, then closed-loop control.
+    bus.send(&codec::encode(cart, &Message::ClearErrors))?;
+    bus.send(&codec::encode(cart, &Message::SetAxisState { state: codec::AXIS_STATE_CLOSED_LOOP }))?;
+
+    // Per force.
+    let mut frames_sent = 0u64;
+    let mut next_seq = 0u64;
+    let mut last_force_ns = 0u64;
+    let mut active = true;
+    let send = |torque_nm: f64, seq: u64, from_ns: u64, clamped: bool, frames_sent: &mut u64| -> Result<()> {
+        let frame = codec::encode(cart, &Message::SetInputTorque { torque_nm: torque_nm as f32 });
+        let sent_ns = bus.send(&frame)?;
+        *frames_sent += 1;
+        let record = BridgeRecord {
+            kind: BridgeRecord::TORQUE,
+            seq,
+            torque_frame_index: *frames_sent,
+            from_ns,
+            to_ns: sent_ns,
+            torque_nm,
+            clamped: u32::from(clamped),
+            axis_state: shared.axis_state.load(Ordering::Relaxed),
+            axis_error: shared.axis_error.load(Ordering::Relaxed),
+            ..BridgeRecord::default()
+        };
+        records.send_copy(record).map_err(|e| anyhow::anyhow!("sending a bridge record: {e:?}"))?;
+        Ok(())
+    };
+    // Zero torque first (the drive stops pushing at once), then idle (it stops trying).
+    let make_safe = |why: u32, next_seq: u64, frames_sent: &mut u64| -> Result<()> {
+        send(0.0, u64::MAX, now_ns(), false, frames_sent)?;
+        bus.send(&codec::encode(cart, &Message::SetAxisState { state: codec::AXIS_STATE_IDLE }))?;
+        let record = BridgeRecord {
+            kind: why,
+            seq: next_seq,
+            from_ns: now_ns(),
+            axis_state: shared.axis_state.load(Ordering::Relaxed),
+            axis_error: shared.axis_error.load(Ordering::Relaxed),
+            ..BridgeRecord::default()
+        };
+        records.send_copy(record).map_err(|e| anyhow::anyhow!("sending a bridge record: {e:?}"))?;
+        Ok(())
+    };
+    loop {
+        if let Some(force) = forces.wait(None, now_ns() + poll_ns, |f| f.seq >= next_seq)? {
+            let received_ns = now_ns();
+            next_seq = force.seq + 1;
+            last_force_ns = received_ns;
+            if active {
+                // A non-finite force is never sent: zero instead.
+                let wanted = if force.force_n.is_finite() { force.force_n } else { 0.0 };
+                let clamped_n = wanted.clamp(-u_max_n, u_max_n);
+                let clamped = clamped_n != force.force_n;
+                send(mapping.torque_nm(clamped_n), force.seq, received_ns, clamped, &mut frames_sent)?;
+            }
+        }
+        if active {
+            let first_state_ns = shared.first_state_ns.load(Ordering::Relaxed);
+            let since_ns = last_force_ns.max(first_state_ns);
+            if shared.fault.load(Ordering::Relaxed) {
+                active = false;
+                make_safe(BridgeRecord::EVENT_DRIVE_FAULT, next_seq, &mut frames_sent)?;
+                eprintln!(
+                    "can-bridge: drive fault (axis error {:#x}, or bus off): zero torque, idle",
+                    shared.axis_error.load(Ordering::Relaxed)
+                );
+            } else if !lockstep && first_state_ns != 0 && now_ns() > since_ns + timeout_ns {
+                active = false;
+                make_safe(BridgeRecord::EVENT_FORCE_TIMEOUT, next_seq, &mut frames_sent)?;
+                eprintln!("can-bridge: no force for {} s: zero torque, idle", config.can.force_timeout_s);
+            }
+        }
+        while let Some(c) = commands.poll()? {
+            match c.kind {
+                Command::STOP => {
+                    if active {
+                        make_safe(BridgeRecord::EVENT_STOPPED, next_seq, &mut frames_sent)?;
+                    }
+                    return Ok(());
+                }
+                Command::SAFE if active => {
+                    active = false;
+                    make_safe(BridgeRecord::EVENT_STOPPED, next_seq, &mut frames_sent)?;
+                }
+                _ => {}
+            }
+        }
+        if parent_is_gone() {
+            make_safe(BridgeRecord::EVENT_STOPPED, next_seq, &mut frames_sent)?;
+            anyhow::bail!("hil-bench went away");
+        }
+    }
+}

@@ -1,0 +1,112 @@
+//! The emulated ODrive axis as a plain struct: axis states, errors, the input torque, and the
+//! watchdog that zeroes the torque when commands stop coming.
+
+use can_bridge::codec::{AXIS_ERROR_WATCHDOG_TIMER_EXPIRED, AXIS_STATE_CLOSED_LOOP, AXIS_STATE_IDLE, Message};
+
+/// One emulated axis.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Drive {
+    pub axis_state: u32,
+    pub axis_error: u32,
+    /// Last commanded torque, N m (applied only in closed-loop control).
+    input_torque_nm: f64,
+    /// When the watchdog was last fed (entering closed loop, or a torque command), ns.
+    fed_ns: u64,
+    /// Watchdog timeout, ns (0: off).
+    watchdog_ns: u64,
+    /// Set_Input_Torque frames received.
+    pub torque_frames: u64,
+}
+
+impl Drive {
+    /// An idle axis without errors; `watchdog_ns` = 0 turns the watchdog off.
+    pub fn new(watchdog_ns: u64) -> Drive {
+        Drive {
+            axis_state: AXIS_STATE_IDLE,
+            axis_error: 0,
+            input_torque_nm: 0.0,
+            fed_ns: 0,
+            watchdog_ns,
+            torque_frames: 0,
+        }
+    }
+
+    /// The torque the motor produces now, N m.
+    pub fn torque_nm(&self) -> f64 {
+        if self.axis_state == AXIS_STATE_CLOSED_LOOP { self.input_torque_nm } else { 0.0 }
+    }
+
+    /// Acts on a command addressed to this axis at `now_ns`. Returns true for a torque command.
+    pub fn on_message(&mut self, message: &Message, now_ns: u64) -> bool {
+        match *message {
+            Message::SetInputTorque { torque_nm } => {
+                self.torque_frames += 1;
+                self.input_torque_nm = f64::from(torque_nm);
+                self.fed_ns = now_ns;
+                return true;
+            }
+            Message::SetAxisState { state: AXIS_STATE_CLOSED_LOOP } => {
+                // A drive with an error refuses to leave idle until the error is cleared.
+                if self.axis_error == 0 {
+                    self.axis_state = AXIS_STATE_CLOSED_LOOP;
+                    self.fed_ns = now_ns;
+                }
+            }
+            Message::SetAxisState { state: AXIS_STATE_IDLE } => self.go_idle(),
+            Message::ClearErrors => self.axis_error = 0,
+            // Other states (calibration, ...) and messages: nothing to emulate.
+            _ => {}
+        }
+        false
+    }
+
+    /// Expires the watchdog if it was not fed in time; true when it expired just now.
+    pub fn check_watchdog(&mut self, now_ns: u64) -> bool {
+        let expired = self.watchdog_ns > 0
+            && self.axis_state == AXIS_STATE_CLOSED_LOOP
+            && now_ns > self.fed_ns.saturating_add(self.watchdog_ns);
+        if expired {
+            self.axis_error |= AXIS_ERROR_WATCHDOG_TIMER_EXPIRED;
+            self.go_idle();
+        }
+        expired
+    }
+
+    fn go_idle(&mut self) {
+        self.axis_state = AXIS_STATE_IDLE;
+        self.input_torque_nm = 0.0;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn torque_acts_only_in_closed_loop() {
+        let mut d = Drive::new(0);
+        d.on_message(&Message::SetInputTorque { torque_nm: 1.5 }, 10);
+        assert_eq!(d.torque_nm(), 0.0);
+        d.on_message(&Message::SetAxisState { state: AXIS_STATE_CLOSED_LOOP }, 20);
+        d.on_message(&Message::SetInputTorque { torque_nm: 1.5 }, 30);
+        assert_eq!(d.torque_nm(), 1.5);
+        d.on_message(&Message::SetAxisState { state: AXIS_STATE_IDLE }, 40);
+        assert_eq!(d.torque_nm(), 0.0);
+        assert_eq!(d.torque_frames, 2);
+    }
+
+    #[test]
+    fn the_watchdog_idles_the_axis_until_errors_are_cleared() {
+        let mut d = Drive::new(100);
+        d.on_message(&Message::SetAxisState { state: AXIS_STATE_CLOSED_LOOP }, 0);
+        d.on_message(&Message::SetInputTorque { torque_nm: 2.0 }, 50);
+        assert!(!d.check_watchdog(150));
+        assert!(d.check_watchdog(151));
+        assert_eq!((d.torque_nm(), d.axis_state, d.axis_error), (0.0, AXIS_STATE_IDLE, AXIS_ERROR_WATCHDOG_TIMER_EXPIRED));
+        d.on_message(&Message::SetAxisState { state: AXIS_STATE_CLOSED_LOOP }, 200);
+        assert_eq!(d.axis_state, AXIS_STATE_IDLE, "refused while the error stands");
+        d.on_message(&Message::ClearErrors, 210);
+        d.on_message(&Message::SetAxisState { state: AXIS_STATE_CLOSED_LOOP }, 220);
+        assert_eq!(d.axis_state, AXIS_STATE_CLOSED_LOOP);
+    }
+}

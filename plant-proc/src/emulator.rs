@@ -1,0 +1,210 @@
+//! The plant on a CAN bus, as the two ODrive nodes a real rig has: the cart's drive (takes
+//! Set_Input_Torque and Set_Axis_State, sends encoder estimates and heartbeats) and the
+//! pendulum's encoder (sends encoder estimates and heartbeats). Like a real drive it applies a
+//! torque the moment the frame arrives, late or not; the record says which answers missed.
+
+use crate::Plant;
+use crate::drive::Drive;
+use crate::process::Pacing;
+use anyhow::Result;
+use can_bridge::bus::{Arrival, Bus, Received};
+use can_bridge::codec::{self, AXIS_STATE_IDLE, Message};
+use can_bridge::mapping::Mapping;
+use hil_core::Config;
+use hil_core::ipc::{Access, Commands, RunServices, parent_is_gone};
+use hil_core::messages::{Command, PlantRecord};
+use hil_core::rt::{now_ns, sleep_until_ns};
+
+/// The first torque frame after a sample's encoder pair.
+#[derive(Clone, Copy, Default)]
+struct Answer {
+    frame_index: u64,
+    rx_ns: u64,
+    applied_ns: u64,
+}
+
+/// The plant with its drive and its place on the bus.
+struct Rig<'a> {
+    plant: Plant,
+    drive: Drive,
+    mapping: Mapping,
+    bus: &'a Bus,
+    cart: u8,
+    pendulum: u8,
+    /// Simulated time reached, ns (real time: CLOCK_MONOTONIC).
+    plant_time_ns: u64,
+    pacing: Pacing,
+}
+
+impl Rig<'_> {
+    fn force_n(&self) -> f64 {
+        self.mapping.force_n(self.drive.torque_nm())
+    }
+
+    /// Integrates with the present force up to `t_ns` (real time only).
+    fn advance_to(&mut self, t_ns: u64) {
+        if self.pacing == Pacing::RealTime && t_ns > self.plant_time_ns {
+            let force = self.force_n();
+            self.plant.step(force, (t_ns - self.plant_time_ns) as f64 * 1e-9);
+            self.plant_time_ns = t_ns;
+        }
+    }
+
+    /// Sends both encoders' estimates of the present state.
+    fn send_estimates(&self) -> Result<()> {
+        let [y, y_dot, theta, theta_dot] = self.plant.state();
+        let (cart_pos, cart_vel) = self.mapping.cart_rev(y, y_dot);
+        let (pend_pos, pend_vel) = self.mapping.pendulum_rev(theta, theta_dot);
+        let estimates = |pos: f64, vel: f64| Message::EncoderEstimates { pos_rev: pos as f32, vel_rev_s: vel as f32 };
+        self.bus.send(&codec::encode(self.cart, &estimates(cart_pos, cart_vel)))?;
+        self.bus.send(&codec::encode(self.pendulum, &estimates(pend_pos, pend_vel)))?;
+        Ok(())
+    }
+
+    fn send_heartbeats(&self) -> Result<()> {
+        let cart = Message::Heartbeat { axis_error: self.drive.axis_error, axis_state: self.drive.axis_state as u8 };
+        self.bus.send(&codec::encode(self.cart, &cart))?;
+        let encoder = Message::Heartbeat { axis_error: 0, axis_state: AXIS_STATE_IDLE as u8 };
+        self.bus.send(&codec::encode(self.pendulum, &encoder))?;
+        Ok(())
+    }
+
+    /// Acts on one frame; returns the torque command's (frame index, rx) if it was one.
+    fn on_arrival(&mut self, arrival: &Arrival) -> Option<(u64, u64)> {
+        let Received::Data { id, extended, len, data } = arrival.frame else { return None };
+        let Ok((node, message)) = codec::decode(id, extended, false, &data[..len as usize]) else { return None };
+        if node != self.cart {
+            return None;
+        }
+        // The old torque acts until this frame was read.
+        self.advance_to(arrival.read_ns);
+        let is_torque = self.drive.on_message(&message, arrival.read_ns);
+        is_torque.then_some((self.drive.torque_frames, arrival.rx_ns))
+    }
+}
+
+/// Runs the emulated rig for the configured duration; returns when done or told to stop.
+pub fn run(config: &Config, run_id: &str, pacing: Pacing) -> Result<()> {
+    // Set-up: every allocation happens here.
+    let node = hil_core::ipc::node(&format!("plant-{run_id}"))?;
+    let services = RunServices::new(&node, run_id, Access::Open)?;
+    let records = services.record.publisher_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
+    let commands = Commands::new(&services)?;
+    let bus = Bus::open(&config.can.interface)?;
+    let can = &config.can;
+    let watchdog_ns = if pacing == Pacing::Lockstep { 0 } else { (can.watchdog_timeout_s * 1e9) as u64 };
+    let mut rig = Rig {
+        plant: Plant::new(&config.plant),
+        drive: Drive::new(watchdog_ns),
+        mapping: Mapping::new(can),
+        bus: &bus,
+        cart: can.cart_node_id as u8,
+        pendulum: can.pendulum_node_id as u8,
+        plant_time_ns: 0,
+        pacing,
+    };
+    let samples = config.samples() as u64;
+    let pairs = can.pairs_per_sample(config.mpc.dt_s);
+    let period_ns = (config.mpc.dt_s * 1e9).round() as u64;
+    let tick_ns = period_ns / pairs;
+    let deadline_ns = (config.run.deadline_us * 1e3).round() as u64;
+    let heartbeat_ns = (can.heartbeat_period_s * 1e9) as u64;
+    let Some(start_ns) = commands.wait_for_start()? else { return Ok(()) };
+
+    // Per sample, in `pairs` ticks: sample, send the estimates, serve the bus until the next tick.
+    rig.plant_time_ns = start_ns;
+    let mut next_heartbeat_ns = start_ns;
+    'samples: for k in 0..samples {
+        let mut sampled = (0u64, [0.0; 4]);
+        let mut answer: Option<Answer> = None;
+        let scheduled_ns = start_ns + k * period_ns;
+        for tick in 0..pairs {
+            let tick_start_ns = scheduled_ns + tick * tick_ns;
+            if pacing == Pacing::RealTime || k == 0 && tick == 0 {
+                sleep_until_ns(tick_start_ns);
+            }
+            let woke_ns = now_ns();
+            rig.advance_to(woke_ns);
+            rig.send_estimates()?;
+            if tick == 0 {
+                sampled = (woke_ns, rig.plant.state());
+            }
+            if now_ns() >= next_heartbeat_ns {
+                rig.send_heartbeats()?;
+                next_heartbeat_ns += heartbeat_ns;
+            }
+            let tick_end_ns = tick_start_ns + tick_ns;
+            // Lockstep: the sample's answer is awaited; everything else is served until the tick's end.
+            let mut await_answer = pacing == Pacing::Lockstep && tick == 0;
+            loop {
+                let until = match (pacing, await_answer) {
+                    (Pacing::Lockstep, true) => now_ns() + 20_000_000,
+                    // Lockstep has no clock to keep: serve what is waiting, then go on.
+                    (Pacing::Lockstep, false) => now_ns(),
+                    (Pacing::RealTime, _) => tick_end_ns,
+                };
+                match bus.receive_until(until)? {
+                    Some(arrival) => {
+                        if let Some((frame_index, rx_ns)) = rig.on_arrival(&arrival)
+                            && answer.is_none()
+                        {
+                            answer = Some(Answer { frame_index, rx_ns, applied_ns: arrival.read_ns });
+                            await_answer = false;
+                        }
+                    }
+                    None if await_answer => {
+                        if stop_requested(&commands)? || parent_is_gone() {
+                            break 'samples;
+                        }
+                    }
+                    None => break,
+                }
+                rig.drive.check_watchdog(now_ns());
+            }
+            rig.drive.check_watchdog(now_ns());
+            match pacing {
+                Pacing::RealTime => rig.advance_to(tick_end_ns),
+                Pacing::Lockstep => {
+                    let force = rig.force_n();
+                    rig.plant.step(force, tick_ns as f64 * 1e-9);
+                }
+            }
+        }
+        let force_n = rig.force_n();
+        let friction = rig.plant.friction(force_n);
+        let answered = answer.unwrap_or_default();
+        let in_time = answer.is_some_and(|a| a.applied_ns <= scheduled_ns + deadline_ns || pacing == Pacing::Lockstep);
+        let record = PlantRecord {
+            seq: k,
+            scheduled_ns,
+            woke_ns: sampled.0,
+            state: sampled.1,
+            force_n,
+            applied_ns: answered.applied_ns,
+            missed: u32::from(!in_time),
+            safe: u32::from(rig.drive.axis_state != codec::AXIS_STATE_CLOSED_LOOP),
+            friction_n: [friction.coulomb_n, friction.viscous_n, friction.normal_n],
+            torque_frame_index: answered.frame_index,
+            torque_frame_rx_ns: answered.rx_ns,
+            axis_state: rig.drive.axis_state,
+            axis_error: rig.drive.axis_error,
+            ..PlantRecord::default()
+        };
+        records.send_copy(record).map_err(|e| anyhow::anyhow!("sending a record: {e:?}"))?;
+        if stop_requested(&commands)? || parent_is_gone() {
+            break;
+        }
+    }
+    Ok(())
+}
+
+/// True on STOP. A drive on a bus does not hear hil-bench's SAFE: can-bridge does, and the
+/// drive's own watchdog covers a bridge that is gone.
+fn stop_requested(commands: &Commands) -> Result<bool> {
+    while let Some(c) = commands.poll()? {
+        if c.kind == Command::STOP {
+            return Ok(true);
+        }
+    }
+    Ok(false)
+}

@@ -1,0 +1,242 @@
+//! The CAN loop on a real (virtual) bus: plant-proc's drive emulator, can-bridge and
+//! controller-proc on vcan0. These need a CAN interface, which these machines' kernel lacks:
+//! `tests/vcan-vm/run` boots a kernel that has one and runs them there with `--ignored` (on a
+//! host with vcan0 up, `cargo test -p hil-tests --test can -- --ignored` runs them directly).
+//! No timing is asserted beyond the safety timeouts the configuration promises.
+
+use bench::csv::{Row, read_rows};
+use can_bridge::assembler::Assembler;
+use can_bridge::bus::{Bus, Received};
+use can_bridge::codec::{self, Message};
+use can_bridge::mapping::Mapping;
+use plant_proc::drive::Drive;
+use hil_tests::{bin, child_pid, hil_bench, json, scratch};
+use std::process::{Command, Stdio};
+use std::io::{BufRead, BufReader};
+use std::time::{Duration, Instant};
+
+#[global_allocator]
+static GLOBAL: hil_tests::Counting = hil_tests::Counting;
+
+/// Reads the bench's stderr until it says the run starts; the rest is collected in a thread.
+fn wait_for_start(bench: &mut std::process::Child) -> std::thread::JoinHandle<String> {
+    let mut lines = BufReader::new(bench.stderr.take().expect("stderr piped")).lines();
+    let mut seen = String::new();
+    for line in lines.by_ref() {
+        let line = line.unwrap();
+        seen.push_str(&line);
+        seen.push('\n');
+        if line.contains("connected; sample 0") {
+            break;
+        }
+    }
+    assert!(seen.contains("connected; sample 0"), "the run never started:\n{seen}");
+    std::thread::spawn(move || {
+        for line in lines.map_while(Result::ok) {
+            seen.push_str(&line);
+            seen.push('\n');
+        }
+        seen
+    })
+}
+
+fn rows(path: &std::path::Path) -> Vec<Row> {
+    read_rows(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+/// Largest |theta| and |y| over the last second.
+fn settled(rows: &[Row]) -> (f64, f64) {
+    let tail = &rows[rows.len().saturating_sub(20)..];
+    let theta = tail.iter().map(|r| r.state[2].abs()).fold(0.0, f64::max);
+    let y = tail.iter().map(|r| r.state[0].abs()).fold(0.0, f64::max);
+    (theta, y)
+}
+
+#[test]
+#[ignore = "needs vcan0: run tests/vcan-vm/run"]
+fn the_can_loop_stabilizes_from_0_2_rad_as_the_shared_memory_loop_does() {
+    let dir = scratch("can-stabilize");
+    let mut finals = Vec::new();
+    for mode in ["can", "sil"] {
+        let (csv, report) = (dir.join(format!("{mode}.csv")), dir.join(format!("{mode}.json")));
+        let out = hil_bench(&[
+            "run", "--mode", mode, "--can-if", "vcan0", "--duration", "6", "--x0", "0,0,0.2,0",
+            "--csv", csv.to_str().unwrap(), "--report", report.to_str().unwrap(),
+        ]);
+        assert!(out.status.success(), "{mode}");
+        let rows = rows(&csv);
+        assert_eq!(rows.len(), 120, "{mode}");
+        let (theta, y) = settled(&rows);
+        assert!(theta < 0.05 && y < 0.3, "{mode}: last second max |theta| {theta} rad, |y| {y} m");
+        finals.push((mode, theta, y));
+        let r = json(&report);
+        if mode == "can" {
+            let can = &r["can"];
+            assert_eq!(can["states_published"], 120, "{can}");
+            assert!(can["torque_frames"].as_u64().unwrap() >= 120 - r["deadline"]["misses"].as_u64().unwrap());
+            for refused in ["frames_unknown_id", "frames_wrong_length", "frames_non_finite", "frames_wrong_format"] {
+                assert_eq!(can[refused], 0, "{refused}: {can}");
+            }
+            let hops = r["hops"].as_array().unwrap();
+            for name in ["can_encoder_to_bridge", "can_force_to_frame", "can_frame_to_drive", "can_drive_read"] {
+                let hop = hops.iter().find(|h| h["name"] == name).unwrap_or_else(|| panic!("no hop {name}"));
+                assert!(hop["count"].as_u64().unwrap() > 100, "{hop}");
+            }
+            assert_eq!(r["processes"].as_array().unwrap().len(), 3);
+        }
+    }
+    eprintln!("last second (mode, max |theta| rad, max |y| m): {finals:?}");
+}
+
+#[test]
+#[ignore = "needs vcan0: run tests/vcan-vm/run"]
+fn in_lockstep_the_can_loop_equals_sim_up_to_the_f32_frames() {
+    let dir = scratch("can-lockstep");
+    let (run_csv, sim_csv) = (dir.join("can.csv"), dir.join("sim.csv"));
+    let quantized_csv = dir.join("can-8192.csv");
+    let run = hil_bench(&[
+        "run", "--mode", "can", "--can-if", "vcan0", "--lockstep", "--set", "can.pendulum_cpr=0",
+        "--csv", run_csv.to_str().unwrap(),
+    ]);
+    assert!(run.status.success());
+    assert!(hil_bench(&["sim", "--csv", sim_csv.to_str().unwrap()]).status.success());
+    let quantized = hil_bench(&["run", "--mode", "can", "--lockstep", "--csv", quantized_csv.to_str().unwrap()]);
+    assert!(quantized.status.success());
+    let (can, sim, can_8192) = (rows(&run_csv), rows(&sim_csv), rows(&quantized_csv));
+    assert_eq!(can.len(), sim.len());
+    let max_diff = |a: &[Row], f: fn(&Row) -> f64| a.iter().zip(&sim).map(|(x, s)| (f(x) - f(s)).abs()).fold(0.0, f64::max);
+    let report = |a: &[Row]| {
+        (
+            max_diff(a, |r| r.state[0]),
+            max_diff(a, |r| r.state[2]),
+            max_diff(a, |r| r.force_n),
+        )
+    };
+    let (dy, dtheta, du) = report(&can);
+    let (qy, qtheta, qu) = report(&can_8192);
+    eprintln!("CAN lockstep vs sim, max |difference| over 200 samples: y {dy:.3e} m, theta {dtheta:.3e} rad, u {du:.3e} N");
+    eprintln!("  with the 8192-count pendulum encoder: y {qy:.3e} m, theta {qtheta:.3e} rad, u {qu:.3e} N");
+    // f32 carries 24 bits: positions of a few rev are good to ~1e-7 rev, the torque to ~1e-7
+    // relative. The closed loop may amplify that, but not by orders of magnitude.
+    assert!(dy < 1e-4 && dtheta < 1e-4 && du < 1e-2, "differences beyond f32 rounding");
+    assert!(dy > 0.0 || dtheta > 0.0 || du > 0.0, "bit-identical: the frames cannot have been f32");
+}
+
+#[test]
+#[ignore = "needs vcan0: run tests/vcan-vm/run"]
+fn killing_the_bridge_makes_the_drive_stop_within_its_watchdog() {
+    let dir = scratch("can-kill");
+    let (report, csv) = (dir.join("report.json"), dir.join("run.csv"));
+    let mut bench = Command::new(bin("hil-bench"))
+        .args(["run", "--mode", "can", "--can-if", "vcan0", "--duration", "6", "--x0", "0,0,0.2,0"])
+        .args(["--report", report.to_str().unwrap(), "--csv", csv.to_str().unwrap()])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let bridge = child_pid(bench.id(), "can-bridge");
+    let stderr = wait_for_start(&mut bench);
+    std::thread::sleep(Duration::from_millis(1500));
+    // SAFETY: sending SIGKILL to a pid we just looked up.
+    assert_eq!(unsafe { libc::kill(bridge as i32, libc::SIGKILL) }, 0);
+    let out = bench.wait_with_output().unwrap();
+    let stderr = stderr.join().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    eprintln!("status {}\nstdout:\n{stdout}\nstderr:\n{stderr}", out.status);
+    assert!(!out.status.success() && stdout.contains("can-bridge died"));
+
+    let r = json(&report);
+    let bridge_proc = r["processes"].as_array().unwrap().iter().find(|p| p["name"] == "can-bridge").unwrap().clone();
+    assert_eq!(bridge_proc["ended"], "killed by signal 9");
+    let died_at_s = bridge_proc["ended_at_s"].as_f64().unwrap();
+    let watchdog_at_s = r["can"]["drive_watchdog_at_s"].as_f64().expect("the drive's watchdog expired");
+    let (watchdog_s, dt_s) = (0.2, 0.05);
+    // The drive saw its last torque before the bench saw the bridge die; its watchdog fires
+    // `watchdog_s` after that, noticed at the next tick, recorded at the next sample.
+    assert!(watchdog_at_s <= died_at_s + watchdog_s + 2.0 * dt_s, "watchdog at {watchdog_at_s} s, bridge died at {died_at_s} s");
+    let rows = rows(&csv);
+    let first_zero = rows.iter().position(|r| r.t_s >= watchdog_at_s).expect("rows after the watchdog");
+    assert!(rows[first_zero..].iter().all(|r| r.force_n == 0.0), "force after the watchdog: {:?}", &rows[first_zero..]);
+    assert!(rows.len() > first_zero + 2, "recorded past the watchdog");
+}
+
+#[test]
+#[ignore = "needs vcan0: run tests/vcan-vm/run"]
+fn a_burst_of_garbage_frames_is_counted_and_ignored() {
+    let dir = scratch("can-garbage");
+    let (report, csv) = (dir.join("report.json"), dir.join("run.csv"));
+    let mut bench = Command::new(bin("hil-bench"))
+        .args(["run", "--mode", "can", "--can-if", "vcan0", "--duration", "10", "--x0", "0,0,0.2,0"])
+        .args(["--report", report.to_str().unwrap(), "--csv", csv.to_str().unwrap()])
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let stderr = wait_for_start(&mut bench);
+    std::thread::sleep(Duration::from_millis(1000));
+    let burst_started = Instant::now();
+    let garbage = [
+        "029#0000C07F00000000", // pendulum estimates with a NaN position
+        "009#00008000",         // cart estimates, 4 bytes instead of 8
+        "03F#00",               // node 1, command 0x1F: not one we speak
+        "1ABCDEF0#0011",        // 29-bit id
+        "029#R",                // remote request
+    ];
+    let rounds = 3;
+    for _ in 0..rounds {
+        for frame in garbage {
+            let status = Command::new("cansend").args(["vcan0", frame]).status().expect("cansend (can-utils) runs");
+            assert!(status.success(), "cansend vcan0 {frame}");
+        }
+    }
+    let burst_s = burst_started.elapsed().as_secs_f64();
+    assert!(burst_s < 8.0, "the burst took {burst_s} s: it must end within the run");
+    let status = bench.wait().unwrap();
+    eprintln!("{}", stderr.join().unwrap());
+    assert!(status.success(), "the loop kept running");
+    let r = json(&report);
+    let can = &r["can"];
+    eprintln!("{can}");
+    assert_eq!(can["frames_non_finite"], rounds);
+    assert_eq!(can["frames_wrong_length"], rounds);
+    assert_eq!(can["frames_unknown_id"], rounds);
+    assert_eq!(can["frames_wrong_format"], 2 * rounds);
+    assert_eq!(can["states_published"], 200);
+    let (theta, y) = settled(&rows(&csv));
+    assert!(theta < 0.05 && y < 0.3, "last second max |theta| {theta} rad, |y| {y} m");
+}
+
+#[test]
+#[ignore = "needs vcan0: run tests/vcan-vm/run"]
+fn frame_handling_on_the_bus_allocates_nothing() {
+    // The bridge's and the drive's per-frame work, over real sockets: encode, write, read with
+    // its timestamp, decode, assemble, act.
+    let config = hil_core::Config::default();
+    let mapping = Mapping::new(&config.can);
+    let (drive_side, bridge_side) = (Bus::open("vcan0").unwrap(), Bus::open("vcan0").unwrap());
+    let mut assembler = Assembler::new(mapping, 0, 1, 1);
+    let mut drive = Drive::new(0);
+    let mut cycle = |k: u64| {
+        let (cart, cart_vel) = mapping.cart_rev(0.01 * k as f64, 0.1);
+        let (pend, pend_vel) = mapping.pendulum_rev(0.001 * k as f64, -0.2);
+        let est = |p: f64, v: f64| Message::EncoderEstimates { pos_rev: p as f32, vel_rev_s: v as f32 };
+        drive_side.send(&codec::encode(0, &est(cart, cart_vel))).unwrap();
+        drive_side.send(&codec::encode(1, &est(pend, pend_vel))).unwrap();
+        let mut state = None;
+        while state.is_none() {
+            let arrival = bridge_side.receive_until(hil_core::rt::now_ns() + 1_000_000_000).unwrap().expect("a frame");
+            state = assembler.on_arrival(&arrival);
+        }
+        let torque = mapping.torque_nm(state.unwrap().state[2] * 100.0);
+        bridge_side.send(&codec::encode(0, &Message::SetInputTorque { torque_nm: torque as f32 })).unwrap();
+        let arrival = drive_side.receive_until(hil_core::rt::now_ns() + 1_000_000_000).unwrap().expect("the torque");
+        let Received::Data { id, extended, len, data } = arrival.frame else { panic!("{arrival:?}") };
+        let (_, message) = codec::decode(id, extended, false, &data[..len as usize]).unwrap();
+        assert!(drive.on_message(&message, arrival.read_ns));
+    };
+    for k in 0..10 {
+        cycle(k);
+    }
+    let ((), allocations) = hil_tests::allocations_in(|| (10..1010).for_each(&mut cycle));
+    assert_eq!(allocations, 0, "allocations in 1000 frame cycles");
+    assert_eq!(drive.torque_frames, 1010);
+}
