@@ -78,6 +78,11 @@ pub struct RunArgs {
     /// The CAN interface (sets can.interface), e.g. vcan0 or can0.
     #[arg(long, value_name = "IFACE")]
     pub can_if: Option<String>,
+    /// With `--mode can`: who is on the bus. `emulator` starts plant-proc's drive emulator;
+    /// `external` starts only can-bridge and controller-proc, for a real drive and encoder (the
+    /// CSV then holds the states as the bridge measured them).
+    #[arg(long, value_enum, default_value_t = DriveArg::Emulator)]
+    pub drive: DriveArg,
     /// Write the trajectory here (as `sim --csv`): t s, y m, y_dot m/s, theta rad, theta_dot
     /// rad/s, u N (the force applied after sample k).
     #[arg(long, value_name = "FILE")]
@@ -86,6 +91,12 @@ pub struct RunArgs {
     /// interval log per hop beside it (FILE stem + .<hop>.hlog, values in ns).
     #[arg(long, value_name = "FILE.json")]
     pub report: Option<PathBuf>,
+}
+
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DriveArg {
+    Emulator,
+    External,
 }
 
 #[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -153,10 +164,14 @@ pub enum ControllerArg {
     None,
 }
 
-/// A configuration that cannot be used: exit status 2, as for bad flags.
+/// A configuration or a combination of flags that cannot be used: exit status 2, as for bad flags.
 #[derive(Debug, thiserror::Error)]
-#[error(transparent)]
-pub struct UsageError(#[from] pub hil_core::ConfigError);
+pub enum UsageError {
+    #[error(transparent)]
+    Config(#[from] hil_core::ConfigError),
+    #[error("{0}")]
+    Message(String),
+}
 
 impl ConfigArgs {
     /// Loads the configuration, with extra `--set`-style overrides from other flags last.
@@ -205,9 +220,16 @@ fn run_command(args: &RunArgs) -> anyhow::Result<()> {
     }
     let config = args.config.load(&sets)?;
     let mode = if args.lockstep { crate::run::Mode::Lockstep } else { crate::run::Mode::RealTime };
-    let kind = match args.mode {
-        LoopArg::Sil => crate::run::LoopKind::Sil,
-        LoopArg::Can => crate::run::LoopKind::Can,
+    let kind = match (args.mode, args.drive) {
+        (LoopArg::Sil, DriveArg::Emulator) => crate::run::LoopKind::Sil,
+        (LoopArg::Can, DriveArg::Emulator) => crate::run::LoopKind::Can,
+        (LoopArg::Can, DriveArg::External) if args.lockstep => {
+            return Err(UsageError::Message("--lockstep needs the emulator: a real drive does not wait".into()).into());
+        }
+        (LoopArg::Can, DriveArg::External) => crate::run::LoopKind::CanExternal,
+        (LoopArg::Sil, DriveArg::External) => {
+            return Err(UsageError::Message("--drive external needs --mode can".into()).into());
+        }
     };
     let outcome = crate::run::run(&config, mode, kind)?;
     // Everything measured is written, whether or not the run completed.

@@ -30,6 +30,14 @@ pub enum LoopKind {
     Sil,
     /// plant-proc's drive emulator <-> CAN bus (`[can]`) <-> can-bridge <-> controller-proc.
     Can,
+    /// A real drive and encoder <-> CAN bus <-> can-bridge <-> controller-proc.
+    CanExternal,
+}
+
+impl LoopKind {
+    fn on_can(self) -> bool {
+        self != LoopKind::Sil
+    }
 }
 
 /// Everything a finished (or failed) run produced.
@@ -144,7 +152,15 @@ fn bin_dir() -> Result<PathBuf> {
 
 /// Runs the loop for `config.run.duration_s` (in lockstep: for that many samples).
 pub fn run(config: &Config, mode: Mode, kind: LoopKind) -> Result<RunOutcome> {
-    // Set-up.
+    // Set-up. The CAN loop needs its interface: say so before starting anything.
+    if kind.on_can() {
+        can_bridge::bus::Bus::open(&config.can.interface).with_context(|| {
+            format!(
+                "the CAN loop needs can.interface = {:?} (this kernel may have no CAN: tests/vcan-vm/run runs the loop in a VM)",
+                config.can.interface
+            )
+        })?;
+    }
     let run_id = format!("{}-{}", std::process::id(), now_ns() % 1_000_000_000_000);
     let node = ipc::node(&format!("bench-{run_id}"))?;
     // A run killed with -9 leaves its nodes' resources; remove them before creating ours.
@@ -186,6 +202,7 @@ pub fn run(config: &Config, mode: Mode, kind: LoopKind) -> Result<RunOutcome> {
     let processes: &[(&'static str, &[&str])] = match kind {
         LoopKind::Sil => &[("plant-proc", &[]), ("controller-proc", &[])],
         LoopKind::Can => &[("plant-proc", &["--io", "can"]), ("can-bridge", &[]), ("controller-proc", &[])],
+        LoopKind::CanExternal => &[("can-bridge", &[]), ("controller-proc", &[])],
     };
     let mut procs = Vec::with_capacity(processes.len());
     for (name, extra_args) in processes {
@@ -257,7 +274,11 @@ fn supervise(
 ) -> Result<Collected> {
     let (records, forces) = (taps.records, taps.forces);
     // Wait until every subscriber is connected: iceoryx2 drops what is sent before.
-    let connected = || services.loop_connected(procs_len(kind), 1);
+    let connected = || match kind {
+        LoopKind::Sil => services.loop_connected(2, 1, true, false),
+        LoopKind::Can => services.loop_connected(3, 1, true, true),
+        LoopKind::CanExternal => services.loop_connected(2, 1, false, true),
+    };
     let waiting_since = Instant::now();
     while !connected() {
         for p in procs.iter_mut() {
@@ -283,14 +304,22 @@ fn supervise(
 
     // Per cycle of the supervisor: drain the taps, watch the processes.
     let mut got: Vec<PlantRecord> = Vec::with_capacity(samples);
-    let mut bridge: Vec<BridgeRecord> = Vec::with_capacity(if kind == LoopKind::Can { 2 * samples + 16 } else { 0 });
+    let mut bridge: Vec<BridgeRecord> = Vec::with_capacity(if kind.on_can() { 2 * samples + 16 } else { 0 });
+    // The loop is done when the plant recorded every sample (or, with a real drive, when the
+    // bridge published every state).
+    let recorded = |got: &[PlantRecord], bridge: &[BridgeRecord]| match kind {
+        LoopKind::CanExternal => bridge.iter().filter(|b| b.kind == BridgeRecord::STATE).count(),
+        _ => got.len(),
+    };
     let mut answers: Vec<Option<ForceMsg>> = vec![None; samples];
     let mut died = None;
     let mut interrupted = false;
     let mut safe_since: Option<Instant> = None;
     let after_death = match kind {
         LoopKind::Sil => Duration::ZERO,
-        LoopKind::Can => Duration::from_secs_f64(config.can.watchdog_timeout_s.max(config.can.force_timeout_s)),
+        LoopKind::Can | LoopKind::CanExternal => {
+            Duration::from_secs_f64(config.can.watchdog_timeout_s.max(config.can.force_timeout_s))
+        }
     };
     let poll = Duration::from_micros(((period_ns / 4) / 1000).clamp(100, 1000));
     loop {
@@ -305,7 +334,7 @@ fn supervise(
         while let Some(b) = taps.bridge.receive().map_err(|e| anyhow::anyhow!("{e:?}"))? {
             bridge.push(*b);
         }
-        if got.len() >= samples {
+        if recorded(&got, &bridge) >= samples {
             break;
         }
         if died.is_none() {
@@ -338,7 +367,7 @@ fn supervise(
     }
     let end_ns = now_ns();
     got.sort_by_key(|r| r.seq);
-    if kind == LoopKind::Can {
+    if kind.on_can() {
         // The bridge's final counters come as it exits (after STOP); wait briefly for them.
         let _ = commands.send_copy(Command { kind: Command::STOP, start_ns: 0 });
         let until = Instant::now() + Duration::from_millis(500);
@@ -348,15 +377,27 @@ fn supervise(
             }
             std::thread::sleep(Duration::from_millis(2));
         }
+        if kind == LoopKind::CanExternal {
+            // A real drive streams on: what came after the last planned sample is not the run's.
+            let beyond = |b: &BridgeRecord| {
+                matches!(b.kind, BridgeRecord::STATE | BridgeRecord::TORQUE) && b.seq >= samples as u64 && b.seq != u64::MAX
+            };
+            bridge.retain(|b| !beyond(b));
+            got = records_from_bridge(&bridge, &answers, config);
+        }
         attach_forces(&mut got, &bridge, &answers);
     }
     let rows = got
         .iter()
         .map(|r| Row { t_s: r.seq as f64 * config.mpc.dt_s, state: r.state, force_n: r.force_n })
         .collect();
-    let mut hops = report::hops_from_records(&got, kind == LoopKind::Can);
-    if kind == LoopKind::Can {
+    let mut hops = report::hops_from_records(&got, kind.on_can());
+    if kind.on_can() {
         hops.extend(report::can_hops(&got, &bridge));
+    }
+    if kind == LoopKind::CanExternal {
+        // The drive's side of the bus is not observed: only the bridge's and controller's hops.
+        hops.retain(|h| !matches!(h.name, "plant_wakeup_lateness" | "can_encoder_to_bridge" | "can_frame_to_drive" | "can_drive_read"));
     }
     let mut mpc_paths = [0u64; 3];
     for r in got.iter().filter(|r| r.missed == 0) {
@@ -365,7 +406,7 @@ fn supervise(
     let outcome = match (died, interrupted) {
         (Some(name), _) => format!("{name} died"),
         (None, true) => "interrupted".into(),
-        (None, false) if got.len() >= samples => "completed".into(),
+        (None, false) if recorded(&got, &bridge) >= samples => "completed".into(),
         _ => "incomplete".into(),
     };
     let report = RunReport {
@@ -374,6 +415,7 @@ fn supervise(
             (Mode::Lockstep, LoopKind::Sil) => "lockstep".into(),
             (Mode::RealTime, LoopKind::Can) => format!("real-time, CAN on {}", config.can.interface),
             (Mode::Lockstep, LoopKind::Can) => format!("lockstep, CAN on {}", config.can.interface),
+            (_, LoopKind::CanExternal) => format!("real-time, CAN on {}, external drive", config.can.interface),
         },
         samples_planned: samples as u64,
         samples_recorded: got.len() as u64,
@@ -382,7 +424,7 @@ fn supervise(
         deadline: report::deadline_summary(&got, &answers, config.run.deadline_us),
         processes: Vec::new(),
         mpc_paths,
-        can: (kind == LoopKind::Can).then(|| report::CanSummary::new(&config.can.interface, &bridge, &got, start_ns)),
+        can: kind.on_can().then(|| report::CanSummary::new(&config.can.interface, &bridge, &got, start_ns)),
         config: config.clone(),
     };
     Ok(Collected {
@@ -392,15 +434,43 @@ fn supervise(
         start_ns,
         run_s: (end_ns.saturating_sub(start_ns)) as f64 * 1e-9,
         died,
-        interrupted: interrupted || (died.is_none() && got.len() < samples),
+        interrupted: interrupted || (died.is_none() && recorded(&got, &bridge) < samples),
     })
 }
 
-fn procs_len(kind: LoopKind) -> usize {
-    match kind {
-        LoopKind::Sil => 2,
-        LoopKind::Can => 3,
+/// With a real drive there are no plant records: the bridge's states stand in for them. A
+/// sample is "taken" when its first encoder frame reached the bridge and "applied" when its
+/// torque frame was written to the bus, the last point this host sees.
+fn records_from_bridge(bridge: &[BridgeRecord], answers: &[Option<ForceMsg>], config: &Config) -> Vec<PlantRecord> {
+    let deadline_ns = (config.run.deadline_us * 1e3) as u64;
+    let mut torque_of: Vec<Option<&BridgeRecord>> = vec![None; answers.len()];
+    for t in bridge.iter().filter(|b| b.kind == BridgeRecord::TORQUE) {
+        if let Some(slot) = torque_of.get_mut(t.seq as usize)
+            && slot.is_none()
+        {
+            *slot = Some(t);
+        }
     }
+    let mut force_n = 0.0;
+    let mut records: Vec<PlantRecord> = Vec::new();
+    for s in bridge.iter().filter(|b| b.kind == BridgeRecord::STATE && (b.seq as usize) < answers.len()) {
+        let torque = torque_of[s.seq as usize].filter(|t| t.to_ns <= s.from_ns + deadline_ns);
+        if let Some(t) = torque {
+            force_n = t.torque_nm / config.can.pulley_radius_m;
+        }
+        records.push(PlantRecord {
+            seq: s.seq,
+            scheduled_ns: s.from_ns,
+            woke_ns: s.from_ns,
+            state: s.state,
+            force_n,
+            applied_ns: torque.map_or(0, |t| t.to_ns),
+            missed: u32::from(torque.is_none()),
+            torque_frame_index: torque.map_or(0, |t| t.torque_frame_index),
+            ..PlantRecord::default()
+        });
+    }
+    records
 }
 
 /// CAN loop: the drive knows only the torque frame it applied; the bridge's records say which

@@ -27,6 +27,8 @@ struct Shared {
     /// Cart drive's last heartbeat, and 1 once it reported an error or the bus went off.
     axis_state: AtomicU32,
     axis_error: AtomicU32,
+    /// Heartbeats of the cart drive seen.
+    heartbeats: AtomicU64,
     fault: AtomicBool,
 }
 
@@ -50,7 +52,7 @@ pub fn run(config: &Config, run_id: &str, lockstep: bool) -> Result<()> {
 /// Bus -> state.
 fn receive_loop(config: &Config, run_id: &str, bus: &Bus, shared: &Shared) -> Result<()> {
     // Set-up.
-    let node = hil_core::ipc::node(&format!("bridge-rx-{run_id}"))?;
+    let node = hil_core::ipc::process_node(&format!("bridge-rx-{run_id}"))?;
     let services = RunServices::new(&node, run_id, Access::Open)?;
     let mut states = Outbox::<StateMsg>::new(&services.state, &services.state_wakeup)?;
     let records = services.bridge_record.publisher_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
@@ -82,6 +84,7 @@ fn receive_loop(config: &Config, run_id: &str, bus: &Bus, shared: &Shared) -> Re
         let drive = assembler.drive;
         shared.axis_state.store(u32::from(drive.axis_state), Ordering::Relaxed);
         shared.axis_error.store(drive.axis_error, Ordering::Relaxed);
+        shared.heartbeats.store(drive.heartbeats, Ordering::Release);
         if drive.axis_error != 0 || assembler.counters.bus_off > 0 {
             shared.fault.store(true, Ordering::Relaxed);
         }
@@ -95,6 +98,7 @@ fn receive_loop(config: &Config, run_id: &str, bus: &Bus, shared: &Shared) -> Re
         let record = BridgeRecord {
             kind: BridgeRecord::STATE,
             seq,
+            state: assembled.state,
             from_ns: assembled.first_rx_ns,
             to_ns: sent_ns,
             axis_state: u32::from(drive.axis_state),
@@ -120,10 +124,17 @@ fn receive_loop(config: &Config, run_id: &str, bus: &Bus, shared: &Shared) -> Re
     Ok(())
 }
 
+/// The force the bridge lets through: clamped to ±`u_max_n`, zero for a non-finite one; and
+/// whether it differs from what was asked.
+pub fn safe_force_n(force_n: f64, u_max_n: f64) -> (f64, bool) {
+    let allowed = if force_n.is_finite() { force_n.clamp(-u_max_n, u_max_n) } else { 0.0 };
+    (allowed, allowed != force_n)
+}
+
 /// Force -> torque frame, and the drive's safety.
 fn send_loop(config: &Config, run_id: &str, bus: &Bus, shared: &Shared, lockstep: bool) -> Result<()> {
     // Set-up.
-    let node = hil_core::ipc::node(&format!("bridge-tx-{run_id}"))?;
+    let node = hil_core::ipc::process_node(&format!("bridge-tx-{run_id}"))?;
     let services = RunServices::new(&node, run_id, Access::Open)?;
     let forces = Inbox::<ForceMsg>::new(&services.force, &services.force_wakeup, &config.run)?;
     let records = services.bridge_record.publisher_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
@@ -141,6 +152,7 @@ fn send_loop(config: &Config, run_id: &str, bus: &Bus, shared: &Shared, lockstep
     bus.send(&codec::encode(cart, &Message::SetAxisState { state: codec::AXIS_STATE_CLOSED_LOOP }))?;
 
     // Per force.
+    let mut heartbeats_seen = 0u64;
     let mut frames_sent = 0u64;
     let mut next_seq = 0u64;
     let mut last_force_ns = 0u64;
@@ -185,11 +197,19 @@ fn send_loop(config: &Config, run_id: &str, bus: &Bus, shared: &Shared, lockstep
             next_seq = force.seq + 1;
             last_force_ns = received_ns;
             if active {
-                // A non-finite force is never sent: zero instead.
-                let wanted = if force.force_n.is_finite() { force.force_n } else { 0.0 };
-                let clamped_n = wanted.clamp(-u_max_n, u_max_n);
-                let clamped = clamped_n != force.force_n;
-                send(mapping.torque_nm(clamped_n), force.seq, received_ns, clamped, &mut frames_sent)?;
+                let (force_n, clamped) = safe_force_n(force.force_n, u_max_n);
+                send(mapping.torque_nm(force_n), force.seq, received_ns, clamped, &mut frames_sent)?;
+            }
+        }
+        // A drive without errors that reports idle (it came up after our start, say) is asked
+        // again for closed-loop control, once per heartbeat.
+        let heartbeats = shared.heartbeats.load(Ordering::Acquire);
+        if active && heartbeats > heartbeats_seen {
+            heartbeats_seen = heartbeats;
+            if shared.axis_error.load(Ordering::Relaxed) == 0
+                && shared.axis_state.load(Ordering::Relaxed) != codec::AXIS_STATE_CLOSED_LOOP
+            {
+                bus.send(&codec::encode(cart, &Message::SetAxisState { state: codec::AXIS_STATE_CLOSED_LOOP }))?;
             }
         }
         if active {
@@ -226,6 +246,22 @@ fn send_loop(config: &Config, run_id: &str, bus: &Bus, shared: &Shared, lockstep
         if parent_is_gone() {
             make_safe(BridgeRecord::EVENT_STOPPED, next_seq, &mut frames_sent)?;
             anyhow::bail!("hil-bench went away");
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::safe_force_n;
+
+    #[test]
+    fn no_force_beyond_the_limit_and_no_non_finite_force_is_let_through() {
+        assert_eq!(safe_force_n(12.5, 50.0), (12.5, false));
+        assert_eq!(safe_force_n(-50.0, 50.0), (-50.0, false));
+        assert_eq!(safe_force_n(1e9, 50.0), (50.0, true));
+        assert_eq!(safe_force_n(-73.0, 50.0), (-50.0, true));
+        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            assert_eq!(safe_force_n(bad, 50.0), (0.0, true));
         }
     }
 }

@@ -12,7 +12,7 @@ use hil_core::Config;
 /// them, so there is no due time to sleep towards.
 pub fn run(config: &Config, run_id: &str, lockstep: bool) -> Result<()> {
     // Set-up: every allocation happens here.
-    let node = hil_core::ipc::node(&format!("controller-{run_id}"))?;
+    let node = hil_core::ipc::process_node(&format!("controller-{run_id}"))?;
     let services = RunServices::new(&node, run_id, Access::Open)?;
     let states = Inbox::<StateMsg>::new(&services.state, &services.state_wakeup, &config.run)?;
     let mut forces = Outbox::<ForceMsg>::new(&services.force, &services.force_wakeup)?;

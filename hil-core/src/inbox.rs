@@ -64,9 +64,11 @@ impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Inbox<T> {
                 continue;
             }
             let timeout = (deadline_ns - now).min(MAX_BLOCK_NS);
-            self.listener
-                .timed_wait(|_| {}, core::time::Duration::from_nanos(timeout))
-                .map_err(|e| anyhow::anyhow!("waiting for an event: {e:?}"))?;
+            match self.listener.timed_wait(|_| {}, core::time::Duration::from_nanos(timeout)) {
+                // A stopped and continued process (SIGSTOP, SIGCONT) wakes with EINTR: look again.
+                Ok(_) | Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => {}
+                Err(e) => anyhow::bail!("waiting for an event: {e:?}"),
+            }
         }
     }
 

@@ -28,18 +28,19 @@ pub struct RunServices {
 }
 
 impl RunServices {
-    /// True when the loop's `processes` are all connected: each subscribes to the commands, the
-    /// controller to the state, the plant (or can-bridge) to the force (beside `force_taps` other
-    /// subscribers), and each publishes its channel. iceoryx2 drops what is sent before a
-    /// subscriber exists. With can-bridge (three processes) its records must be published too.
-    pub fn loop_connected(&self, processes: usize, force_taps: usize) -> bool {
-        self.command.dynamic_config().number_of_subscribers() >= processes
-            && (processes < 3 || self.bridge_record.dynamic_config().number_of_publishers() >= 1)
+    /// True when the loop's processes are all connected: `command_subscribers` of them read
+    /// the commands, the controller reads the state, the plant (or can-bridge) the force (beside
+    /// `force_taps` other subscribers), and each channel has its publisher: the plant's records
+    /// with `plant`, can-bridge's with `bridge`. iceoryx2 drops what is sent before a subscriber
+    /// exists.
+    pub fn loop_connected(&self, command_subscribers: usize, force_taps: usize, plant: bool, bridge: bool) -> bool {
+        self.command.dynamic_config().number_of_subscribers() >= command_subscribers
             && self.state.dynamic_config().number_of_subscribers() >= 1
             && self.force.dynamic_config().number_of_subscribers() > force_taps
             && self.state.dynamic_config().number_of_publishers() >= 1
             && self.force.dynamic_config().number_of_publishers() >= 1
-            && self.record.dynamic_config().number_of_publishers() >= 1
+            && (!plant || self.record.dynamic_config().number_of_publishers() >= 1)
+            && (!bridge || self.bridge_record.dynamic_config().number_of_publishers() >= 1)
     }
 }
 
@@ -101,13 +102,25 @@ fn wakeup(node: &Node<ipc::Service>, name: &str, access: Access) -> Result<Wakeu
     }
 }
 
-/// A node named `name` (quiet unless IOX2_LOG_LEVEL says otherwise).
+/// A node named `name` (quiet unless IOX2_LOG_LEVEL says otherwise) for hil-bench: SIGINT and
+/// SIGTERM are caught, so that `Node::wait` reports them and the run stops in order.
 pub fn node(name: &str) -> Result<Node<ipc::Service>> {
+    node_with(name, SignalHandlingMode::HandleTerminationRequests)
+}
+
+/// A node for a process of the run: signals keep their default actions (hil-bench stops the
+/// processes with STOP; a SIGTERM sent by hand ends one, and the next run cleans up after it).
+pub fn process_node(name: &str) -> Result<Node<ipc::Service>> {
+    node_with(name, SignalHandlingMode::Disabled)
+}
+
+fn node_with(name: &str, signals: SignalHandlingMode) -> Result<Node<ipc::Service>> {
     // iceoryx2 warns that it runs on its default configuration; only errors matter here.
     set_log_level_from_env_or(LogLevel::Error);
     let node_name: NodeName = name.try_into().with_context(|| format!("node name {name:?}"))?;
     let node = NodeBuilder::new()
         .name(&node_name)
+        .signal_handling_mode(signals)
         .create::<ipc::Service>()
         .map_err(|e| anyhow::anyhow!("creating iceoryx2 node {name}: {e:?}"))?;
     Ok(node)

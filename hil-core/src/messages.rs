@@ -107,7 +107,7 @@ pub struct BusCounters {
 /// (can-bridge -> hil-bench).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
-#[type_name("pendulum_hil::BridgeRecord/v1")]
+#[type_name("pendulum_hil::BridgeRecord/v2")]
 pub struct BridgeRecord {
     /// [`BridgeRecord::STATE`], [`BridgeRecord::TORQUE`] or one of the events.
     pub kind: u32,
@@ -123,6 +123,8 @@ pub struct BridgeRecord {
     pub to_ns: u64,
     /// Torque: the torque sent, N m.
     pub torque_nm: f64,
+    /// State: the state published [y m, y_dot m/s, theta rad, theta_dot rad/s].
+    pub state: [f64; 4],
     /// Torque: 1 when the controller's force was beyond u_max_n and was clamped.
     pub clamped: u32,
     /// The cart drive's last heartbeat: axis state and axis error.

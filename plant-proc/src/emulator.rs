@@ -34,6 +34,9 @@ struct Rig<'a> {
     /// Simulated time reached, ns (real time: CLOCK_MONOTONIC).
     plant_time_ns: u64,
     pacing: Pacing,
+    /// Standalone: the pendulum is held upright by hand (the plant does not move) until the
+    /// drive first enters closed-loop control, as on a real rig.
+    held: bool,
 }
 
 impl Rig<'_> {
@@ -43,9 +46,12 @@ impl Rig<'_> {
 
     /// Integrates with the present force up to `t_ns` (real time only).
     fn advance_to(&mut self, t_ns: u64) {
+        self.held &= self.drive.axis_state != codec::AXIS_STATE_CLOSED_LOOP;
         if self.pacing == Pacing::RealTime && t_ns > self.plant_time_ns {
-            let force = self.force_n();
-            self.plant.step(force, (t_ns - self.plant_time_ns) as f64 * 1e-9);
+            if !self.held {
+                let force = self.force_n();
+                self.plant.step(force, (t_ns - self.plant_time_ns) as f64 * 1e-9);
+            }
             self.plant_time_ns = t_ns;
         }
     }
@@ -84,13 +90,22 @@ impl Rig<'_> {
 }
 
 /// Runs the emulated rig for the configured duration; returns when done or told to stop.
-pub fn run(config: &Config, run_id: &str, pacing: Pacing) -> Result<()> {
-    // Set-up: every allocation happens here.
-    let node = hil_core::ipc::node(&format!("plant-{run_id}"))?;
-    let services = RunServices::new(&node, run_id, Access::Open)?;
-    let records = services.record.publisher_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
-    let commands = Commands::new(&services)?;
+/// Without a `run_id` it runs on its own (real time, starting at once, reporting to nobody).
+pub fn run(config: &Config, run_id: Option<&str>, pacing: Pacing) -> Result<()> {
+    // Set-up: every allocation happens here. The bus first: the bridge's first commands come
+    // as soon as the run starts. Standalone (no run id): a rig of its own on the bus, for a
+    // bridge that believes it talks to real hardware.
     let bus = Bus::open(&config.can.interface)?;
+    let node = run_id.map(|id| hil_core::ipc::process_node(&format!("plant-{id}"))).transpose()?;
+    let services = match (&node, run_id) {
+        (Some(node), Some(id)) => Some(RunServices::new(node, id, Access::Open)?),
+        _ => None,
+    };
+    let records = match &services {
+        Some(s) => Some(s.record.publisher_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?),
+        None => None,
+    };
+    let commands = services.as_ref().map(Commands::new).transpose()?;
     let can = &config.can;
     let watchdog_ns = if pacing == Pacing::Lockstep { 0 } else { (can.watchdog_timeout_s * 1e9) as u64 };
     let mut rig = Rig {
@@ -102,6 +117,7 @@ pub fn run(config: &Config, run_id: &str, pacing: Pacing) -> Result<()> {
         pendulum: can.pendulum_node_id as u8,
         plant_time_ns: 0,
         pacing,
+        held: run_id.is_none(),
     };
     let samples = config.samples() as u64;
     let pairs = can.pairs_per_sample(config.mpc.dt_s);
@@ -109,7 +125,13 @@ pub fn run(config: &Config, run_id: &str, pacing: Pacing) -> Result<()> {
     let tick_ns = period_ns / pairs;
     let deadline_ns = (config.run.deadline_us * 1e3).round() as u64;
     let heartbeat_ns = (can.heartbeat_period_s * 1e9) as u64;
-    let Some(start_ns) = commands.wait_for_start()? else { return Ok(()) };
+    let start_ns = match &commands {
+        Some(commands) => match commands.wait_for_start()? {
+            Some(start_ns) => start_ns,
+            None => return Ok(()),
+        },
+        None => now_ns() + 100_000_000,
+    };
 
     // Per sample, in `pairs` ticks: sample, send the estimates, serve the bus until the next tick.
     rig.plant_time_ns = start_ns;
@@ -153,7 +175,7 @@ pub fn run(config: &Config, run_id: &str, pacing: Pacing) -> Result<()> {
                         }
                     }
                     None if await_answer => {
-                        if stop_requested(&commands)? || parent_is_gone() {
+                        if stop_requested(commands.as_ref())? || parent_is_gone() {
                             break 'samples;
                         }
                     }
@@ -190,8 +212,10 @@ pub fn run(config: &Config, run_id: &str, pacing: Pacing) -> Result<()> {
             axis_error: rig.drive.axis_error,
             ..PlantRecord::default()
         };
-        records.send_copy(record).map_err(|e| anyhow::anyhow!("sending a record: {e:?}"))?;
-        if stop_requested(&commands)? || parent_is_gone() {
+        if let Some(records) = &records {
+            records.send_copy(record).map_err(|e| anyhow::anyhow!("sending a record: {e:?}"))?;
+        }
+        if stop_requested(commands.as_ref())? || (records.is_some() && parent_is_gone()) {
             break;
         }
     }
@@ -200,7 +224,8 @@ pub fn run(config: &Config, run_id: &str, pacing: Pacing) -> Result<()> {
 
 /// True on STOP. A drive on a bus does not hear hil-bench's SAFE: can-bridge does, and the
 /// drive's own watchdog covers a bridge that is gone.
-fn stop_requested(commands: &Commands) -> Result<bool> {
+fn stop_requested(commands: Option<&Commands>) -> Result<bool> {
+    let Some(commands) = commands else { return Ok(false) };
     while let Some(c) = commands.poll()? {
         if c.kind == Command::STOP {
             return Ok(true);

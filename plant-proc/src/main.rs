@@ -7,9 +7,13 @@ use std::process::ExitCode;
 #[derive(Parser)]
 #[command(version)]
 struct Args {
-    /// The run's id: its services are hil/<run-id>/...
-    #[arg(long)]
-    run_id: String,
+    /// The run's id: its services are hil/<run-id>/... Without one (only with `--io can`), the
+    /// emulated rig runs on its own on the bus, in real time, for `run.duration_s`.
+    #[arg(long, required_unless_present = "standalone", conflicts_with = "standalone")]
+    run_id: Option<String>,
+    /// Run the drive emulator without hil-bench (needs `--io can`).
+    #[arg(long, requires = "io", conflicts_with = "lockstep")]
+    standalone: bool,
     /// The run's configuration (TOML, as hil-bench wrote it).
     #[arg(long, value_name = "FILE")]
     config: PathBuf,
@@ -34,9 +38,10 @@ fn main() -> ExitCode {
         .map_err(anyhow::Error::from)
         .and_then(|config| {
             let pacing = if args.lockstep { Pacing::Lockstep } else { Pacing::RealTime };
-            match args.io {
-                Io::Shm => run(&config, &args.run_id, pacing),
-                Io::Can => plant_proc::emulator::run(&config, &args.run_id, pacing),
+            match (args.io, &args.run_id) {
+                (Io::Shm, Some(run_id)) => run(&config, run_id, pacing),
+                (Io::Shm, None) => anyhow::bail!("--standalone needs --io can"),
+                (Io::Can, run_id) => plant_proc::emulator::run(&config, run_id.as_deref(), pacing),
             }
         });
     match result {

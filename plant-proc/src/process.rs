@@ -22,7 +22,7 @@ pub enum Pacing {
 /// Runs the plant for the configured duration; returns when done or told to stop.
 pub fn run(config: &Config, run_id: &str, pacing: Pacing) -> Result<()> {
     // Set-up: every allocation happens here.
-    let node = hil_core::ipc::node(&format!("plant-{run_id}"))?;
+    let node = hil_core::ipc::process_node(&format!("plant-{run_id}"))?;
     let services = RunServices::new(&node, run_id, Access::Open)?;
     let mut states = Outbox::<StateMsg>::new(&services.state, &services.state_wakeup)?;
     let forces = Inbox::<ForceMsg>::new(&services.force, &services.force_wakeup, &config.run)?;

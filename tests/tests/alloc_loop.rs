@@ -38,7 +38,7 @@ fn process_loops_allocate_nothing_after_start() {
         let (c2, id2) = (config.clone(), run_id.clone());
         let controller = std::thread::spawn(move || controller_proc::process::run(&c2, &id2, false));
         let until = Instant::now() + Duration::from_secs(10);
-        while !services.loop_connected(2, 0) {
+        while !services.loop_connected(2, 0, true, false) {
             assert!(Instant::now() < until, "the loops did not connect");
             std::thread::sleep(Duration::from_millis(1));
         }

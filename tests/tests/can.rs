@@ -240,3 +240,79 @@ fn frame_handling_on_the_bus_allocates_nothing() {
     assert_eq!(allocations, 0, "allocations in 1000 frame cycles");
     assert_eq!(drive.torque_frames, 1010);
 }
+
+#[test]
+#[ignore = "needs vcan0: run tests/vcan-vm/run"]
+fn a_silent_controller_makes_the_bridge_zero_the_torque_within_its_timeout() {
+    let dir = scratch("can-stall");
+    let (report, csv) = (dir.join("report.json"), dir.join("run.csv"));
+    // The drive's watchdog is set longer, so that the bridge's own timeout is what acts.
+    let mut bench = Command::new(bin("hil-bench"))
+        .args(["run", "--mode", "can", "--can-if", "vcan0", "--duration", "5", "--x0", "0,0,0.2,0"])
+        .args(["--set", "can.force_timeout_s=0.2", "--set", "can.watchdog_timeout_s=2"])
+        .args(["--report", report.to_str().unwrap(), "--csv", csv.to_str().unwrap()])
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let controller = child_pid(bench.id(), "controller-proc");
+    let stderr = wait_for_start(&mut bench);
+    std::thread::sleep(Duration::from_millis(1500));
+    // SAFETY: signals to a pid we just looked up.
+    assert_eq!(unsafe { libc::kill(controller as i32, libc::SIGSTOP) }, 0);
+    let stopped = Instant::now();
+    std::thread::sleep(Duration::from_millis(1000));
+    assert_eq!(unsafe { libc::kill(controller as i32, libc::SIGCONT) }, 0);
+    let stalled_s = stopped.elapsed().as_secs_f64();
+    let status = bench.wait().unwrap();
+    eprintln!("status {status}, stalled {stalled_s:.3} s\n{}", stderr.join().unwrap());
+
+    let r = json(&report);
+    let can = &r["can"];
+    eprintln!("{can}");
+    // Stopped and continued, the controller is not dead: the run completes.
+    assert!(status.success(), "{}", r["processes"]);
+    let events = can["events"].as_array().unwrap();
+    let timeout = events.iter().find(|e| e[1].as_str().unwrap().starts_with("no force")).expect("a force timeout");
+    let timeout_at_s = timeout[0].as_f64().unwrap();
+    assert!(can["drive_watchdog_at_s"].is_null(), "the bridge acted first");
+    let rows = rows(&csv);
+    // Torque frames stop with the last answer before the stall; the bridge zeroes the torque
+    // `force_timeout_s` after it (checked every dt/4), and stays safe after the controller resumes.
+    let last_answer = rows.iter().rev().find(|r| r.t_s < timeout_at_s && r.force_n != 0.0).map_or(0.0, |r| r.t_s);
+
+    assert!(timeout_at_s - last_answer <= 0.2 + 3.0 * 0.05, "timeout at {timeout_at_s} s, last answer at {last_answer} s");
+    let after: Vec<_> = rows.iter().filter(|r| r.t_s > timeout_at_s + 0.05).collect();
+    assert!(!after.is_empty() && after.iter().all(|r| r.force_n == 0.0), "force after the timeout");
+}
+
+#[test]
+#[ignore = "needs vcan0: run tests/vcan-vm/run"]
+fn with_an_external_drive_the_bridge_and_controller_run_unchanged() {
+    // A rig of its own on the bus (plant-proc standalone: nobody's iceoryx2 services, the
+    // pendulum held until the drive is engaged) stands in for a real ODrive and encoder.
+    let dir = scratch("can-external");
+    let (rig_toml, report, csv) = (dir.join("rig.toml"), dir.join("report.json"), dir.join("run.csv"));
+    std::fs::write(&rig_toml, "[plant]\nx0 = [0.0, 0.0, 0.2, 0.0]\n[run]\nduration_s = 12.0\n").unwrap();
+    let mut rig = Command::new(bin("plant-proc"))
+        .args(["--io", "can", "--standalone", "--config", rig_toml.to_str().unwrap()])
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(500));
+    let out = hil_bench(&[
+        "run", "--mode", "can", "--drive", "external", "--can-if", "vcan0", "--duration", "5",
+        "--report", report.to_str().unwrap(), "--csv", csv.to_str().unwrap(),
+    ]);
+    let _ = rig.kill();
+    let _ = rig.wait();
+    assert!(out.status.success());
+    let r = json(&report);
+    let names: Vec<_> = r["processes"].as_array().unwrap().iter().map(|p| p["name"].as_str().unwrap().to_string()).collect();
+    assert_eq!(names, ["can-bridge", "controller-proc"]);
+    assert_eq!(r["can"]["states_published"], 100);
+    let hops: Vec<_> = r["hops"].as_array().unwrap().iter().map(|h| h["name"].as_str().unwrap().to_string()).collect();
+    assert!(hops.contains(&"can_force_to_frame".to_string()) && !hops.contains(&"can_frame_to_drive".to_string()), "{hops:?}");
+    let rows = rows(&csv);
+    assert_eq!(rows.len(), 100);
+    let (theta, y) = settled(&rows);
+    assert!(theta < 0.05 && y < 0.3, "measured by the bridge, last second: |theta| {theta} rad, |y| {y} m");
+}
