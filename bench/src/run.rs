@@ -51,8 +51,9 @@ pub struct RunOutcome {
     pub failed: bool,
 }
 
-/// Time allowed for the processes to open the services and connect.
-const CONNECT_TIMEOUT: Duration = Duration::from_secs(10);
+/// Time allowed for the processes to open the services and connect (generous: an emulated
+/// CPU, as in the CAN test bed, takes seconds).
+const CONNECT_TIMEOUT: Duration = Duration::from_secs(30);
 /// How long processes get to exit after STOP before they are killed.
 const EXIT_TIMEOUT: Duration = Duration::from_secs(3);
 

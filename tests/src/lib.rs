@@ -71,7 +71,7 @@ pub fn json(path: &std::path::Path) -> serde_json::Value {
 
 /// The pid of `name` whose parent is `parent`, once it exists.
 pub fn child_pid(parent: u32, name: &str) -> u32 {
-    let until = std::time::Instant::now() + std::time::Duration::from_secs(10);
+    let until = std::time::Instant::now() + std::time::Duration::from_secs(30);
     while std::time::Instant::now() < until {
         for entry in std::fs::read_dir("/proc").unwrap().flatten() {
             let Ok(pid) = entry.file_name().to_string_lossy().parse::<u32>() else { continue };
