@@ -52,6 +52,8 @@ pub struct ReproduceArgs {
     /// region of attraction.
     #[arg(long)]
     pub quick: bool,
+    #[command(flatten)]
+    pub rerun: RerunArgs,
 }
 
 #[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -87,6 +89,8 @@ pub struct RunArgs {
     /// rad/s, u N (the force applied after sample k).
     #[arg(long, value_name = "FILE")]
     pub csv: Option<PathBuf>,
+    #[command(flatten)]
+    pub rerun: RerunArgs,
     /// Write the JSON report here (hops, deadline, processes, config), and one HdrHistogram
     /// interval log per hop beside it (FILE stem + .<hop>.hlog, values in ns).
     #[arg(long, value_name = "FILE.json")]
@@ -129,6 +133,18 @@ pub struct SimArgs {
     /// per control sample.
     #[arg(long, value_name = "FILE")]
     pub csv: Option<PathBuf>,
+    #[command(flatten)]
+    pub rerun: RerunArgs,
+}
+
+/// Where the traces go (`sim`, `run`, `reproduce`). Without the flag no Rerun work is done.
+#[derive(Args, Debug, Clone, Default)]
+pub struct RerunArgs {
+    /// Log the traces to Rerun: `spawn` (start the viewer), `connect` or `connect=URL` (a
+    /// running viewer; default rerun+http://127.0.0.1:9876/proxy), `save=FILE.rrd`. Repeatable:
+    /// `--rerun save=run.rrd --rerun connect`.
+    #[arg(long = "rerun", value_name = "SINK")]
+    pub sinks: Vec<recorder::Sink>,
 }
 
 /// Where the loop starts and how long it runs (`sim` and `run`).
@@ -204,6 +220,13 @@ fn sim_command(args: &SimArgs) -> anyhow::Result<()> {
     if let Some(path) = &args.csv {
         csv::write_file(path, &outcome.rows).with_context(|| format!("writing {}", path.display()))?;
     }
+    if !args.rerun.sinks.is_empty() {
+        let rec = recorder::Recorder::open("sim", &args.rerun.sinks)?;
+        let trace = crate::traces::trace_of_sim(&outcome);
+        recorder::log_trace(rec.stream(), "", &trace, crate::traces::geometry(&config))?;
+        recorder::blueprint::send(rec.stream(), "", crate::traces::settled_window_s(&config))?;
+        rec.finish()?;
+    }
     print!("{}", summary(&config, controller, &outcome));
     Ok(())
 }
@@ -231,7 +254,7 @@ fn run_command(args: &RunArgs) -> anyhow::Result<()> {
             return Err(UsageError::Message("--drive external needs --mode can".into()).into());
         }
     };
-    let outcome = crate::run::run(&config, mode, kind)?;
+    let outcome = crate::run::run(&config, mode, kind, &args.rerun.sinks)?;
     // Everything measured is written, whether or not the run completed.
     if let Some(path) = &args.csv {
         csv::write_file(path, &outcome.rows).with_context(|| format!("writing {}", path.display()))?;
@@ -255,7 +278,7 @@ fn reproduce_command(args: &ReproduceArgs) -> anyhow::Result<()> {
         ModelArg::Paper => vec![PlantModel::Paper],
         ModelArg::Both => vec![PlantModel::Lagrange, PlantModel::Paper],
     };
-    let options = crate::reproduce::Options { base, models, quick: args.quick };
+    let options = crate::reproduce::Options { base, models, quick: args.quick, rerun: args.rerun.sinks.clone() };
     // Drawn on stderr, and not at all when stderr is not a terminal.
     let progress = indicatif::ProgressBar::new(crate::reproduce::planned_simulations(&options));
     progress.set_style(

@@ -9,3 +9,4 @@ pub mod report;
 pub mod reproduce;
 pub mod run;
 pub mod sim;
+pub mod traces;

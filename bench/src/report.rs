@@ -145,6 +145,15 @@ impl CanSummary {
     }
 }
 
+/// What the Rerun recorder did (`--rerun`).
+#[derive(Serialize, Debug, Clone, PartialEq)]
+pub struct RerunSummary {
+    /// Samples logged.
+    pub logged: u64,
+    /// Samples dropped because the recorder (or the viewer behind it) fell behind.
+    pub dropped: u64,
+}
+
 /// The whole report.
 #[derive(Serialize, Debug, Clone)]
 pub struct RunReport {
@@ -160,6 +169,8 @@ pub struct RunReport {
     pub mpc_paths: [u64; 3],
     /// The CAN loop's bus and safety figures (absent in the shared-memory loop).
     pub can: Option<CanSummary>,
+    /// The Rerun recorder's counts (absent without `--rerun`).
+    pub rerun: Option<RerunSummary>,
     pub config: Config,
 }
 
@@ -167,33 +178,66 @@ pub struct RunReport {
 /// for the CAN loop). In the CAN loop the state is "sampled" where can-bridge received the
 /// pair's first encoder frame, and sent where the bridge published it.
 pub fn hops_from_records(records: &[PlantRecord], can: bool) -> Vec<Hop> {
-    let mut to_controller = Hop::new("state_to_controller", "state sampled (plant) -> received by the controller");
-    let mut publish = if can {
-        Hop::new("state_publish", "encoder frame received (bridge, kernel stamp) -> state published by can-bridge")
-    } else {
-        Hop::new("state_publish", "state sampled -> sent: the plant catching up to the sample and loaning")
-    };
-    let mut transport = Hop::new("state_transport", "state sent (plant) -> received by the controller: iceoryx2 and the wait");
-    let mut solve = Hop::new("solve", "MPC step in the controller");
-    let mut to_applied = Hop::new("force_to_applied", "force sent (controller) -> applied by the plant");
-    let mut whole = Hop::new("loop_sample_to_applied", "state sampled -> its force applied: the whole loop");
-    let mut overhead =
-        Hop::new("loop_overhead_beyond_solve", "the whole loop minus the MPC step: what transport and waiting cost");
-    let mut lateness = Hop::new("plant_wakeup_lateness", "plant's scheduled sample time -> its wake-up (cyclictest)");
+    let mut hops: Vec<Hop> = SPANS
+        .iter()
+        .map(|&(name, description)| {
+            let description = if can && name == "state_publish" {
+                "encoder frame received (bridge, kernel stamp) -> state published by can-bridge"
+            } else {
+                description
+            };
+            Hop::new(name, description)
+        })
+        .collect();
     for r in records {
-        let f = &r.force;
-        if r.missed == 0 {
-            to_controller.record(f.sampled_ns, f.received_ns);
-            publish.record(f.sampled_ns, f.state_sent_ns);
-            transport.record(f.state_sent_ns, f.received_ns);
-            solve.histogram.saturating_record(f.solve_ns.max(1));
-            to_applied.record(f.sent_ns, r.applied_ns);
-            whole.record(r.woke_ns, r.applied_ns);
-            overhead.record(r.woke_ns + f.solve_ns, r.applied_ns);
+        for (hop, (from_ns, to_ns)) in hops.iter_mut().zip(spans(r)) {
+            hop.record(from_ns, to_ns);
         }
-        lateness.record(r.scheduled_ns, r.woke_ns);
     }
-    vec![to_controller, publish, transport, solve, to_applied, whole, overhead, lateness]
+    hops
+}
+
+/// The shared-memory loop's hops: name and what is measured.
+const SPANS: [(&str, &str); 8] = [
+    ("state_to_controller", "state sampled (plant) -> received by the controller"),
+    ("state_publish", "state sampled -> sent: the plant catching up to the sample and loaning"),
+    ("state_transport", "state sent (plant) -> received by the controller: iceoryx2 and the wait"),
+    ("solve", "MPC step in the controller"),
+    ("force_to_applied", "force sent (controller) -> applied by the plant"),
+    ("loop_sample_to_applied", "state sampled -> its force applied: the whole loop"),
+    ("loop_overhead_beyond_solve", "the whole loop minus the MPC step: what transport and waiting cost"),
+    ("plant_wakeup_lateness", "plant's scheduled sample time -> its wake-up (cyclictest)"),
+];
+
+/// (from, to) ns of each hop of [`SPANS`] for one record; (0, 0) where it was not measured
+/// (an answer that missed its deadline measures only the wake-up).
+fn spans(r: &PlantRecord) -> [(u64, u64); 8] {
+    let f = &r.force;
+    let lateness = (r.scheduled_ns, r.woke_ns);
+    if r.missed != 0 {
+        return [(0, 0), (0, 0), (0, 0), (0, 0), (0, 0), (0, 0), (0, 0), lateness];
+    }
+    [
+        (f.sampled_ns, f.received_ns),
+        (f.sampled_ns, f.state_sent_ns),
+        (f.state_sent_ns, f.received_ns),
+        // Solve time is a duration: counted from 1 so that a 0 ns step still counts.
+        (1, 1 + f.solve_ns),
+        (f.sent_ns, r.applied_ns),
+        (r.woke_ns, r.applied_ns),
+        (r.woke_ns + f.solve_ns, r.applied_ns),
+        lateness,
+    ]
+}
+
+/// Each hop of one sample, µs, for live traces.
+pub fn sample_latencies_us(r: &PlantRecord) -> Vec<(&'static str, f64)> {
+    SPANS
+        .iter()
+        .zip(spans(r))
+        .filter(|(_, (from, to))| *from != 0 && to >= from)
+        .map(|((name, _), (from, to))| (*name, (to - from) as f64 / 1e3))
+        .collect()
 }
 
 /// The CAN loop's own hops: `records` with `force` filled in, and can-bridge's torque records.
@@ -319,6 +363,9 @@ pub fn render(report: &RunReport) -> String {
         if let Some(t) = c.drive_watchdog_at_s {
             let _ = writeln!(s, "  drive watchdog expired by {t:.3} s: zero torque, axis idle");
         }
+    }
+    if let Some(r) = &report.rerun {
+        let _ = writeln!(s, "  rerun: {} samples logged, {} dropped (recorder behind)", r.logged, r.dropped);
     }
     for p in &report.processes {
         let when = p.ended_at_s.map(|t| format!(" at {t:.3} s")).unwrap_or_default();

@@ -19,6 +19,8 @@ pub struct Options {
     pub models: Vec<PlantModel>,
     /// Fewer Table 3 repetitions and a coarser region-of-attraction sweep (for CI).
     pub quick: bool,
+    /// Where the figures' traces go in Rerun (none: no Rerun work).
+    pub rerun: Vec<recorder::Sink>,
 }
 
 /// One curve of a figure: a label, a colour, and the overrides that make it.
@@ -307,6 +309,7 @@ fn write_all(options: &Options, dir: &Path, progress: &indicatif::ProgressBar) -
     );
 
     // Figures 5-13.
+    let rec = if options.rerun.is_empty() { None } else { Some(recorder::Recorder::open("reproduce", &options.rerun)?) };
     let mut runs: Vec<(PlantModel, &'static str, Vec<CurveRun>)> = Vec::new();
     for group in GROUPS {
         let _ = writeln!(report, "## {}\n", group.title);
@@ -315,6 +318,12 @@ fn write_all(options: &Options, dir: &Path, progress: &indicatif::ProgressBar) -
             for case in group.cases {
                 let config = config_for(&options.base, model, case.sets)?;
                 let outcome = simulate(&config)?;
+                if let Some(rec) = &rec {
+                    // Each curve its own subtree, e.g. figs05-07/lagrange/black/plant/theta.
+                    let prefix = format!("{}/{}/{}/", group.slug, model_name(model), case.slug);
+                    let trace = crate::traces::trace_of_sim(&outcome);
+                    recorder::log_trace(rec.stream(), &prefix, &trace, crate::traces::geometry(&config))?;
+                }
                 let name = format!("{}_{}_{}.csv", group.slug, model_name(model), case.slug);
                 csv::write_file(&dir.join(&name), &outcome.rows).with_context(|| format!("writing {name}"))?;
                 curves.push(CurveRun { case, rows: outcome.rows, outcome_counts: outcome.counts });
@@ -497,6 +506,9 @@ fn write_all(options: &Options, dir: &Path, progress: &indicatif::ProgressBar) -
     let v = computation_verdict(&table);
     let _ = writeln!(report, "- Conclusion (5), computation time grows with the horizons: {}. {}.", v.word(), v.evidence);
     let _ = writeln!(report);
+    if let Some(rec) = rec {
+        rec.finish()?;
+    }
     crate::report::write_atomically(&dir.join("report.md"), report.as_bytes())
 }
 

@@ -152,7 +152,7 @@ fn bin_dir() -> Result<PathBuf> {
 }
 
 /// Runs the loop for `config.run.duration_s` (in lockstep: for that many samples).
-pub fn run(config: &Config, mode: Mode, kind: LoopKind) -> Result<RunOutcome> {
+pub fn run(config: &Config, mode: Mode, kind: LoopKind, rerun: &[recorder::Sink]) -> Result<RunOutcome> {
     // Set-up. The CAN loop needs its interface: say so before starting anything.
     if kind.on_can() {
         can_bridge::bus::Bus::open(&config.can.interface).with_context(|| {
@@ -199,6 +199,16 @@ pub fn run(config: &Config, mode: Mode, kind: LoopKind) -> Result<RunOutcome> {
     std::fs::write(&config_path, config.to_toml_string()).context("writing the run's configuration")?;
 
     let bins = bin_dir()?;
+    // The recorder is opened before anything starts: a viewer that cannot be reached is an error
+    // now, not a hole in the traces later.
+    let live = if rerun.is_empty() {
+        None
+    } else {
+        let name = format!("run {}", if kind.on_can() { "can" } else { "sil" });
+        let rec = recorder::Recorder::open(&name, rerun)?;
+        recorder::blueprint::send(rec.stream(), "", crate::traces::settled_window_s(config))?;
+        Some(recorder::live::LiveRecorder::start(rec, crate::traces::geometry(config))?)
+    };
     let lockstep = mode == Mode::Lockstep;
     let processes: &[(&'static str, &[&str])] = match kind {
         LoopKind::Sil => &[("plant-proc", &[]), ("controller-proc", &[])],
@@ -216,7 +226,7 @@ pub fn run(config: &Config, mode: Mode, kind: LoopKind) -> Result<RunOutcome> {
             }
         }
     }
-    let taps = Taps { records: &records, forces: &forces, bridge: &bridge_records };
+    let taps = Taps { records: &records, forces: &forces, bridge: &bridge_records, live: live.as_ref() };
     let outcome = supervise(config, mode, kind, &node, &services, &taps, &commands, &mut procs);
     // Whatever happened: stop everyone, reap, remove the run folder.
     let _ = commands.send_copy(Command { kind: Command::STOP, start_ns: 0 });
@@ -231,6 +241,11 @@ pub fn run(config: &Config, mode: Mode, kind: LoopKind) -> Result<RunOutcome> {
     }
     let _ = std::fs::remove_dir_all(&run_dir);
     let mut collected = outcome?;
+    if let Some(live) = live {
+        let (counts, rec) = live.finish()?;
+        rec.finish()?;
+        collected.report.rerun = Some(report::RerunSummary { logged: counts.logged, dropped: counts.dropped });
+    }
     let start_ns = collected.start_ns;
     collected.report.processes = procs
         .iter()
@@ -260,6 +275,8 @@ struct Taps<'a> {
     records: &'a iceoryx2::port::subscriber::Subscriber<Ipc, PlantRecord, ()>,
     forces: &'a iceoryx2::port::subscriber::Subscriber<Ipc, ForceMsg, ()>,
     bridge: &'a iceoryx2::port::subscriber::Subscriber<Ipc, BridgeRecord, ()>,
+    /// The Rerun recorder, fed without waiting.
+    live: Option<&'a recorder::live::LiveRecorder>,
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -274,6 +291,7 @@ fn supervise(
     procs: &mut [Proc],
 ) -> Result<Collected> {
     let (records, forces) = (taps.records, taps.forces);
+    let epoch_offset_ns = crate::traces::epoch_offset_ns();
     // Wait until every subscriber is connected: iceoryx2 drops what is sent before.
     let connected = || match kind {
         LoopKind::Sil => services.loop_connected(2, 1, true, false),
@@ -326,6 +344,9 @@ fn supervise(
     loop {
         while let Some(r) = records.receive().map_err(|e| anyhow::anyhow!("{e:?}"))? {
             got.push(*r);
+            if let Some(live) = taps.live {
+                live.offer(crate::traces::live_sample(&r, config, epoch_offset_ns));
+            }
         }
         while let Some(f) = forces.receive().map_err(|e| anyhow::anyhow!("{e:?}"))? {
             if let Some(slot) = answers.get_mut(f.seq as usize) {
@@ -425,6 +446,7 @@ fn supervise(
         deadline: report::deadline_summary(&got, &answers, config.run.deadline_us),
         processes: Vec::new(),
         mpc_paths,
+        rerun: None,
         can: kind.on_can().then(|| report::CanSummary::new(&config.can.interface, &bridge, &got, start_ns)),
         config: config.clone(),
     };

@@ -1,0 +1,77 @@
+//! What `sim`, `reproduce` and `run` hand the Rerun recorder: their trajectories as columns,
+//! their live samples, and the geometry to draw.
+
+use crate::sim::SimOutcome;
+use controller_proc::SolvePath;
+use hil_core::Config;
+use hil_core::messages::PlantRecord;
+use recorder::{CartPole, Sample, Trace};
+
+/// The cart-pole of `config`, for drawing.
+pub fn geometry(config: &Config) -> CartPole {
+    CartPole { pole_length_m: 2.0 * config.plant.half_length_m, rail_half_m: (config.mpc.y_max_m * 1.5).max(0.5) }
+}
+
+/// A simulation as columns (commanded and applied force are the same in `sim`).
+pub fn trace_of_sim(outcome: &SimOutcome) -> Trace {
+    let mut trace = Trace::default();
+    for (row, info) in outcome.rows.iter().zip(&outcome.samples) {
+        trace.t_s.push(row.t_s);
+        trace.state.push(row.state);
+        trace.u_n.push(row.force_n);
+        trace.u_applied_n.push(row.force_n);
+        trace.friction_n.push([info.friction.coulomb_n, info.friction.viscous_n, info.friction.normal_n]);
+        if let Some(path) = info.path {
+            trace.solve_us.push(info.solve_ns as f64 / 1e3);
+            trace.path.push(match path {
+                SolvePath::Unconstrained => 0.0,
+                SolvePath::Clarabel => 1.0,
+                SolvePath::Failed => 2.0,
+            });
+            trace.iterations.push(f64::from(info.iterations));
+        }
+    }
+    // Without a controller there are no MPC columns at all (not a column of zeros).
+    if trace.solve_us.len() != trace.t_s.len() {
+        trace.solve_us.clear();
+        trace.path.clear();
+        trace.iterations.clear();
+    }
+    trace
+}
+
+/// The settled part of a run to zoom into: the paper's 6-10 s for its 10 s runs, the last 40 %
+/// of any other.
+pub fn settled_window_s(config: &Config) -> (f64, f64) {
+    let duration_s = config.samples() as f64 * config.mpc.dt_s;
+    (0.6 * duration_s, duration_s)
+}
+
+/// One plant record as a live sample; `epoch_offset_ns` turns CLOCK_MONOTONIC into wall time.
+pub fn live_sample(record: &PlantRecord, config: &Config, epoch_offset_ns: i64) -> Sample {
+    let answered = record.missed == 0 && record.force.sent_ns != 0;
+    let f = &record.force;
+    Sample {
+        seq: record.seq,
+        t_s: record.seq as f64 * config.mpc.dt_s,
+        wall_ns: record.woke_ns as i64 + epoch_offset_ns,
+        state: record.state,
+        u_n: answered.then_some(f.force_n),
+        u_applied_n: record.force_n,
+        friction_n: record.friction_n,
+        solve_us: answered.then_some(f.solve_ns as f64 / 1e3),
+        path: answered.then_some(f.path),
+        iterations: answered.then_some(f.iterations),
+        latencies_us: crate::report::sample_latencies_us(record),
+        missed: (record.missed != 0).then(|| {
+            let deadline_ns = record.scheduled_ns + (config.run.deadline_us * 1e3) as u64;
+            (record.applied_ns != 0).then(|| record.applied_ns.saturating_sub(deadline_ns) as f64 / 1e3)
+        }),
+    }
+}
+
+/// CLOCK_REALTIME - CLOCK_MONOTONIC now, ns.
+pub fn epoch_offset_ns() -> i64 {
+    let realtime = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos() as i64);
+    realtime - hil_core::rt::now_ns() as i64
+}
