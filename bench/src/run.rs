@@ -142,6 +142,18 @@ impl Proc {
     }
 }
 
+/// A subscriber of hil-bench's on `channel`, with room for every sample between two polls.
+fn tap<T: std::fmt::Debug + iceoryx2::prelude::ZeroCopySend + Copy + 'static>(
+    channel: &ipc::Channel<T>,
+    what: &str,
+) -> Result<iceoryx2::port::subscriber::Subscriber<Ipc, T, ()>> {
+    channel
+        .subscriber_builder()
+        .buffer_size(ipc::TAP_BUFFER)
+        .create()
+        .map_err(|e| anyhow::anyhow!("creating the {what} tap: {e:?}"))
+}
+
 /// Where plant-proc and controller-proc are: `$HIL_BIN_DIR`, or beside this executable.
 fn bin_dir() -> Result<PathBuf> {
     if let Some(dir) = std::env::var_os("HIL_BIN_DIR") {
@@ -173,24 +185,9 @@ pub fn run(config: &Config, mode: Mode, kind: LoopKind) -> Result<RunOutcome> {
         );
     }
     let services = RunServices::new(&node, &run_id, Access::Create)?;
-    let records = services
-        .record
-        .subscriber_builder()
-        .buffer_size(ipc::TAP_BUFFER)
-        .create()
-        .map_err(|e| anyhow::anyhow!("creating the record tap: {e:?}"))?;
-    let forces = services
-        .force
-        .subscriber_builder()
-        .buffer_size(ipc::TAP_BUFFER)
-        .create()
-        .map_err(|e| anyhow::anyhow!("creating the force tap: {e:?}"))?;
-    let bridge_records = services
-        .bridge_record
-        .subscriber_builder()
-        .buffer_size(ipc::TAP_BUFFER)
-        .create()
-        .map_err(|e| anyhow::anyhow!("creating the bridge record tap: {e:?}"))?;
+    let records = tap(&services.record, "record")?;
+    let forces = tap(&services.force, "force")?;
+    let bridge_records = tap(&services.bridge_record, "bridge record")?;
     let commands = services.command.publisher_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
 
     let run_dir = std::env::temp_dir().join(format!("hil-bench-{run_id}"));
@@ -308,10 +305,7 @@ fn supervise(
     let mut bridge: Vec<BridgeRecord> = Vec::with_capacity(if kind.on_can() { 2 * samples + 16 } else { 0 });
     // The loop is done when the plant recorded every sample (or, with a real drive, when the
     // bridge published every state).
-    let recorded = |got: &[PlantRecord], bridge: &[BridgeRecord]| match kind {
-        LoopKind::CanExternal => bridge.iter().filter(|b| b.kind == BridgeRecord::STATE).count(),
-        _ => got.len(),
-    };
+    let mut states_published = 0usize;
     let mut answers: Vec<Option<ForceMsg>> = vec![None; samples];
     let mut died = None;
     let mut interrupted = false;
@@ -333,9 +327,11 @@ fn supervise(
             }
         }
         while let Some(b) = taps.bridge.receive().map_err(|e| anyhow::anyhow!("{e:?}"))? {
+            states_published += usize::from(b.kind == BridgeRecord::STATE);
             bridge.push(*b);
         }
-        if recorded(&got, &bridge) >= samples {
+        let recorded = if kind == LoopKind::CanExternal { states_published } else { got.len() };
+        if recorded >= samples {
             break;
         }
         if died.is_none() {
@@ -407,7 +403,7 @@ fn supervise(
     let outcome = match (died, interrupted) {
         (Some(name), _) => format!("{name} died"),
         (None, true) => "interrupted".into(),
-        (None, false) if recorded(&got, &bridge) >= samples => "completed".into(),
+        (None, false) if got.len() >= samples => "completed".into(),
         _ => "incomplete".into(),
     };
     let report = RunReport {
@@ -435,7 +431,7 @@ fn supervise(
         start_ns,
         run_s: (end_ns.saturating_sub(start_ns)) as f64 * 1e-9,
         died,
-        interrupted: interrupted || (died.is_none() && recorded(&got, &bridge) < samples),
+        interrupted: interrupted || (died.is_none() && got.len() < samples),
     })
 }
 

@@ -25,7 +25,14 @@ pub fn bin(name: &str) -> PathBuf {
         .and_then(|m| m.modified())
         .unwrap_or_else(|_| panic!("{} is not built; run `cargo test --workspace`", path.display()));
     let workspace = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
-    for src in ["hil-core/src", "plant-proc/src", "controller-proc/src", "can-bridge/src", "bench/src"] {
+    // A binary is stale when a crate it is built from has newer sources.
+    let sources: &[&str] = match name {
+        "plant-proc" => &["hil-core/src", "can-bridge/src", "plant-proc/src"],
+        "controller-proc" => &["hil-core/src", "controller-proc/src"],
+        "can-bridge" => &["hil-core/src", "can-bridge/src"],
+        _ => &["hil-core/src", "plant-proc/src", "controller-proc/src", "can-bridge/src", "bench/src"],
+    };
+    for src in sources {
         if let Some(newer) = newest_file(&workspace.join(src)).filter(|(t, _)| *t > built) {
             panic!("{} is older than {}; run `cargo test --workspace`", path.display(), newer.1.display());
         }
