@@ -222,10 +222,9 @@ fn sim_command(args: &SimArgs) -> anyhow::Result<()> {
     }
     if !args.rerun.sinks.is_empty() {
         let rec = recorder::Recorder::open("sim", &args.rerun.sinks)?;
-        let trace = crate::traces::trace_of_sim(&outcome);
-        recorder::log_trace(rec.stream(), "", &trace, crate::traces::geometry(&config))?;
-        recorder::blueprint::send(rec.stream(), "", crate::traces::settled_window_s(&config))?;
-        rec.finish()?;
+        rec.layout("", crate::traces::settled_window_s(&config), false);
+        rec.trace("", crate::traces::trace_of_sim(&outcome), crate::traces::geometry(&config));
+        crate::traces::finish_batch(rec)?;
     }
     print!("{}", summary(&config, controller, &outcome));
     Ok(())

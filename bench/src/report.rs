@@ -145,13 +145,27 @@ impl CanSummary {
     }
 }
 
-/// What the Rerun recorder did (`--rerun`).
+/// What one Rerun sink received (`--rerun`).
 #[derive(Serialize, Debug, Clone, PartialEq)]
 pub struct RerunSummary {
-    /// Samples logged.
+    /// The sink as given: spawn, connect=URL, save=FILE.
+    pub sink: String,
+    /// Live samples logged.
     pub logged: u64,
-    /// Samples dropped because the recorder (or the viewer behind it) fell behind.
+    /// Live samples dropped because the sink (the viewer behind it) fell behind.
     pub dropped: u64,
+    /// Queued data never sent: the viewer stopped taking data and the bench gave up on it.
+    pub unsent: u64,
+    /// Everything queued reached the sink.
+    pub complete: bool,
+    /// What went wrong, if anything.
+    pub error: Option<String>,
+}
+
+impl From<recorder::SinkSummary> for RerunSummary {
+    fn from(s: recorder::SinkSummary) -> RerunSummary {
+        RerunSummary { sink: s.sink, logged: s.logged, dropped: s.dropped, unsent: s.unsent, complete: s.complete, error: s.error }
+    }
 }
 
 /// The whole report.
@@ -169,8 +183,8 @@ pub struct RunReport {
     pub mpc_paths: [u64; 3],
     /// The CAN loop's bus and safety figures (absent in the shared-memory loop).
     pub can: Option<CanSummary>,
-    /// The Rerun recorder's counts (absent without `--rerun`).
-    pub rerun: Option<RerunSummary>,
+    /// What each Rerun sink received (empty without `--rerun`).
+    pub rerun: Vec<RerunSummary>,
     pub config: Config,
 }
 
@@ -231,13 +245,14 @@ fn spans(r: &PlantRecord) -> [(u64, u64); 8] {
 }
 
 /// Each hop of one sample, µs, for live traces.
-pub fn sample_latencies_us(r: &PlantRecord) -> Vec<(&'static str, f64)> {
-    SPANS
-        .iter()
-        .zip(spans(r))
-        .filter(|(_, (from, to))| *from != 0 && to >= from)
-        .map(|((name, _), (from, to))| (*name, (to - from) as f64 / 1e3))
-        .collect()
+pub fn sample_latencies_us(r: &PlantRecord) -> recorder::Latencies {
+    let mut latencies = recorder::Latencies::default();
+    for ((name, _), (from, to)) in SPANS.iter().zip(spans(r)) {
+        if from != 0 && to >= from {
+            latencies.push(name, (to - from) as f64 / 1e3);
+        }
+    }
+    latencies
 }
 
 /// The CAN loop's own hops: `records` with `force` filled in, and can-bridge's torque records.
@@ -364,8 +379,16 @@ pub fn render(report: &RunReport) -> String {
             let _ = writeln!(s, "  drive watchdog expired by {t:.3} s: zero torque, axis idle");
         }
     }
-    if let Some(r) = &report.rerun {
-        let _ = writeln!(s, "  rerun: {} samples logged, {} dropped (recorder behind)", r.logged, r.dropped);
+    for r in &report.rerun {
+        let _ = writeln!(
+            s,
+            "  rerun {}: {} samples logged, {} dropped (viewer behind), {} unsent{}",
+            r.sink,
+            r.logged,
+            r.dropped,
+            r.unsent,
+            r.error.as_deref().map(|e| format!(" ({e})")).unwrap_or_default()
+        );
     }
     for p in &report.processes {
         let when = p.ended_at_s.map(|t| format!(" at {t:.3} s")).unwrap_or_default();

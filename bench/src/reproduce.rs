@@ -321,8 +321,7 @@ fn write_all(options: &Options, dir: &Path, progress: &indicatif::ProgressBar) -
                 if let Some(rec) = &rec {
                     // Each curve its own subtree, e.g. figs05-07/lagrange/black/plant/theta.
                     let prefix = format!("{}/{}/{}/", group.slug, model_name(model), case.slug);
-                    let trace = crate::traces::trace_of_sim(&outcome);
-                    recorder::log_trace(rec.stream(), &prefix, &trace, crate::traces::geometry(&config))?;
+                    rec.trace(&prefix, crate::traces::trace_of_sim(&outcome), crate::traces::geometry(&config));
                 }
                 let name = format!("{}_{}_{}.csv", group.slug, model_name(model), case.slug);
                 csv::write_file(&dir.join(&name), &outcome.rows).with_context(|| format!("writing {name}"))?;
@@ -507,7 +506,7 @@ fn write_all(options: &Options, dir: &Path, progress: &indicatif::ProgressBar) -
     let _ = writeln!(report, "- Conclusion (5), computation time grows with the horizons: {}. {}.", v.word(), v.evidence);
     let _ = writeln!(report);
     if let Some(rec) = rec {
-        rec.finish()?;
+        crate::traces::finish_batch(rec)?;
     }
     crate::report::write_atomically(&dir.join("report.md"), report.as_bytes())
 }

@@ -203,8 +203,9 @@ pub fn run(config: &Config, mode: Mode, kind: LoopKind, rerun: &[recorder::Sink]
     } else {
         let name = format!("run {}", if kind.on_can() { "can" } else { "sil" });
         let rec = recorder::Recorder::open(&name, rerun)?;
-        recorder::blueprint::send(rec.stream(), "", crate::traces::settled_window_s(config))?;
-        Some(recorder::live::LiveRecorder::start(rec, crate::traces::geometry(config))?)
+        rec.layout("", crate::traces::settled_window_s(config), true);
+        rec.geometry(crate::traces::geometry(config));
+        Some(rec)
     };
     let lockstep = mode == Mode::Lockstep;
     let processes: &[(&'static str, &[&str])] = match kind {
@@ -238,10 +239,12 @@ pub fn run(config: &Config, mode: Mode, kind: LoopKind, rerun: &[recorder::Sink]
     }
     let _ = std::fs::remove_dir_all(&run_dir);
     let mut collected = outcome?;
-    if let Some(live) = live {
-        let (counts, rec) = live.finish()?;
-        rec.finish()?;
-        collected.report.rerun = Some(report::RerunSummary { logged: counts.logged, dropped: counts.dropped });
+    if let Some(rec) = live {
+        rec.histograms(crate::traces::percentile_curves(&collected.hops));
+        collected.report.rerun = rec.finish().into_iter().map(report::RerunSummary::from).collect();
+        for sink in collected.report.rerun.iter().filter(|s| !s.complete) {
+            eprintln!("hil-bench: --rerun {}: {}", sink.sink, sink.error.as_deref().unwrap_or("incomplete"));
+        }
     }
     let start_ns = collected.start_ns;
     collected.report.processes = procs
@@ -273,7 +276,7 @@ struct Taps<'a> {
     forces: &'a iceoryx2::port::subscriber::Subscriber<Ipc, ForceMsg, ()>,
     bridge: &'a iceoryx2::port::subscriber::Subscriber<Ipc, BridgeRecord, ()>,
     /// The Rerun recorder, fed without waiting.
-    live: Option<&'a recorder::live::LiveRecorder>,
+    live: Option<&'a recorder::Recorder>,
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -289,6 +292,7 @@ fn supervise(
 ) -> Result<Collected> {
     let (records, forces) = (taps.records, taps.forces);
     let epoch_offset_ns = crate::traces::epoch_offset_ns();
+    let geometry = crate::traces::geometry(config);
     // Wait until every subscriber is connected: iceoryx2 drops what is sent before.
     let connected = || match kind {
         LoopKind::Sil => services.loop_connected(2, 1, true, false),
@@ -339,7 +343,7 @@ fn supervise(
         while let Some(r) = records.receive().map_err(|e| anyhow::anyhow!("{e:?}"))? {
             got.push(*r);
             if let Some(live) = taps.live {
-                live.offer(crate::traces::live_sample(&r, config, epoch_offset_ns));
+                live.offer(&crate::traces::live_sample(&r, config, epoch_offset_ns), geometry);
             }
         }
         while let Some(f) = forces.receive().map_err(|e| anyhow::anyhow!("{e:?}"))? {
@@ -442,7 +446,7 @@ fn supervise(
         deadline: report::deadline_summary(&got, &answers, config.run.deadline_us),
         processes: Vec::new(),
         mpc_paths,
-        rerun: None,
+        rerun: Vec::new(),
         can: kind.on_can().then(|| report::CanSummary::new(&config.can.interface, &bridge, &got, start_ns)),
         config: config.clone(),
     };

@@ -75,3 +75,32 @@ pub fn epoch_offset_ns() -> i64 {
     let realtime = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos() as i64);
     realtime - hil_core::rt::now_ns() as i64
 }
+
+/// Each hop's percentile curve, for the recording's end-of-run histograms.
+pub fn percentile_curves(hops: &[crate::report::Hop]) -> Vec<recorder::Quantiles> {
+    let ppm = recorder::curve_ppm();
+    hops.iter()
+        .filter(|hop| !hop.histogram.is_empty())
+        .map(|hop| recorder::Quantiles {
+            hop: hop.name.to_owned(),
+            quantile_ppm: ppm.clone(),
+            value_us: ppm.iter().map(|&q| hop.histogram.value_at_quantile(q as f64 / 1e6) as f64 / 1e3).collect(),
+        })
+        .collect()
+}
+
+/// Closes a recording of data in hand (`sim`, `reproduce`): a file not written whole is an
+/// error; a viewer that did not take everything is a warning.
+pub fn finish_batch(rec: recorder::Recorder) -> anyhow::Result<()> {
+    for sink in rec.finish() {
+        if sink.complete {
+            continue;
+        }
+        let why = sink.error.unwrap_or_default();
+        if sink.sink.starts_with("save=") {
+            anyhow::bail!("--rerun {}: the recording was not written whole: {why}", sink.sink);
+        }
+        eprintln!("hil-bench: --rerun {}: {} of the recording's parts not sent: {why}", sink.sink, sink.unsent);
+    }
+    Ok(())
+}

@@ -9,7 +9,7 @@ use anyhow::{Context, Result};
 use rerun::RecordingStream;
 use rerun::external::re_log_types::{BlueprintActivationCommand, LogMsg, RecordingId};
 use rerun::external::re_sdk_types::blueprint::archetypes::{
-    ContainerBlueprint, ViewBlueprint, ViewContents, ViewportBlueprint, VisibleTimeRanges,
+    ContainerBlueprint, DataframeQuery, TimePanelBlueprint, ViewBlueprint, ViewContents, ViewportBlueprint, VisibleTimeRanges,
 };
 use rerun::external::re_sdk_types::blueprint::components::{
     AutoLayout, AutoViews, ContainerKind, IncludedContent, QueryExpression, RootContainer, ViewClass,
@@ -24,21 +24,32 @@ struct View {
     contents: Vec<String>,
     /// Only this part of `sim_time`, s.
     zoom_s: Option<(f64, f64)>,
+    /// The timeline a table view lists its rows by.
+    table_timeline: Option<&'static str>,
 }
 
-/// Sends the layout for a recording whose entities sit under `prefix`; `settled_s` is the part
-/// of the run to zoom into (the paper's 6-10 s).
-pub fn send(stream: &RecordingStream, prefix: &str, settled_s: (f64, f64)) -> Result<()> {
+impl crate::Recorder {
+    /// Queues the layout for a recording whose entities sit under `prefix`; `settled_s` is the
+    /// part of the run to zoom into (the paper's 6-10 s); a real-time run (`live`) adds its
+    /// missed deadlines and latency percentiles.
+    pub fn layout(&self, prefix: &str, settled_s: (f64, f64), live: bool) {
+        let prefix = prefix.to_owned();
+        self.batch(move |stream| send(stream, &prefix, settled_s, live));
+    }
+}
+
+fn send(stream: &RecordingStream, prefix: &str, settled_s: (f64, f64), live: bool) -> Result<()> {
     let series = |name: &str, paths: &[&str], zoom_s| View {
         class: "TimeSeries",
         name: name.into(),
         origin: "/",
         contents: paths.iter().map(|p| format!("+ /{prefix}{p}")).collect(),
         zoom_s,
+        table_timeline: None,
     };
     let zoom = Some(settled_s);
     let (from, to) = settled_s;
-    let rows: [Vec<View>; 3] = [
+    let mut rows: Vec<Vec<View>> = vec![
         vec![
             series("y (m)", &["plant/y"], None),
             series("θ (rad)", &["plant/theta"], None),
@@ -56,12 +67,32 @@ pub fn send(stream: &RecordingStream, prefix: &str, settled_s: (f64, f64)) -> Re
                 origin: "/",
                 contents: vec![format!("+ /{prefix}cartpole/**")],
                 zoom_s: None,
+                table_timeline: None,
             },
             series("latency (µs)", &["latency/**", "mpc/solve_us"], None),
             series("friction (N)", &["plant/friction/**"], None),
-            View { class: "TextLog", name: "events".into(), origin: "/", contents: vec!["+ /events".into()], zoom_s: None },
         ],
     ];
+    if live {
+        rows.push(vec![
+            View {
+                class: "TextLog",
+                name: "events".into(),
+                origin: "/",
+                contents: vec!["+ /events".into()],
+                zoom_s: None,
+                table_timeline: None,
+            },
+            View {
+                class: "Dataframe",
+                name: "latency percentiles (µs, by quantile ppm)".into(),
+                origin: "/",
+                contents: vec!["+ /histograms/**".into()],
+                zoom_s: None,
+                table_timeline: Some(crate::QUANTILE_TIME),
+            },
+        ]);
+    }
 
     let application = stream.store_info().map(|info| info.application_id().clone()).context("the recording has no store info")?;
     let (blueprint, storage) = rerun::RecordingStreamBuilder::new(application)
@@ -98,6 +129,9 @@ pub fn send(stream: &RecordingStream, prefix: &str, settled_s: (f64, f64)) -> Re
                 };
                 blueprint.log(format!("{path}/VisibleTimeRanges"), &VisibleTimeRanges::new([range]))?;
             }
+            if let Some(timeline) = view.table_timeline {
+                blueprint.log(format!("{path}/DataframeQuery"), &DataframeQuery::new().with_timeline(timeline))?;
+            }
             view_paths.push(path);
         }
         let row_id = id();
@@ -115,6 +149,8 @@ pub fn send(stream: &RecordingStream, prefix: &str, settled_s: (f64, f64)) -> Re
         &ContainerBlueprint::new(ContainerKind::Vertical)
             .with_contents(row_paths.iter().map(|p| IncludedContent(p.as_str().into()))),
     )?;
+    // The time panel opens on sim_time, not on whichever timeline the viewer happens to pick.
+    blueprint.log("time_panel", &TimePanelBlueprint::new().with_timeline(crate::SIM_TIME))?;
     blueprint.log(
         "viewport",
         &ViewportBlueprint::new()

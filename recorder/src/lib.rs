@@ -2,20 +2,36 @@
 //! and/or an .rrd file, the entities and timelines it logs, and a layout that shows them.
 //!
 //! The only crate that links Rerun: the plant and the controller never do, and `sim`,
-//! `reproduce` and `run` hand it plain columns and samples.
+//! `reproduce` and `run` hand it plain columns and samples. Each sink is fed by a thread of its
+//! own through a bounded queue, so a viewer that stalls costs the caller nothing: what does not
+//! fit is dropped and counted, and the file beside it is still written whole.
 
 use anyhow::{Context, Result, bail};
 use rerun::RecordingStream;
 use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, TrySendError};
+use std::time::{Duration, Instant};
 
-pub mod blueprint;
-pub mod live;
+mod blueprint;
+mod histograms;
 mod trace;
 
-pub use trace::{CartPole, SIM_TIME, Sample, Trace, WALL_TIME, log_sample, log_static, log_trace};
+pub use histograms::{QUANTILE_TIME, Quantiles, curve_ppm};
+pub use trace::{CartPole, Latencies, SIM_TIME, Sample, Trace, WALL_TIME};
 
 /// The Rerun version this crate is built against (what `pip install rerun-sdk==` must match).
 pub const RERUN_VERSION: &str = "0.36.3";
+
+/// Jobs waiting for a sink's thread before new ones are dropped (about 50 s of a 20 Hz run).
+pub const QUEUE_JOBS: usize = 1024;
+
+/// Memory the SDK may hold for a viewer that falls behind before our queue fills and drops.
+pub const VIEWER_BUFFER_BYTES: u64 = 4 << 20;
+
+/// How long `finish` waits for a viewer that makes no progress before it gives up on it.
+pub const STALL_TIMEOUT: Duration = Duration::from_secs(2);
 
 /// Where a recording goes (`--rerun`, repeatable: `save` and `connect` may be combined).
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -38,58 +54,249 @@ impl std::str::FromStr for Sink {
         match text.split_once('=') {
             None if text == "spawn" => Ok(Sink::Spawn),
             None if text == "connect" => Ok(Sink::Connect(DEFAULT_URL.into())),
-            Some(("connect", url)) if !url.is_empty() => Ok(Sink::Connect(url.into())),
+            Some(("connect", url)) if url.starts_with("rerun") && url.contains("://") => Ok(Sink::Connect(url.into())),
             Some(("save", file)) if !file.is_empty() => Ok(Sink::Save(file.into())),
-            _ => Err(format!("{text:?}: expected spawn, connect, connect=URL or save=FILE.rrd")),
+            _ => Err(format!(
+                "{text:?}: expected spawn, connect, connect=URL (rerun+http://HOST:PORT/proxy) or save=FILE.rrd"
+            )),
         }
     }
+}
+
+impl std::fmt::Display for Sink {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Sink::Spawn => write!(f, "spawn"),
+            Sink::Connect(url) => write!(f, "connect={url}"),
+            Sink::Save(path) => write!(f, "save={}", path.display()),
+        }
+    }
+}
+
+/// What one sink received.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct SinkSummary {
+    /// The sink, as given on the command line.
+    pub sink: String,
+    /// Live samples logged.
+    pub logged: u64,
+    /// Live samples dropped because the sink's queue was full (the viewer fell behind).
+    pub dropped: u64,
+    /// Jobs queued but never sent: the viewer stopped taking data and `finish` gave up on it.
+    pub unsent: u64,
+    /// Everything queued reached the sink.
+    pub complete: bool,
+    /// The first error the sink met.
+    pub error: Option<String>,
+}
+
+/// Logs data in hand on a sink's stream.
+type BatchLog = Box<dyn FnOnce(&RecordingStream) -> Result<()> + Send>;
+
+/// Work for a sink's thread. A sample travels inline (no heap per sample), hence the size.
+#[allow(clippy::large_enum_variant)]
+enum Job {
+    /// One live sample.
+    Sample(Sample, CartPole),
+    /// Data already in hand (a trace, the layout, histograms), logged in one go.
+    Batch(BatchLog),
+}
+
+/// One sink and the thread that feeds it.
+struct Lane {
+    sink: Sink,
+    jobs: SyncSender<Job>,
+    queued: AtomicU64,
+    dropped: AtomicU64,
+    /// Jobs done by the thread (its progress).
+    done_jobs: Arc<AtomicU64>,
+    logged: Arc<AtomicU64>,
+    ended: Receiver<Option<String>>,
+    thread: std::thread::JoinHandle<()>,
 }
 
 /// One recording, open on its sinks.
 pub struct Recorder {
-    stream: RecordingStream,
+    lanes: Vec<Lane>,
 }
 
 impl Recorder {
-    /// Opens a recording named `name` (the viewer's recording list) on `sinks`.
+    /// Opens a recording named `name` (the viewer's recording list) on `sinks`; a viewer that
+    /// cannot be reached is an error now, not a hole in the traces later.
     pub fn open(name: &str, sinks: &[Sink]) -> Result<Recorder> {
-        let builder = rerun::RecordingStreamBuilder::new("pendulum-hil").recording_name(name);
-        let spawn = sinks.contains(&Sink::Spawn);
-        if spawn && which_rerun().is_none() {
-            bail!(
-                "--rerun spawn needs the Rerun viewer on PATH: pip install rerun-sdk=={RERUN_VERSION} \
-                 (or cargo install rerun-cli --version {RERUN_VERSION} --locked)"
-            );
-        }
-        let mut outputs: Vec<Box<dyn rerun::sink::LogSink>> = Vec::new();
+        let recording_id = format!("{name}-{}-{}", std::process::id(), unix_ns());
+        let mut lanes = Vec::with_capacity(sinks.len());
         for sink in sinks {
-            match sink {
+            let builder =
+                rerun::RecordingStreamBuilder::new("pendulum-hil").recording_id(recording_id.as_str())
+                // One recording over several sinks: each sink still gets the recording's name.
+                .send_properties(true)
+                .recording_name(name);
+            // A viewer's stream holds at most VIEWER_BUFFER_BYTES (the SDK's default is 100 MiB).
+            let viewer_batching =
+                rerun::log::ChunkBatcherConfig { max_bytes_in_flight: VIEWER_BUFFER_BYTES, ..rerun::log::ChunkBatcherConfig::LOW_LATENCY };
+            let builder = if matches!(sink, Sink::Save(_)) { builder } else { builder.batcher_config(viewer_batching) };
+            let stream = match sink {
                 Sink::Spawn => {
-                    rerun::spawn(&rerun::SpawnOptions::default()).context("starting the Rerun viewer")?;
-                    outputs.push(Box::new(rerun::sink::GrpcSink::new(DEFAULT_URL.parse().context("the viewer's URL")?)));
+                    if which_rerun().is_none() {
+                        bail!(
+                            "--rerun spawn needs the Rerun viewer on PATH: pip install rerun-sdk=={RERUN_VERSION} \
+                             (or cargo install rerun-cli --version {RERUN_VERSION} --locked)"
+                        );
+                    }
+                    builder.spawn().context("--rerun spawn: starting the Rerun viewer")?
                 }
                 Sink::Connect(url) => {
-                    let uri = url.parse().with_context(|| format!("--rerun connect={url}: not a Rerun URL"))?;
-                    outputs.push(Box::new(rerun::sink::GrpcSink::new(uri)));
+                    reachable(url)?;
+                    builder.connect_grpc_opts(url.clone()).with_context(|| format!("--rerun connect={url}"))?
                 }
-                Sink::Save(path) => {
-                    let file = rerun::sink::FileSink::new(path).with_context(|| format!("opening {}", path.display()))?;
-                    outputs.push(Box::new(file));
+                Sink::Save(path) => builder.save(path).with_context(|| format!("--rerun save={}", path.display()))?,
+            };
+            lanes.push(Lane::start(sink.clone(), stream)?);
+        }
+        Ok(Recorder { lanes })
+    }
+
+    /// Queues data in hand for every sink (cloned per sink); `log` runs on each sink's thread.
+    pub fn batch<F>(&self, log: F)
+    where
+        F: Fn(&RecordingStream) -> Result<()> + Send + Sync + 'static,
+    {
+        let log = Arc::new(log);
+        for lane in &self.lanes {
+            let log = log.clone();
+            lane.offer(Job::Batch(Box::new(move |stream| log(stream))));
+        }
+    }
+
+    /// Queues a whole trajectory under `prefix` ("" or e.g. "fig05/black/").
+    pub fn trace(&self, prefix: &str, trace: Trace, geometry: CartPole) {
+        let (prefix, trace) = (prefix.to_owned(), Arc::new(trace));
+        self.batch(move |stream| trace::log_trace(stream, &prefix, &trace, geometry));
+    }
+
+    /// The parts of a live recording that do not change: the rail.
+    pub fn geometry(&self, geometry: CartPole) {
+        self.batch(move |stream| trace::log_static(stream, "", geometry));
+    }
+
+    /// Hands one live sample to every sink without waiting; a full queue drops and counts it.
+    pub fn offer(&self, sample: &Sample, geometry: CartPole) {
+        for lane in &self.lanes {
+            lane.offer(Job::Sample(*sample, geometry));
+        }
+    }
+
+    /// Lets every sink take what is queued, waiting for a viewer only while it makes progress.
+    pub fn finish(self) -> Vec<SinkSummary> {
+        self.lanes.into_iter().map(Lane::finish).collect()
+    }
+}
+
+impl Lane {
+    fn start(sink: Sink, stream: RecordingStream) -> Result<Lane> {
+        let (jobs, queue) = std::sync::mpsc::sync_channel::<Job>(QUEUE_JOBS);
+        let (ended_tx, ended) = std::sync::mpsc::sync_channel(1);
+        let (done_jobs, logged) = (Arc::new(AtomicU64::new(0)), Arc::new(AtomicU64::new(0)));
+        let (progress, samples) = (done_jobs.clone(), logged.clone());
+        let is_file = matches!(sink, Sink::Save(_));
+        let thread = std::thread::Builder::new().name("rerun-sink".into()).spawn(move || {
+            let mut error = None;
+            for job in queue {
+                let result = match job {
+                    Job::Sample(sample, geometry) => {
+                        let r = trace::log_sample(&stream, &sample, geometry);
+                        samples.fetch_add(u64::from(r.is_ok()), Ordering::Relaxed);
+                        r
+                    }
+                    Job::Batch(log) => log(&stream),
+                };
+                if let Err(e) = result {
+                    error.get_or_insert(format!("{e:#}"));
                 }
+                progress.fetch_add(1, Ordering::Relaxed);
+            }
+            let flushed = if is_file { stream.flush_blocking() } else { stream.flush_with_timeout(STALL_TIMEOUT) };
+            if let Err(e) = flushed {
+                error.get_or_insert(format!("flushing: {e}"));
+            }
+            let _ = ended_tx.send(error);
+            // Dropping the stream waits for its sink; with a viewer gone that is never.
+            if !is_file {
+                std::mem::forget(stream);
+            }
+        })?;
+        Ok(Lane { sink, jobs, queued: AtomicU64::new(0), dropped: AtomicU64::new(0), done_jobs, logged, ended, thread })
+    }
+
+    fn offer(&self, job: Job) {
+        match self.jobs.try_send(job) {
+            Ok(()) => {
+                self.queued.fetch_add(1, Ordering::Relaxed);
+            }
+            Err(TrySendError::Full(_) | TrySendError::Disconnected(_)) => {
+                self.dropped.fetch_add(1, Ordering::Relaxed);
             }
         }
-        let stream = builder.set_sinks(outputs).context("opening the recording")?;
-        Ok(Recorder { stream })
     }
 
-    pub fn stream(&self) -> &RecordingStream {
-        &self.stream
+    fn finish(self) -> SinkSummary {
+        let Lane { sink, jobs, queued, dropped, done_jobs, logged, ended, thread } = self;
+        drop(jobs);
+        let queued = queued.into_inner();
+        // A file always progresses; a viewer is waited for while it takes data.
+        let patience = if matches!(sink, Sink::Save(_)) { Duration::MAX } else { 2 * STALL_TIMEOUT };
+        let (mut last_done, mut last_progress) = (done_jobs.load(Ordering::Relaxed), Instant::now());
+        let outcome = loop {
+            match ended.recv_timeout(Duration::from_millis(50)) {
+                Ok(error) => break Some(error),
+                Err(RecvTimeoutError::Disconnected) => break Some(Some("the sink's thread panicked".into())),
+                Err(RecvTimeoutError::Timeout) => {
+                    let done = done_jobs.load(Ordering::Relaxed);
+                    if done != last_done {
+                        (last_done, last_progress) = (done, Instant::now());
+                    } else if last_progress.elapsed() > patience {
+                        break None;
+                    }
+                }
+            }
+        };
+        let unsent = queued - done_jobs.load(Ordering::Relaxed).min(queued);
+        let complete = matches!(outcome, Some(None));
+        let error = match outcome {
+            Some(error) => {
+                let _ = thread.join();
+                error
+            }
+            // The thread stays blocked on the viewer; it ends with the process.
+            None => Some(format!("the viewer took nothing for {:.0} s; gave up on it", patience.as_secs_f64())),
+        };
+        SinkSummary {
+            sink: sink.to_string(),
+            logged: logged.load(Ordering::Relaxed),
+            dropped: dropped.load(Ordering::Relaxed),
+            unsent,
+            complete,
+            error,
+        }
     }
+}
 
-    /// Sends everything buffered (waits for the file to be written).
-    pub fn finish(self) -> Result<()> {
-        self.stream.flush_blocking().map_err(|e| anyhow::anyhow!("flushing the recording: {e}"))
+/// Refuses a viewer address nobody listens on, naming it.
+fn reachable(url: &str) -> Result<()> {
+    let authority = url.split_once("://").map_or(url, |(_, rest)| rest).split('/').next().unwrap_or_default();
+    let addresses: Vec<_> = std::net::ToSocketAddrs::to_socket_addrs(authority)
+        .with_context(|| format!("--rerun connect={url}: cannot resolve {authority:?}"))?
+        .collect();
+    if addresses.iter().any(|a| std::net::TcpStream::connect_timeout(a, Duration::from_secs(1)).is_ok()) {
+        Ok(())
+    } else {
+        bail!("--rerun connect={url}: no Rerun viewer listens at {authority} (start one with `rerun`, or use --rerun spawn)")
     }
+}
+
+fn unix_ns() -> u128 {
+    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos())
 }
 
 fn which_rerun() -> Option<PathBuf> {

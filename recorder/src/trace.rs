@@ -48,7 +48,7 @@ fn at(prefix: &str, path: &str) -> String {
 }
 
 /// Logs the static parts: the rail, the cart's size, series styles.
-pub fn log_static(stream: &RecordingStream, prefix: &str, geometry: CartPole) -> Result<()> {
+pub(crate) fn log_static(stream: &RecordingStream, prefix: &str, geometry: CartPole) -> Result<()> {
     let rail = geometry.rail_half_m as f32;
     stream.log_static(
         at(prefix, "cartpole/rail"),
@@ -67,7 +67,7 @@ fn drawing(state: &[f64; 4], geometry: CartPole) -> ([f32; 2], [[f32; 2]; 2]) {
 }
 
 /// Sends a whole trajectory at once, one chunk per entity (`send_columns`).
-pub fn log_trace(stream: &RecordingStream, prefix: &str, trace: &Trace, geometry: CartPole) -> Result<()> {
+pub(crate) fn log_trace(stream: &RecordingStream, prefix: &str, trace: &Trace, geometry: CartPole) -> Result<()> {
     log_static(stream, prefix, geometry)?;
     let time = || TimeColumn::new_duration_secs(SIM_TIME, trace.t_s.iter().copied());
     let scalar = |path: &str, values: Vec<f64>| -> Result<()> {
@@ -100,8 +100,32 @@ pub fn log_trace(stream: &RecordingStream, prefix: &str, trace: &Trace, geometry
     Ok(())
 }
 
+/// Most hops a sample has (the report has eight).
+pub const MAX_HOPS: usize = 12;
+
+/// (hop, µs) for the hops measured on one sample, without a heap.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Latencies {
+    hops: [(&'static str, f64); MAX_HOPS],
+    len: usize,
+}
+
+impl Latencies {
+    /// Adds a hop (beyond MAX_HOPS it is left out).
+    pub fn push(&mut self, hop: &'static str, us: f64) {
+        if let Some(slot) = self.hops.get_mut(self.len) {
+            *slot = (hop, us);
+            self.len += 1;
+        }
+    }
+
+    pub fn iter(&self) -> impl Iterator<Item = &(&'static str, f64)> {
+        self.hops[..self.len].iter()
+    }
+}
+
 /// One sample of a live run.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Copy, Debug, Default)]
 pub struct Sample {
     /// Sample time k dt, s.
     pub t_s: f64,
@@ -115,8 +139,8 @@ pub struct Sample {
     pub solve_us: Option<f64>,
     pub path: Option<u32>,
     pub iterations: Option<u32>,
-    /// (hop, µs) for every hop measured on this sample.
-    pub latencies_us: Vec<(&'static str, f64)>,
+    /// Every hop measured on this sample.
+    pub latencies_us: Latencies,
     /// The deadline was missed: by how much, µs (None: no answer at all).
     pub missed: Option<Option<f64>>,
     /// Sample number.
@@ -124,7 +148,7 @@ pub struct Sample {
 }
 
 /// Logs one live sample on both timelines.
-pub fn log_sample(stream: &RecordingStream, sample: &Sample, geometry: CartPole) -> Result<()> {
+pub(crate) fn log_sample(stream: &RecordingStream, sample: &Sample, geometry: CartPole) -> Result<()> {
     stream.set_duration_secs(SIM_TIME, sample.t_s);
     stream.set_timestamp_nanos_since_epoch(WALL_TIME, sample.wall_ns);
     let scalar = |path: &str, value: f64| stream.log(path, &rerun::Scalars::single(value));
@@ -145,7 +169,7 @@ pub fn log_sample(stream: &RecordingStream, sample: &Sample, geometry: CartPole)
         scalar("mpc/path", f64::from(path))?;
         scalar("mpc/iterations", f64::from(iterations))?;
     }
-    for (hop, us) in &sample.latencies_us {
+    for (hop, us) in sample.latencies_us.iter() {
         scalar(&format!("latency/{hop}_us"), *us)?;
     }
     if let Some(lateness) = sample.missed {

@@ -90,15 +90,17 @@ fn a_run_recording_is_valid_and_holds_what_the_csv_holds() {
     ]);
     assert!(out.status.success());
     let r = json(&report);
-    assert_eq!(r["rerun"]["dropped"], 0, "{}", r["rerun"]);
-    assert_eq!(r["rerun"]["logged"], 60);
+    let sink = &r["rerun"][0];
+    assert_eq!(sink["dropped"], 0, "{sink}");
+    assert_eq!(sink["logged"], 60, "{sink}");
+    assert_eq!(sink["complete"], true, "{sink}");
     let hops: Vec<String> = r["hops"].as_array().unwrap().iter().map(|h| format!("latency/{}_us", h["name"].as_str().unwrap())).collect();
     check_against_csv(&rrd, &csv, &hops);
 }
 
 #[test]
 #[ignore = "needs rerun-sdk: run tests/rerun/run"]
-fn a_viewer_that_never_reads_costs_the_loop_nothing_and_the_drops_are_counted() {
+fn a_viewer_that_never_reads_costs_the_loop_nothing_and_is_reported_incomplete() {
     // Accepts connections (the kernel does, from the backlog) and never reads a byte.
     let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
     let url = format!("connect=rerun+http://{}/proxy", listener.local_addr().unwrap());
@@ -114,9 +116,12 @@ fn a_viewer_that_never_reads_costs_the_loop_nothing_and_the_drops_are_counted() 
         let r = json(&report);
         misses.push(r["deadline"]["misses"].as_u64().unwrap());
         if rerun.is_some() {
-            let (logged, dropped) = (r["rerun"]["logged"].as_u64().unwrap(), r["rerun"]["dropped"].as_u64().unwrap());
-            eprintln!("stalled viewer: logged {logged}, dropped {dropped}");
-            assert_eq!(logged + dropped, 60, "every sample is logged or counted as dropped");
+            let sink = &r["rerun"][0];
+            eprintln!("stalled viewer: {sink}");
+            let (logged, dropped, unsent) =
+                (sink["logged"].as_u64().unwrap(), sink["dropped"].as_u64().unwrap(), sink["unsent"].as_u64().unwrap());
+            assert!(logged + dropped + unsent >= 60, "every sample is logged, dropped or counted as unsent: {sink}");
+            assert_eq!(sink["complete"], false, "a viewer that never reads cannot have received everything: {sink}");
         }
     }
     assert_eq!(misses[0], misses[1], "misses with a stalled viewer vs without");
