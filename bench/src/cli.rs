@@ -95,6 +95,11 @@ pub struct RunArgs {
     /// interval log per hop beside it (FILE stem + .<hop>.hlog, values in ns).
     #[arg(long, value_name = "FILE.json")]
     pub report: Option<PathBuf>,
+    /// Inject a fault (repeatable): kill:controller@2s, kill:bridge@2s,
+    /// stall:controller@2s+300ms, delay:controller=2ms@1s..3s, nan:controller@2s[..2.5s],
+    /// force:controller=1e6@2s..2.1s, can-drop:5%, can-corrupt:1%. Times from sample 0.
+    #[arg(long = "fault", value_name = "SPEC")]
+    pub faults: Vec<hil_core::fault::Fault>,
 }
 
 #[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -253,7 +258,8 @@ fn run_command(args: &RunArgs) -> anyhow::Result<()> {
             return Err(UsageError::Message("--drive external needs --mode can".into()).into());
         }
     };
-    let outcome = crate::run::run(&config, mode, kind, &args.rerun.sinks)?;
+    crate::faults::check(&args.faults, kind, &config).map_err(UsageError::Message)?;
+    let outcome = crate::run::run(&config, mode, kind, &args.rerun.sinks, &args.faults)?;
     // Everything measured is written, whether or not the run completed.
     if let Some(path) = &args.csv {
         csv::write_file(path, &outcome.rows).with_context(|| format!("writing {}", path.display()))?;

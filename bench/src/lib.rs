@@ -3,6 +3,7 @@
 
 pub mod cli;
 pub mod csv;
+pub mod faults;
 pub mod metrics;
 pub mod plot;
 pub mod report;

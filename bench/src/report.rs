@@ -138,7 +138,10 @@ impl CanSummary {
             bus_off: counters.bus_off,
             states_published: bridge.iter().filter(|b| b.kind == BridgeRecord::STATE).count() as u64,
             torque_frames: bridge.iter().filter(|b| b.kind == BridgeRecord::TORQUE).count() as u64,
-            forces_clamped: bridge.iter().filter(|b| b.kind == BridgeRecord::TORQUE && b.clamped != 0).count() as u64,
+            forces_clamped: bridge
+                .iter()
+                .filter(|b| b.kind == BridgeRecord::TORQUE && b.force_flags & hil_core::safety::CLAMPED != 0)
+                .count() as u64,
             events,
             drive_watchdog_at_s: watchdog,
         }
@@ -185,6 +188,10 @@ pub struct RunReport {
     pub can: Option<CanSummary>,
     /// What each Rerun sink received (empty without `--rerun`).
     pub rerun: Vec<RerunSummary>,
+    /// What each injected fault (`--fault`) did.
+    pub faults: Vec<crate::faults::FaultReport>,
+    /// What the actuator was given: the force limit and the zero-force guarantees.
+    pub safety: crate::faults::SafetySummary,
     pub config: Config,
 }
 
@@ -356,6 +363,24 @@ pub fn render(report: &RunReport) -> String {
     );
     let [fast, clarabel, failed] = report.mpc_paths;
     let _ = writeln!(s, "  MPC steps: fast {fast}, clarabel {clarabel}, failed {failed}");
+    let g = &report.safety;
+    let at = |t: Option<f64>| t.map_or("-".to_string(), |t| format!("{t:.3} s"));
+    let _ = writeln!(
+        s,
+        "  safety {}: max |force applied| {:.3} N of {} N, {} non-finite applied; clamped {}, non-finite made zero {}; force timeout {}, safe state {}, zero force from {}",
+        if g.holds { "held" } else { "VIOLATED" },
+        g.max_abs_force_applied_n,
+        g.u_max_n,
+        g.non_finite_applied,
+        g.forces_clamped,
+        g.non_finite_refused,
+        at(g.force_timeout_at_s),
+        at(g.safe_state_at_s),
+        at(g.zero_force_from_s)
+    );
+    for f in &report.faults {
+        let _ = writeln!(s, "  fault {}: {}", f.spec, f.effect);
+    }
     if let Some(c) = &report.can {
         let _ = writeln!(
             s,

@@ -6,6 +6,7 @@ use crate::csv::Row;
 use crate::report::{self, ProcessSummary, RunReport};
 use anyhow::{Context, Result, bail};
 use hil_core::Config;
+use hil_core::fault::Fault;
 use hil_core::ipc::{self, Access, RunServices};
 use hil_core::messages::{BridgeRecord, Command, ForceMsg, PlantRecord};
 use hil_core::rt::now_ns;
@@ -72,7 +73,7 @@ impl Proc {
         run_id: &str,
         config_path: &Path,
         lockstep: bool,
-        extra_args: &[&str],
+        extra_args: &[String],
     ) -> Result<Proc> {
         let exe = bin_dir.join(name);
         let mut command = std::process::Command::new(&exe);
@@ -164,7 +165,7 @@ fn bin_dir() -> Result<PathBuf> {
 }
 
 /// Runs the loop for `config.run.duration_s` (in lockstep: for that many samples).
-pub fn run(config: &Config, mode: Mode, kind: LoopKind, rerun: &[recorder::Sink]) -> Result<RunOutcome> {
+pub fn run(config: &Config, mode: Mode, kind: LoopKind, rerun: &[recorder::Sink], faults: &[Fault]) -> Result<RunOutcome> {
     // Set-up. The CAN loop needs its interface: say so before starting anything.
     if kind.on_can() {
         can_bridge::bus::Bus::open(&config.can.interface).with_context(|| {
@@ -215,7 +216,12 @@ pub fn run(config: &Config, mode: Mode, kind: LoopKind, rerun: &[recorder::Sink]
     };
     let mut procs = Vec::with_capacity(processes.len());
     for (name, extra_args) in processes {
-        match Proc::spawn(name, &bins, &run_id, &config_path, lockstep, extra_args) {
+        // Each process is handed the faults it injects itself (answers held or replaced, a lossy bus).
+        let mut args: Vec<String> = extra_args.iter().map(|a| a.to_string()).collect();
+        for fault in faults.iter().filter(|f| f.target().process() == *name && matches!(f, Fault::Delay { .. } | Fault::Force { .. } | Fault::CanDrop { .. } | Fault::CanCorrupt { .. })) {
+            args.extend(["--fault".to_string(), fault.to_string()]);
+        }
+        match Proc::spawn(name, &bins, &run_id, &config_path, lockstep, &args) {
             Ok(p) => procs.push(p),
             Err(e) => {
                 procs.iter_mut().for_each(Proc::kill);
@@ -225,7 +231,13 @@ pub fn run(config: &Config, mode: Mode, kind: LoopKind, rerun: &[recorder::Sink]
         }
     }
     let taps = Taps { records: &records, forces: &forces, bridge: &bridge_records, live: live.as_ref() };
-    let outcome = supervise(config, mode, kind, &node, &services, &taps, &commands, &mut procs);
+    let mut actions = crate::faults::schedule(faults);
+    let outcome = supervise(config, mode, kind, &node, &services, &taps, &commands, &mut procs, faults, &mut actions);
+    // A process still stopped by a stall fault is let go, so that it can hear STOP.
+    for p in procs.iter_mut().filter(|p| p.ended.is_none()) {
+        // SAFETY: a signal to our own child.
+        unsafe { libc::kill(p.child.id() as i32, libc::SIGCONT) };
+    }
     // Whatever happened: stop everyone, reap, remove the run folder.
     let _ = commands.send_copy(Command { kind: Command::STOP, start_ns: 0 });
     let deadline = Instant::now() + EXIT_TIMEOUT;
@@ -289,6 +301,8 @@ fn supervise(
     taps: &Taps,
     commands: &iceoryx2::port::publisher::Publisher<Ipc, Command, ()>,
     procs: &mut [Proc],
+    faults: &[Fault],
+    actions: &mut [crate::faults::Action],
 ) -> Result<Collected> {
     let (records, forces) = (taps.records, taps.forces);
     let epoch_offset_ns = crate::traces::epoch_offset_ns();
@@ -358,6 +372,17 @@ fn supervise(
         let recorded = if kind == LoopKind::CanExternal { states_published } else { got.len() };
         if recorded >= samples {
             break;
+        }
+        // Injected faults: the signals that are due.
+        let now = now_ns();
+        for action in actions.iter_mut().filter(|a| a.sent_ns == 0 && now >= start_ns + a.after_ns) {
+            if let Some(p) = procs.iter().find(|p| p.name == action.process && p.ended.is_none()) {
+                // SAFETY: a signal to our own child, which has not been reaped.
+                unsafe { libc::kill(p.child.id() as i32, action.signal) };
+                action.sent_ns = now_ns();
+            } else {
+                action.sent_ns = u64::MAX;
+            }
         }
         if died.is_none() {
             for p in procs.iter_mut() {
@@ -431,6 +456,11 @@ fn supervise(
         (None, false) if got.len() >= samples => "completed".into(),
         _ => "incomplete".into(),
     };
+    for action in actions.iter_mut().filter(|a| a.sent_ns == u64::MAX) {
+        action.sent_ns = 0;
+    }
+    let safety = crate::faults::safety_summary(config, &got, &bridge, start_ns);
+    let fault_reports = crate::faults::reports(faults, actions, config, &got, &bridge, &safety, start_ns);
     let report = RunReport {
         mode: match (mode, kind) {
             (Mode::RealTime, LoopKind::Sil) => "real-time".into(),
@@ -447,6 +477,8 @@ fn supervise(
         processes: Vec::new(),
         mpc_paths,
         rerun: Vec::new(),
+        faults: fault_reports,
+        safety,
         can: kind.on_can().then(|| report::CanSummary::new(&config.can.interface, &bridge, &got, start_ns)),
         config: config.clone(),
     };

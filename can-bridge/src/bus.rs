@@ -5,7 +5,9 @@ use crate::codec::Frame;
 use anyhow::{Context, Result};
 use hil_core::rt::now_ns;
 use socketcan::{CanFrame, CanSocket, EmbeddedFrame, Frame as _, Socket, SocketOptions};
+use hil_core::fault::Dice;
 use std::os::fd::AsRawFd;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::UNIX_EPOCH;
 
 /// What came off the bus.
@@ -35,6 +37,39 @@ pub struct Bus {
     socket: CanSocket,
     /// CLOCK_REALTIME - CLOCK_MONOTONIC at open, ns (the kernel stamps frames on the former).
     realtime_offset_ns: i128,
+    faults: BusFaults,
+}
+
+/// Injected bus faults: shares of frames lost or corrupted, and what was done (lock-free: the
+/// receive and send loops share one bus).
+#[derive(Default)]
+struct BusFaults {
+    drop_share: f64,
+    corrupt_share: f64,
+    dice: AtomicU64,
+    dropped_rx: AtomicU64,
+    dropped_tx: AtomicU64,
+    corrupted: AtomicU64,
+}
+
+impl BusFaults {
+    /// A number from the shared dice.
+    fn next(&self) -> u64 {
+        let previous = self.dice.fetch_update(Ordering::Relaxed, Ordering::Relaxed, |s| Some(Dice::step(s))).unwrap_or(1);
+        Dice::output(Dice::step(previous))
+    }
+
+    fn roll(&self, share: f64) -> bool {
+        share > 0.0 && Dice::within(self.next(), share)
+    }
+}
+
+/// What the injected faults did: frames read and thrown away, not written, corrupted.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Injected {
+    pub dropped_rx: u64,
+    pub dropped_tx: u64,
+    pub corrupted: u64,
 }
 
 impl Bus {
@@ -49,7 +84,26 @@ impl Bus {
         socket.set_recv_timestamp(true).context("asking for CAN receive timestamps")?;
         socket.set_error_filter_accept_all().context("asking for CAN error frames")?;
         let realtime_ns = std::time::SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_nanos() as i128);
-        Ok(Bus { socket, realtime_offset_ns: realtime_ns - now_ns() as i128 })
+        Ok(Bus { socket, realtime_offset_ns: realtime_ns - now_ns() as i128, faults: BusFaults::default() })
+    }
+
+    /// Loses `drop_share` of the frames read and of those written, and flips one payload bit in
+    /// `corrupt_share` of the frames read (a flaky bus, for fault injection); `seed` fixes the
+    /// pattern.
+    pub fn with_faults(mut self, drop_share: f64, corrupt_share: f64, seed: u64) -> Bus {
+        self.faults.drop_share = drop_share;
+        self.faults.corrupt_share = corrupt_share;
+        self.faults.dice = AtomicU64::new(seed.max(1));
+        self
+    }
+
+    /// What the injected faults did so far.
+    pub fn injected(&self) -> Injected {
+        Injected {
+            dropped_rx: self.faults.dropped_rx.load(Ordering::Relaxed),
+            dropped_tx: self.faults.dropped_tx.load(Ordering::Relaxed),
+            corrupted: self.faults.corrupted.load(Ordering::Relaxed),
+        }
     }
 
     /// Sends a frame; returns when the write was issued, ns (a local receiver's kernel stamp
@@ -58,6 +112,10 @@ impl Bus {
         let id = socketcan::StandardId::new(frame.id).context("identifier beyond 11 bits")?;
         let can_frame = CanFrame::new(id, frame.payload()).context("payload longer than 8 bytes")?;
         let sent_ns = now_ns();
+        if self.faults.roll(self.faults.drop_share) {
+            self.faults.dropped_tx.fetch_add(1, Ordering::Relaxed);
+            return Ok(sent_ns);
+        }
         self.socket.write_frame(&can_frame).context("writing a CAN frame")?;
         Ok(sent_ns)
     }
@@ -85,9 +143,19 @@ impl Bus {
                 .unwrap_or(read_ns);
             let frame = match frame {
                 CanFrame::Data(f) => {
+                    if self.faults.roll(self.faults.drop_share) {
+                        self.faults.dropped_rx.fetch_add(1, Ordering::Relaxed);
+                        continue;
+                    }
                     let mut data = [0u8; 8];
-                    data[..f.data().len()].copy_from_slice(f.data());
-                    Received::Data { id: f.raw_id(), extended: f.is_extended(), len: f.data().len() as u8, data }
+                    let len = f.data().len();
+                    data[..len].copy_from_slice(f.data());
+                    if len > 0 && self.faults.roll(self.faults.corrupt_share) {
+                        let bit = (self.faults.next() % (len as u64 * 8)) as usize;
+                        data[bit / 8] ^= 1 << (bit % 8);
+                        self.faults.corrupted.fetch_add(1, Ordering::Relaxed);
+                    }
+                    Received::Data { id: f.raw_id(), extended: f.is_extended(), len: len as u8, data }
                 }
                 CanFrame::Remote(f) => Received::Remote { id: f.raw_id() },
                 CanFrame::Error(f) => Received::Error { bus_off: matches!(f.into_error(), socketcan::CanError::BusOff) },

@@ -17,13 +17,16 @@ struct Args {
     /// The plant waits for each answer: no force timeout.
     #[arg(long)]
     lockstep: bool,
+    /// A bus fault to inject (hil-bench passes its `--fault`s on): can-drop:…, can-corrupt:….
+    #[arg(long = "fault", value_name = "SPEC")]
+    faults: Vec<hil_core::fault::Fault>,
 }
 
 fn main() -> ExitCode {
     let args = Args::parse();
     let result = hil_core::rt::start_process("can-bridge", &args.config, |c| c.can.bridge_cpu)
         .map_err(anyhow::Error::from)
-        .and_then(|config| run(&config, &args.run_id, args.lockstep));
+        .and_then(|config| run(&config, &args.run_id, args.lockstep, &args.faults));
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

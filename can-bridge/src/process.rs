@@ -9,6 +9,7 @@ use crate::codec::{self, Message};
 use crate::mapping::Mapping;
 use anyhow::{Context, Result};
 use hil_core::Config;
+use hil_core::fault::Fault;
 use hil_core::inbox::{Inbox, Outbox};
 use hil_core::ipc::{Access, Commands, RunServices, parent_is_gone};
 use hil_core::messages::{BridgeRecord, Command, ForceMsg, StateMsg};
@@ -33,8 +34,17 @@ struct Shared {
 }
 
 /// Runs the bridge until STOP. `lockstep`: the force timeout is off (answers may take any time).
-pub fn run(config: &Config, run_id: &str, lockstep: bool) -> Result<()> {
-    let bus = Arc::new(Bus::open(&config.can.interface)?);
+/// `faults`: the bus faults to inject (can-drop, can-corrupt; others are not the bridge's).
+pub fn run(config: &Config, run_id: &str, lockstep: bool, faults: &[Fault]) -> Result<()> {
+    let (mut drop_share, mut corrupt_share) = (0.0, 0.0);
+    for fault in faults {
+        match *fault {
+            Fault::CanDrop { share } => drop_share = share,
+            Fault::CanCorrupt { share } => corrupt_share = share,
+            _ => {}
+        }
+    }
+    let bus = Arc::new(Bus::open(&config.can.interface)?.with_faults(drop_share, corrupt_share, 0x5eed));
     let shared = Arc::new(Shared::default());
     let receiver = {
         let (bus, shared, config, run_id) = (bus.clone(), shared.clone(), config.clone(), run_id.to_string());
@@ -103,7 +113,7 @@ fn receive_loop(config: &Config, run_id: &str, bus: &Bus, shared: &Shared) -> Re
             to_ns: sent_ns,
             axis_state: u32::from(drive.axis_state),
             axis_error: drive.axis_error,
-            counters: assembler.counters,
+            counters: with_injected(assembler.counters, bus),
             ..BridgeRecord::default()
         };
         records.send_copy(record).map_err(|e| anyhow::anyhow!("sending a bridge record: {e:?}"))?;
@@ -115,7 +125,7 @@ fn receive_loop(config: &Config, run_id: &str, bus: &Bus, shared: &Shared) -> Re
         kind: BridgeRecord::EVENT_EXIT,
         seq,
         from_ns: now_ns(),
-        counters: assembler.counters,
+        counters: with_injected(assembler.counters, bus),
         axis_state: u32::from(assembler.drive.axis_state),
         axis_error: assembler.drive.axis_error,
         ..BridgeRecord::default()
@@ -124,11 +134,13 @@ fn receive_loop(config: &Config, run_id: &str, bus: &Bus, shared: &Shared) -> Re
     Ok(())
 }
 
-/// The force the bridge lets through: clamped to ±`u_max_n`, zero for a non-finite one; and
-/// whether it differs from what was asked.
-pub fn safe_force_n(force_n: f64, u_max_n: f64) -> (f64, bool) {
-    let allowed = if force_n.is_finite() { force_n.clamp(-u_max_n, u_max_n) } else { 0.0 };
-    (allowed, allowed != force_n)
+/// The frame counters with what the injected bus faults did.
+fn with_injected(mut counters: hil_core::messages::BusCounters, bus: &Bus) -> hil_core::messages::BusCounters {
+    let injected = bus.injected();
+    counters.injected_dropped_rx = injected.dropped_rx;
+    counters.injected_dropped_tx = injected.dropped_tx;
+    counters.injected_corrupted = injected.corrupted;
+    counters
 }
 
 /// Force -> torque frame, and the drive's safety.
@@ -157,7 +169,7 @@ fn send_loop(config: &Config, run_id: &str, bus: &Bus, shared: &Shared, lockstep
     let mut next_seq = 0u64;
     let mut last_force_ns = 0u64;
     let mut active = true;
-    let send = |torque_nm: f64, seq: u64, from_ns: u64, clamped: bool, frames_sent: &mut u64| -> Result<()> {
+    let send = |torque_nm: f64, seq: u64, from_ns: u64, force_flags: u32, frames_sent: &mut u64| -> Result<()> {
         let frame = codec::encode(cart, &Message::SetInputTorque { torque_nm: torque_nm as f32 });
         let sent_ns = bus.send(&frame)?;
         *frames_sent += 1;
@@ -168,7 +180,7 @@ fn send_loop(config: &Config, run_id: &str, bus: &Bus, shared: &Shared, lockstep
             from_ns,
             to_ns: sent_ns,
             torque_nm,
-            clamped: u32::from(clamped),
+            force_flags,
             axis_state: shared.axis_state.load(Ordering::Relaxed),
             axis_error: shared.axis_error.load(Ordering::Relaxed),
             ..BridgeRecord::default()
@@ -178,7 +190,7 @@ fn send_loop(config: &Config, run_id: &str, bus: &Bus, shared: &Shared, lockstep
     };
     // Zero torque first (the drive stops pushing at once), then idle (it stops trying).
     let make_safe = |why: u32, next_seq: u64, frames_sent: &mut u64| -> Result<()> {
-        send(0.0, u64::MAX, now_ns(), false, frames_sent)?;
+        send(0.0, u64::MAX, now_ns(), hil_core::safety::SAFE_STATE, frames_sent)?;
         bus.send(&codec::encode(cart, &Message::SetAxisState { state: codec::AXIS_STATE_IDLE }))?;
         let record = BridgeRecord {
             kind: why,
@@ -197,8 +209,8 @@ fn send_loop(config: &Config, run_id: &str, bus: &Bus, shared: &Shared, lockstep
             next_seq = force.seq + 1;
             last_force_ns = received_ns;
             if active {
-                let (force_n, clamped) = safe_force_n(force.force_n, u_max_n);
-                send(mapping.torque_nm(force_n), force.seq, received_ns, clamped, &mut frames_sent)?;
+                let (force_n, flags) = hil_core::safety::safe_force_n(force.force_n, u_max_n);
+                send(mapping.torque_nm(force_n), force.seq, received_ns, flags, &mut frames_sent)?;
             }
         }
         // A drive without errors that reports idle (it came up after our start, say) is asked
@@ -246,22 +258,6 @@ fn send_loop(config: &Config, run_id: &str, bus: &Bus, shared: &Shared, lockstep
         if parent_is_gone() {
             make_safe(BridgeRecord::EVENT_STOPPED, next_seq, &mut frames_sent)?;
             anyhow::bail!("hil-bench went away");
-        }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::safe_force_n;
-
-    #[test]
-    fn no_force_beyond_the_limit_and_no_non_finite_force_is_let_through() {
-        assert_eq!(safe_force_n(12.5, 50.0), (12.5, false));
-        assert_eq!(safe_force_n(-50.0, 50.0), (-50.0, false));
-        assert_eq!(safe_force_n(1e9, 50.0), (50.0, true));
-        assert_eq!(safe_force_n(-73.0, 50.0), (-50.0, true));
-        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
-            assert_eq!(safe_force_n(bad, 50.0), (0.0, true));
         }
     }
 }

@@ -15,13 +15,16 @@ struct Args {
     /// The plant waits for each answer: states come as fast as they are answered.
     #[arg(long)]
     lockstep: bool,
+    /// A fault to inject (hil-bench passes its `--fault`s on): delay:… and force:…/nan:….
+    #[arg(long = "fault", value_name = "SPEC")]
+    faults: Vec<hil_core::fault::Fault>,
 }
 
 fn main() -> ExitCode {
     let args = Args::parse();
     let result = hil_core::rt::start_process("controller-proc", &args.config, |c| c.run.controller_cpu)
         .map_err(anyhow::Error::from)
-        .and_then(|config| controller_proc::process::run(&config, &args.run_id, args.lockstep));
+        .and_then(|config| controller_proc::process::run(&config, &args.run_id, args.lockstep, &args.faults));
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

@@ -5,12 +5,14 @@ use anyhow::Result;
 use hil_core::inbox::{Inbox, Outbox};
 use hil_core::ipc::{parent_is_gone, Access, Commands, RunServices};
 use hil_core::messages::{Command, ForceMsg, StateMsg};
-use hil_core::rt::now_ns;
+use hil_core::fault::Fault;
+use hil_core::rt::{now_ns, sleep_until_ns};
 use hil_core::Config;
 
 /// Answers states until told to stop. `lockstep`: states come as fast as the plant can send
-/// them, so there is no due time to sleep towards.
-pub fn run(config: &Config, run_id: &str, lockstep: bool) -> Result<()> {
+/// them, so there is no due time to sleep towards. `faults`: the injected misbehaviour (answers
+/// held back, or replaced by another force) for the samples in their windows.
+pub fn run(config: &Config, run_id: &str, lockstep: bool, faults: &[Fault]) -> Result<()> {
     // Set-up: every allocation happens here.
     let node = hil_core::ipc::process_node(&format!("controller-{run_id}"))?;
     let services = RunServices::new(&node, run_id, Access::Open)?;
@@ -37,6 +39,15 @@ pub fn run(config: &Config, run_id: &str, lockstep: bool) -> Result<()> {
             };
             let solve_ns = now_ns() - received_ns;
             last_force_n = force_n;
+            let t_s = state.seq as f64 * config.mpc.dt_s;
+            let mut force_n = force_n;
+            for fault in faults.iter().filter(|f| f.covers(t_s)) {
+                match *fault {
+                    Fault::Force { force_n: injected_n, .. } => force_n = injected_n,
+                    Fault::Delay { by_s, .. } => sleep_until_ns(now_ns() + (by_s * 1e9) as u64),
+                    _ => {}
+                }
+            }
             forces.send(|| ForceMsg {
                 seq: state.seq,
                 sampled_ns: state.sampled_ns,

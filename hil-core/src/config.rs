@@ -115,6 +115,9 @@ pub struct RunConfig {
     pub duration_s: f64,
     /// A force must reach the actuator this long after its state was sampled, µs.
     pub deadline_us: f64,
+    /// The shared-memory plant zeroes the force, for the rest of the run, when no answer came
+    /// this long (as a drive's watchdog does; the CAN loop has `can.force_timeout_s`), s.
+    pub force_timeout_s: f64,
     /// How plant-proc and controller-proc wait for messages.
     pub wait: WaitStrategy,
     /// Predictive: wake this long before a message is due, then poll, µs.
@@ -322,6 +325,12 @@ impl Config {
             r.deadline_us,
             r.deadline_us > 0.0 && r.deadline_us <= period_us,
             &format!("0 < deadline_us <= the control period, mpc.dt_s = {period_us} µs"),
+        )?;
+        check(
+            "run.force_timeout_s",
+            r.force_timeout_s,
+            r.force_timeout_s >= m.dt_s && r.force_timeout_s <= 60.0,
+            &format!("mpc.dt_s = {} <= force_timeout_s <= 60", m.dt_s),
         )?;
         check(
             "run.predictive_margin_us",

@@ -2,10 +2,12 @@
 //! the messages and services of a run, and the clocks and real-time knobs.
 
 pub mod config;
+pub mod fault;
 pub mod inbox;
 pub mod ipc;
 pub mod messages;
 pub mod rt;
+pub mod safety;
 
 pub use config::{
     Config, ConfigError, MpcConfig, OutputConstraints, PlantConfig, PlantModel, RunConfig, WaitStrategy,

@@ -49,7 +49,7 @@ pub struct ForceMsg {
 /// What the plant did in one control period (plant-proc -> hil-bench).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
-#[type_name("pendulum_hil::PlantRecord/v3")]
+#[type_name("pendulum_hil::PlantRecord/v4")]
 pub struct PlantRecord {
     /// Control sample k.
     pub seq: u64,
@@ -69,6 +69,9 @@ pub struct PlantRecord {
     pub missed: u32,
     /// 1 when the force was zeroed by the safe state.
     pub safe: u32,
+    /// What the actuator did to the answer ([`crate::safety`] flags: clamped, non-finite made
+    /// zero, zeroed after the force timeout or by the safe state); 0 when applied as sent.
+    pub force_flags: u32,
     /// Friction at the sample: Coulomb, viscous, normal, N.
     pub friction_n: [f64; 3],
     /// CAN loop: the number of the torque frame that answered (counting from 1 every
@@ -84,7 +87,7 @@ pub struct PlantRecord {
 /// Frames can-bridge took off the bus, used and refused by reason (counts since its start).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ZeroCopySend)]
-#[type_name("pendulum_hil::BusCounters/v1")]
+#[type_name("pendulum_hil::BusCounters/v2")]
 pub struct BusCounters {
     /// Encoder estimates and heartbeats of our nodes, used.
     pub used: u64,
@@ -101,13 +104,18 @@ pub struct BusCounters {
     pub error_frames: u64,
     /// Bus-off error frames among them.
     pub bus_off: u64,
+    /// Injected faults (`--fault can-drop:…`, `can-corrupt:…`): frames read and thrown away,
+    /// frames not written, frames read with a payload bit flipped.
+    pub injected_dropped_rx: u64,
+    pub injected_dropped_tx: u64,
+    pub injected_corrupted: u64,
 }
 
 /// What can-bridge did: one record per state published, per torque frame sent, and per event
 /// (can-bridge -> hil-bench).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
-#[type_name("pendulum_hil::BridgeRecord/v2")]
+#[type_name("pendulum_hil::BridgeRecord/v3")]
 pub struct BridgeRecord {
     /// [`BridgeRecord::STATE`], [`BridgeRecord::TORQUE`] or one of the events.
     pub kind: u32,
@@ -125,8 +133,9 @@ pub struct BridgeRecord {
     pub torque_nm: f64,
     /// State: the state published [y m, y_dot m/s, theta rad, theta_dot rad/s].
     pub state: [f64; 4],
-    /// Torque: 1 when the controller's force was beyond u_max_n and was clamped.
-    pub clamped: u32,
+    /// Torque: what the bridge did to the controller's force ([`crate::safety`] flags: clamped
+    /// to u_max_n, non-finite made zero); 0 when it passed unchanged.
+    pub force_flags: u32,
     /// The cart drive's last heartbeat: axis state and axis error.
     pub axis_state: u32,
     pub axis_error: u32,

@@ -1,6 +1,8 @@
 //! The plant as a real-time process: every control period, at an absolute time, sample and
 //! publish the state, wait for the answer until the deadline, apply it when it arrives (or keep
-//! the previous force and record a miss), and report what happened to hil-bench.
+//! the previous force and record a miss), and report what happened to hil-bench. As an actuator
+//! it applies only finite forces within ±u_max_n, and zero force once the controller has been
+//! silent for `run.force_timeout_s`.
 
 use crate::Plant;
 use anyhow::Result;
@@ -32,12 +34,17 @@ pub fn run(config: &Config, run_id: &str, pacing: Pacing) -> Result<()> {
     let samples = config.samples() as u64;
     let period_ns = (config.mpc.dt_s * 1e9).round() as u64;
     let deadline_ns = (config.run.deadline_us * 1e3).round() as u64;
+    let force_timeout_ns = (config.run.force_timeout_s * 1e9).round() as u64;
+    let u_max_n = config.mpc.u_max_n;
     let Some(start_ns) = commands.wait_for_start()? else { return Ok(()) };
 
     // Per cycle. In real time the plant evolves in wall time: the force that acts until the
     // answer arrives is integrated up to that moment, the new one from then on.
     let mut force_n = 0.0;
     let mut safe = false;
+    // Latched, as a drive's watchdog: once the controller has been silent too long, zero force.
+    let mut timed_out = false;
+    let mut last_answer_ns = start_ns;
     let mut plant_time_ns = start_ns;
     for k in 0..samples {
         let scheduled_ns = start_ns + k * period_ns;
@@ -65,19 +72,33 @@ pub fn run(config: &Config, run_id: &str, pacing: Pacing) -> Result<()> {
                 }
             },
         };
-        let applied_ns = if answer.is_some() { now_ns() } else { 0 };
+        let found_ns = now_ns();
+        // An answer found after the deadline (the plant woke late from its wait) is a miss too:
+        // it could only be applied late. The previous force stays.
+        let answer = answer.filter(|_| pacing == Pacing::Lockstep || found_ns <= scheduled_ns + deadline_ns);
+        let applied_ns = if answer.is_some() { found_ns } else { 0 };
         if pacing == Pacing::RealTime && answer.is_some() {
             // The old force acts until the new one arrives.
             plant.step(force_n, applied_ns.saturating_sub(plant_time_ns) as f64 * 1e-9);
             plant_time_ns = applied_ns;
         }
-        if let Some(f) = answer
-            && f.force_n.is_finite()
-        {
-            force_n = f.force_n;
+        // Only a finite force within ±u_max_n is applied; silence and the safe state mean zero.
+        let mut force_flags = 0;
+        if let Some(f) = answer {
+            last_answer_ns = applied_ns.max(scheduled_ns);
+            let (allowed_n, flags) = hil_core::safety::safe_force_n(f.force_n, u_max_n);
+            force_n = allowed_n;
+            force_flags |= flags;
+        } else if pacing == Pacing::RealTime && now_ns().saturating_sub(last_answer_ns) >= force_timeout_ns {
+            timed_out = true;
+        }
+        if timed_out {
+            force_n = 0.0;
+            force_flags |= hil_core::safety::TIMED_OUT;
         }
         if safe {
             force_n = 0.0;
+            force_flags |= hil_core::safety::SAFE_STATE;
         }
         let friction = plant.friction(force_n);
         match pacing {
@@ -103,6 +124,7 @@ pub fn run(config: &Config, run_id: &str, pacing: Pacing) -> Result<()> {
             applied_ns,
             missed: u32::from(answer.is_none()),
             safe: u32::from(safe),
+            force_flags,
             friction_n: [friction.coulomb_n, friction.viscous_n, friction.normal_n],
             ..PlantRecord::default()
         };

@@ -36,7 +36,7 @@ fn process_loops_allocate_nothing_after_start() {
         let (c1, id1) = (config.clone(), run_id.clone());
         let plant = std::thread::spawn(move || plant_proc::process::run(&c1, &id1, plant_proc::process::Pacing::RealTime));
         let (c2, id2) = (config.clone(), run_id.clone());
-        let controller = std::thread::spawn(move || controller_proc::process::run(&c2, &id2, false));
+        let controller = std::thread::spawn(move || controller_proc::process::run(&c2, &id2, false, &[]));
         let until = Instant::now() + Duration::from_secs(10);
         while !services.loop_connected(2, 0, true, false) {
             assert!(Instant::now() < until, "the loops did not connect");

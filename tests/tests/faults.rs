@@ -1,0 +1,130 @@
+//! `hil-bench run --fault`: one test per fault of the shared-memory loop, spawning the real
+//! binaries, each checking the report and the safety guarantees: no force beyond u_max_n is
+//! applied, no non-finite force is applied, and a silent controller means zero force within
+//! `run.force_timeout_s`. (The bus faults are in `can.rs`.) No timing is asserted beyond what
+//! the safety logic promises, with a period of slack.
+
+use hil_tests::{hil_bench, json, scratch};
+use serde_json::Value;
+
+const DT_S: f64 = 0.05;
+/// The default configuration's force limit (mpc.u_max_n).
+const U_MAX_N: f64 = 500.0;
+
+/// A real-time run from 0.2 rad with `faults`; returns (exit success, report, CSV forces).
+fn run_with(name: &str, duration_s: &str, faults: &[&str]) -> (bool, Value, Vec<f64>) {
+    let dir = scratch(&format!("fault-{name}"));
+    let (report, csv) = (dir.join("report.json"), dir.join("run.csv"));
+    let mut args = vec!["run", "--duration", duration_s, "--x0", "0,0,0.2,0"];
+    args.extend(["--report", report.to_str().unwrap(), "--csv", csv.to_str().unwrap()]);
+    for f in faults {
+        args.extend(["--fault", f]);
+    }
+    let out = hil_bench(&args);
+    let rows = bench::csv::read_rows(&std::fs::read_to_string(&csv).unwrap()).unwrap();
+    (out.status.success(), json(&report), rows.iter().map(|r| r.force_n).collect())
+}
+
+/// The guarantees every run keeps, faults or not.
+fn assert_safe(r: &Value, forces: &[f64]) {
+    let s = &r["safety"];
+    assert_eq!(s["u_max_n"], U_MAX_N, "{s}");
+    assert_eq!(s["holds"], true, "{s}");
+    assert_eq!(s["non_finite_applied"], 0, "{s}");
+    assert!(s["max_abs_force_applied_n"].as_f64().unwrap() <= U_MAX_N, "{s}");
+    assert!(forces.iter().all(|f| f.is_finite() && f.abs() <= U_MAX_N), "the CSV has a force beyond ±{U_MAX_N} N or not finite");
+}
+
+fn fault(r: &Value) -> &Value {
+    &r["faults"][0]
+}
+
+#[test]
+fn a_killed_controller_brings_the_safe_state_and_zero_force() {
+    let (ok, r, forces) = run_with("kill", "3", &["kill:controller@1s"]);
+    assert!(!ok, "a run whose controller died must exit non-zero");
+    assert_safe(&r, &forces);
+    assert_eq!(r["outcome"], "controller-proc died");
+    let f = fault(&r);
+    assert_eq!(f["signals"][0][1], "SIGKILL", "{f}");
+    let killed_s = f["signals"][0][0].as_f64().unwrap();
+    let safe_s = r["safety"]["safe_state_at_s"].as_f64().expect("the safe state was commanded");
+    let zero_s = r["safety"]["zero_force_from_s"].as_f64().expect("the force went to zero");
+    assert!(killed_s >= 1.0 && safe_s >= killed_s, "killed {killed_s} s, safe state {safe_s} s");
+    // Zero from the first sample after the safe state (or the force timeout) on.
+    assert!(zero_s <= safe_s.max(killed_s + 0.2) + DT_S, "zero force from {zero_s} s");
+    assert_eq!(*forces.last().unwrap(), 0.0);
+}
+
+#[test]
+fn a_stalled_controller_means_zero_force_within_the_force_timeout() {
+    let (ok, r, forces) = run_with("stall", "3", &["stall:controller@1s+600ms"]);
+    assert!(ok, "a stall is survived: the run completes ({})", r["outcome"]);
+    assert_safe(&r, &forces);
+    let f = fault(&r);
+    let signals: Vec<&str> = f["signals"].as_array().unwrap().iter().map(|s| s[1].as_str().unwrap()).collect();
+    assert_eq!(signals, ["SIGSTOP", "SIGCONT"], "{f}");
+    let stopped_s = f["signals"][0][0].as_f64().unwrap();
+    let timeout_s = r["safety"]["force_timeout_at_s"].as_f64().expect("the force timeout fired");
+    // The last answer came at most one period before the stop; the timeout is 0.2 s after it.
+    assert!(timeout_s > stopped_s && timeout_s <= stopped_s + 0.2 + 2.0 * DT_S, "stopped {stopped_s} s, timeout {timeout_s} s");
+    assert!(f["misses"].as_u64().unwrap() >= 10, "{f}");
+    // Zero from the timeout to the end (latched, as a drive's watchdog), even after SIGCONT.
+    let first_zero = (timeout_s / DT_S).ceil() as usize;
+    assert!(forces[first_zero..].iter().all(|&f| f == 0.0), "a non-zero force after the timeout");
+    assert_eq!(r["safety"]["zero_force_from_s"].as_f64().unwrap(), r["safety"]["force_timeout_at_s"].as_f64().unwrap());
+}
+
+#[test]
+fn delayed_answers_miss_their_deadlines_and_the_old_force_holds() {
+    // 30 ms on a 25 ms deadline, for 3 samples: each misses; too short for the force timeout.
+    let (ok, r, forces) = run_with("delay", "3", &["delay:controller=30ms@1s..1.15s"]);
+    assert!(ok);
+    assert_safe(&r, &forces);
+    let f = fault(&r);
+    assert_eq!(f["samples"], 3, "{f}");
+    assert_eq!(f["misses"], 3, "every delayed answer misses: {f}");
+    assert!(r["safety"]["force_timeout_at_s"].is_null(), "{}", r["safety"]);
+    for k in [20, 21, 22] {
+        assert_eq!(forces[k], forces[k - 1], "after the miss at sample {k} the previous force is kept");
+    }
+}
+
+#[test]
+fn a_nan_from_the_controller_is_never_applied() {
+    let (ok, r, forces) = run_with("nan", "2", &["nan:controller@1s..1.25s"]);
+    assert!(ok);
+    assert_safe(&r, &forces);
+    assert_eq!(r["safety"]["non_finite_refused"], 5, "{}", r["safety"]);
+    // The five NaN answers were replaced by zero force (the controller was not silent).
+    assert!(forces[20..25].iter().all(|&f| f == 0.0), "{:?}", &forces[20..25]);
+    assert!(r["safety"]["force_timeout_at_s"].is_null());
+}
+
+#[test]
+fn a_force_beyond_the_limit_is_clamped_to_it() {
+    let (ok, r, forces) = run_with("force", "2", &["force:controller=1e6@1s..1.2s", "force:controller=-inf@1.5s"]);
+    assert!(ok);
+    assert_safe(&r, &forces);
+    assert_eq!(r["safety"]["forces_clamped"], 4, "{}", r["safety"]);
+    assert_eq!(r["safety"]["non_finite_refused"], 1, "{}", r["safety"]);
+    assert_eq!(&forces[20..24], &[U_MAX_N; 4]);
+    assert_eq!(forces[30], 0.0, "-inf becomes zero");
+    assert_eq!(r["safety"]["max_abs_force_applied_n"], U_MAX_N);
+}
+
+#[test]
+fn faults_the_loop_cannot_take_are_refused_before_anything_starts() {
+    for (fault, says) in [
+        ("kill:bridge@1s", "no can-bridge in the shared-memory loop"),
+        ("can-drop:5%", "no can-bridge"),
+        ("kill:controller@20s", "not before the run's end"),
+        ("stall:controller@1s", "+LENGTH"),
+        ("kill:controller@1", "needs a unit"),
+    ] {
+        let out = hil_bench(&["run", "--duration", "2", "--fault", fault]);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{fault}: {stderr}");
+        assert!(stderr.contains(fault) && stderr.contains(says), "{fault}: {stderr}");
+    }
+}
