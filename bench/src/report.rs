@@ -90,6 +90,11 @@ pub struct CanSummary {
     pub frames_unknown_id: u64,
     pub frames_wrong_length: u64,
     pub frames_non_finite: u64,
+    /// Injected bus faults (`--fault can-drop:…`, `can-corrupt:…`): frames can-bridge read and
+    /// threw away, did not write, read with a bit flipped.
+    pub injected_dropped_rx: u64,
+    pub injected_dropped_tx: u64,
+    pub injected_corrupted: u64,
     pub frames_wrong_format: u64,
     pub error_frames: u64,
     pub bus_off: u64,
@@ -133,6 +138,9 @@ impl CanSummary {
             frames_unknown_id: counters.unknown_id,
             frames_wrong_length: counters.wrong_length,
             frames_non_finite: counters.non_finite,
+            injected_dropped_rx: counters.injected_dropped_rx,
+            injected_dropped_tx: counters.injected_dropped_tx,
+            injected_corrupted: counters.injected_corrupted,
             frames_wrong_format: counters.wrong_format,
             error_frames: counters.error_frames,
             bus_off: counters.bus_off,

@@ -10,7 +10,7 @@ use can_bridge::bus::{Bus, Received};
 use can_bridge::codec::{self, Message};
 use can_bridge::mapping::Mapping;
 use plant_proc::drive::Drive;
-use hil_tests::{bin, child_pid, hil_bench, json, scratch};
+use hil_tests::{bin, hil_bench, json, scratch};
 use std::process::{Command, Stdio};
 use std::io::{BufRead, BufReader};
 use std::time::{Duration, Instant};
@@ -127,22 +127,11 @@ fn in_lockstep_the_can_loop_equals_sim_up_to_the_f32_frames() {
 fn killing_the_bridge_makes_the_drive_stop_within_its_watchdog() {
     let dir = scratch("can-kill");
     let (report, csv) = (dir.join("report.json"), dir.join("run.csv"));
-    let mut bench = Command::new(bin("hil-bench"))
-        .args(["run", "--mode", "can", "--can-if", "vcan0", "--duration", "6", "--x0", "0,0,0.2,0"])
-        .args(["--report", report.to_str().unwrap(), "--csv", csv.to_str().unwrap()])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let bridge = child_pid(bench.id(), "can-bridge");
-    let stderr = wait_for_start(&mut bench);
-    std::thread::sleep(Duration::from_millis(1500));
-    // SAFETY: sending SIGKILL to a pid we just looked up.
-    assert_eq!(unsafe { libc::kill(bridge as i32, libc::SIGKILL) }, 0);
-    let out = bench.wait_with_output().unwrap();
-    let stderr = stderr.join().unwrap();
+    let out = hil_bench(&[
+        "run", "--mode", "can", "--can-if", "vcan0", "--duration", "6", "--x0", "0,0,0.2,0",
+        "--report", report.to_str().unwrap(), "--csv", csv.to_str().unwrap(), "--fault", "kill:bridge@1.5s",
+    ]);
     let stdout = String::from_utf8_lossy(&out.stdout);
-    eprintln!("status {}\nstdout:\n{stdout}\nstderr:\n{stderr}", out.status);
     assert!(!out.status.success() && stdout.contains("can-bridge died"));
 
     let r = json(&report);
@@ -158,6 +147,10 @@ fn killing_the_bridge_makes_the_drive_stop_within_its_watchdog() {
     let first_zero = rows.iter().position(|r| r.t_s >= watchdog_at_s).expect("rows after the watchdog");
     assert!(rows[first_zero..].iter().all(|r| r.force_n == 0.0), "force after the watchdog: {:?}", &rows[first_zero..]);
     assert!(rows.len() > first_zero + 2, "recorded past the watchdog");
+    let fault = &r["faults"][0];
+    assert_eq!(fault["signals"][0][1], "SIGKILL", "{fault}");
+    assert!(fault["signals"][0][0].as_f64().unwrap() <= died_at_s, "{fault}");
+    assert_eq!(r["safety"]["holds"], true, "{}", r["safety"]);
 }
 
 #[test]
@@ -247,24 +240,12 @@ fn a_silent_controller_makes_the_bridge_zero_the_torque_within_its_timeout() {
     let dir = scratch("can-stall");
     let (report, csv) = (dir.join("report.json"), dir.join("run.csv"));
     // The drive's watchdog is set longer, so that the bridge's own timeout is what acts.
-    let mut bench = Command::new(bin("hil-bench"))
-        .args(["run", "--mode", "can", "--can-if", "vcan0", "--duration", "5", "--x0", "0,0,0.2,0"])
-        .args(["--set", "can.force_timeout_s=0.2", "--set", "can.watchdog_timeout_s=2"])
-        .args(["--report", report.to_str().unwrap(), "--csv", csv.to_str().unwrap()])
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let controller = child_pid(bench.id(), "controller-proc");
-    let stderr = wait_for_start(&mut bench);
-    std::thread::sleep(Duration::from_millis(1500));
-    // SAFETY: signals to a pid we just looked up.
-    assert_eq!(unsafe { libc::kill(controller as i32, libc::SIGSTOP) }, 0);
-    let stopped = Instant::now();
-    std::thread::sleep(Duration::from_millis(1000));
-    assert_eq!(unsafe { libc::kill(controller as i32, libc::SIGCONT) }, 0);
-    let stalled_s = stopped.elapsed().as_secs_f64();
-    let status = bench.wait().unwrap();
-    eprintln!("status {status}, stalled {stalled_s:.3} s\n{}", stderr.join().unwrap());
+    let out = hil_bench(&[
+        "run", "--mode", "can", "--can-if", "vcan0", "--duration", "5", "--x0", "0,0,0.2,0",
+        "--set", "can.force_timeout_s=0.2", "--set", "can.watchdog_timeout_s=2",
+        "--report", report.to_str().unwrap(), "--csv", csv.to_str().unwrap(), "--fault", "stall:controller@1.5s+1s",
+    ]);
+    let status = out.status;
 
     let r = json(&report);
     let can = &r["can"];
@@ -283,6 +264,79 @@ fn a_silent_controller_makes_the_bridge_zero_the_torque_within_its_timeout() {
     assert!(timeout_at_s - last_answer <= 0.2 + 3.0 * 0.05, "timeout at {timeout_at_s} s, last answer at {last_answer} s");
     let after: Vec<_> = rows.iter().filter(|r| r.t_s > timeout_at_s + 0.05).collect();
     assert!(!after.is_empty() && after.iter().all(|r| r.force_n == 0.0), "force after the timeout");
+    let signals: Vec<&str> = r["faults"][0]["signals"].as_array().unwrap().iter().map(|s| s[1].as_str().unwrap()).collect();
+    assert_eq!(signals, ["SIGSTOP", "SIGCONT"]);
+    assert_eq!(r["safety"]["force_timeout_at_s"].as_f64(), Some(timeout_at_s), "{}", r["safety"]);
+}
+
+/// A run on vcan0 with `faults`; returns the report and the CSV's rows.
+fn can_run_with(name: &str, duration_s: &str, faults: &[&str]) -> (bool, serde_json::Value, Vec<Row>) {
+    let dir = scratch(name);
+    let (report, csv) = (dir.join("report.json"), dir.join("run.csv"));
+    let mut args = vec!["run", "--mode", "can", "--can-if", "vcan0", "--duration", duration_s, "--x0", "0,0,0.2,0"];
+    args.extend(["--report", report.to_str().unwrap(), "--csv", csv.to_str().unwrap()]);
+    for f in faults {
+        args.extend(["--fault", f]);
+    }
+    let out = hil_bench(&args);
+    (out.status.success(), json(&report), rows(&csv))
+}
+
+/// What every CAN run promises: nothing beyond u_max_n and nothing non-finite reached the drive.
+fn assert_drive_safe(r: &serde_json::Value, rows: &[Row]) {
+    let s = &r["safety"];
+    let u_max = s["u_max_n"].as_f64().unwrap();
+    assert_eq!(s["holds"], true, "{s}");
+    assert!(rows.iter().all(|r| r.force_n.is_finite() && r.force_n.abs() <= u_max), "a force beyond ±{u_max} N reached the drive");
+}
+
+#[test]
+#[ignore = "needs vcan0: run tests/vcan-vm/run"]
+fn an_oversized_or_nan_force_never_reaches_the_bus() {
+    let (ok, r, rows) = can_run_with("can-force", "3", &["force:controller=1e6@1s..1.2s", "nan:controller@1.5s..1.6s"]);
+    eprintln!("{}\n{}", r["safety"], r["faults"]);
+    assert!(ok, "{}", r["outcome"]);
+    assert_drive_safe(&r, &rows);
+    let s = &r["safety"];
+    assert_eq!(s["forces_clamped"], 4, "{s}");
+    assert_eq!(s["non_finite_refused"], 2, "{s}");
+    // What the drive applied: the limit (the frame carries u_max_n r), then zero for the NaNs.
+    let u_max = s["u_max_n"].as_f64().unwrap();
+    for k in 20..24 {
+        assert!((rows[k].force_n - u_max).abs() < 1e-3 * u_max, "sample {k}: {}", rows[k].force_n);
+    }
+    assert_eq!((rows[30].force_n, rows[31].force_n), (0.0, 0.0));
+}
+
+#[test]
+#[ignore = "needs vcan0: run tests/vcan-vm/run"]
+fn a_lossy_bus_loses_frames_the_report_counts_and_safety_holds() {
+    let (_, r, rows) = can_run_with("can-drop", "5", &["can-drop:5%"]);
+    let c = &r["can"];
+    eprintln!("{c}\n{}\n{}", r["safety"], r["faults"]);
+    assert_drive_safe(&r, &rows);
+    let (rx, tx) = (c["injected_dropped_rx"].as_u64().unwrap(), c["injected_dropped_tx"].as_u64().unwrap());
+    // 5 s at 20 Hz: ~200 encoder frames and ~100 heartbeats read, ~100 torque frames written.
+    assert!(rx > 0 && tx > 0, "dropped rx {rx}, tx {tx}");
+    // A lost torque frame is a sample the drive never got an answer for.
+    assert!(r["deadline"]["misses"].as_u64().unwrap() >= 1, "{}", r["deadline"]);
+    assert!(r["faults"][0]["effect"].as_str().unwrap().contains(&format!("lost {rx} frames read and {tx} written")));
+}
+
+#[test]
+#[ignore = "needs vcan0: run tests/vcan-vm/run"]
+fn corrupted_frames_are_refused_or_survived_and_safety_holds() {
+    let (_, r, rows) = can_run_with("can-corrupt", "5", &["can-corrupt:3%"]);
+    let c = &r["can"];
+    eprintln!("{c}\n{}\n{}", r["safety"], r["faults"]);
+    assert_drive_safe(&r, &rows);
+    assert!(c["injected_corrupted"].as_u64().unwrap() > 0, "{c}");
+    // A flipped bit in a heartbeat's axis error reads as a drive fault: the bridge must then
+    // have made the drive safe; a flipped bit in a position is survived or refused (NaN).
+    if let Some(event) = c["events"].as_array().unwrap().iter().find(|e| e[1].as_str().unwrap().starts_with("drive fault")) {
+        let fault_at = event[0].as_f64().unwrap();
+        assert!(rows.iter().filter(|r| r.t_s > fault_at + 0.1).all(|r| r.force_n == 0.0), "torque after the drive fault");
+    }
 }
 
 #[test]
