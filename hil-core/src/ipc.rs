@@ -4,6 +4,7 @@
 use crate::messages::{BridgeRecord, Command, ForceMsg, PlantRecord, StateMsg};
 use anyhow::{Context, Result};
 use iceoryx2::prelude::*;
+use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenError;
 use iceoryx2::service::port_factory::{event, publish_subscribe};
 
 /// Publish-subscribe service of payload `T`.
@@ -71,7 +72,9 @@ impl RunServices {
     }
 }
 
-fn channel<T: std::fmt::Debug + ZeroCopySend + Copy + 'static>(
+/// Creates or opens one publish-subscribe service of a run with the run's fixed limits. Opening
+/// one whose message type (name, size or alignment) differs from `T` is refused, naming both.
+pub fn channel<T: std::fmt::Debug + ZeroCopySend + Copy + 'static>(
     node: &Node<ipc::Service>,
     name: &str,
     access: Access,
@@ -89,7 +92,21 @@ fn channel<T: std::fmt::Debug + ZeroCopySend + Copy + 'static>(
         .max_nodes(8);
     match access {
         Access::Create => builder.create().map_err(|e| anyhow::anyhow!("creating service {name}: {e:?}")),
-        Access::Open => builder.open().map_err(|e| anyhow::anyhow!("opening service {name}: {e:?}")),
+        Access::Open => builder.open().map_err(|e| match e {
+            // Another build's message layout: refused by iceoryx2 (type name, size, alignment).
+            PublishSubscribeOpenError::IncompatibleTypes => anyhow::anyhow!(
+                "opening service {name}: it carries another message type than this process's {} ({} bytes): \
+                 the processes of a run come from different builds of pendulum-hil; rebuild them together \
+                 (cargo build --release --workspace)",
+                // SAFETY: reads the name the message type declares; nothing else.
+                unsafe { <T as ZeroCopySend>::type_name() },
+                std::mem::size_of::<T>()
+            ),
+            PublishSubscribeOpenError::InsufficientPermissions => {
+                anyhow::anyhow!("opening service {name}: permission denied (it belongs to another user's run)")
+            }
+            e => anyhow::anyhow!("opening service {name}: {e:?}"),
+        }),
     }
 }
 

@@ -150,7 +150,8 @@ impl Recorder {
                     reachable(url)?;
                     builder.connect_grpc_opts(url.clone()).with_context(|| format!("--rerun connect={url}"))?
                 }
-                Sink::Save(path) => builder.save(path).with_context(|| format!("--rerun save={}", path.display()))?,
+                // Written under a temporary name, renamed when whole: FILE.rrd is never half a recording.
+                Sink::Save(path) => builder.save(partial(path)).with_context(|| format!("--rerun save={}", path.display()))?,
             };
             lanes.push(Lane::start(sink.clone(), stream)?);
         }
@@ -262,7 +263,14 @@ impl Lane {
             }
         };
         let unsent = queued - done_jobs.load(Ordering::Relaxed).min(queued);
-        let complete = matches!(outcome, Some(None));
+        let mut complete = matches!(outcome, Some(None));
+        let mut outcome = outcome;
+        if let (Sink::Save(path), true) = (&sink, complete)
+            && let Err(e) = std::fs::rename(partial(path), path)
+        {
+            complete = false;
+            outcome = Some(Some(format!("renaming {} to {}: {e}", partial(path).display(), path.display())));
+        }
         let error = match outcome {
             Some(error) => {
                 let _ = thread.join();
@@ -280,6 +288,13 @@ impl Lane {
             error,
         }
     }
+}
+
+/// Where a recording is written until it is whole.
+fn partial(path: &std::path::Path) -> PathBuf {
+    let mut name = path.as_os_str().to_owned();
+    name.push(".partial");
+    PathBuf::from(name)
 }
 
 /// Refuses a viewer address nobody listens on, naming it.
