@@ -137,10 +137,47 @@ fn node_with(name: &str, signals: SignalHandlingMode) -> Result<Node<ipc::Servic
     let node_name: NodeName = name.try_into().with_context(|| format!("node name {name:?}"))?;
     let node = NodeBuilder::new()
         .name(&node_name)
+        .config(&user_config()?)
         .signal_handling_mode(signals)
         .create::<ipc::Service>()
         .map_err(|e| anyhow::anyhow!("creating iceoryx2 node {name}: {e:?}"))?;
+    restrict_shared_files();
     Ok(node)
+}
+
+/// This user's iceoryx2 namespace: its own root folder and shared-memory prefix, so that two
+/// users' benches on one host neither meet nor block each other. iceoryx2 makes every file in
+/// it readable and writable by the owner only.
+fn user_config() -> Result<iceoryx2::config::Config> {
+    // SAFETY: getuid cannot fail.
+    let uid = unsafe { libc::getuid() };
+    let mut config = iceoryx2::config::Config::global_config().clone();
+    let root = format!("/tmp/iceoryx2-uid{uid}/");
+    config.global.set_root_path(&Path::new(root.as_bytes()).map_err(|e| anyhow::anyhow!("iceoryx2 root {root}: {e:?}"))?);
+    config.global.prefix = FileName::new(prefix(uid).as_bytes()).map_err(|e| anyhow::anyhow!("iceoryx2 prefix: {e:?}"))?;
+    Ok(config)
+}
+
+fn prefix(uid: u32) -> String {
+    format!("iox2u{uid}_")
+}
+
+/// iceoryx2 creates its node-id counter (`<prefix>…global_mgmt` in /dev/shm) writable by
+/// everyone and its folders listable by the group; in this user's namespace neither need be.
+fn restrict_shared_files() {
+    use std::os::unix::fs::PermissionsExt;
+    // SAFETY: getuid cannot fail.
+    let uid = unsafe { libc::getuid() };
+    let _ = std::fs::set_permissions(format!("/tmp/iceoryx2-uid{uid}"), std::fs::Permissions::from_mode(0o700));
+    let prefix = prefix(uid);
+    let Ok(entries) = std::fs::read_dir("/dev/shm") else { return };
+    for entry in entries.flatten() {
+        let name = entry.file_name();
+        let name = name.to_string_lossy();
+        if name.starts_with(&prefix) && name.ends_with(".global_mgmt") {
+            let _ = std::fs::set_permissions(entry.path(), std::fs::Permissions::from_mode(0o600));
+        }
+    }
 }
 
 /// Commands from hil-bench, polled without waiting.
