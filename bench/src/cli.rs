@@ -34,8 +34,31 @@ pub enum Command {
     /// Every experiment of the paper's Section 4 (Figs. 5-13, Table 3) and the region of
     /// attraction: CSVs, PNGs and report.md with a verdict on each of the paper's conclusions.
     Reproduce(ReproduceArgs),
+    /// A long real-time run of the 1 kHz loop (configs/1khz.toml) under a CPU load of its own:
+    /// misses and latency tails, with and without load (`--load 0`).
+    Soak(SoakArgs),
     /// Prints the effective configuration (embedded default, --config, --set) as TOML.
     Config(ConfigArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct SoakArgs {
+    /// The loop: the 1 kHz preset, or this TOML file instead (over the embedded default); and
+    /// --set overrides after it.
+    #[command(flatten)]
+    pub config: ConfigArgs,
+    /// How long: 10m, 60s, 1.5m.
+    #[arg(long, value_name = "TIME", default_value = "10m")]
+    pub duration: String,
+    /// Busy threads to run beside the loop (default: one per CPU; 0: no load).
+    #[arg(long, value_name = "THREADS")]
+    pub load: Option<usize>,
+    /// Write the JSON report here (as `run --report`, with the load), and the .hlog files.
+    #[arg(long, value_name = "FILE.json")]
+    pub report: Option<PathBuf>,
+    /// Write the trajectory here (as `run --csv`).
+    #[arg(long, value_name = "FILE")]
+    pub csv: Option<PathBuf>,
 }
 
 #[derive(Args, Debug)]
@@ -208,6 +231,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Sim(args) => sim_command(&args),
         Command::Run(args) => run_command(&args),
         Command::Reproduce(args) => reproduce_command(&args),
+        Command::Soak(args) => soak_command(&args),
         Command::Config(args) => {
             print!("{}", args.load(&[])?.to_toml_string());
             Ok(())
@@ -271,6 +295,54 @@ fn run_command(args: &RunArgs) -> anyhow::Result<()> {
     print!("{}", crate::report::render(&outcome.report));
     if outcome.failed {
         return Err(RunFailed(outcome.report.outcome.clone()).into());
+    }
+    Ok(())
+}
+
+fn soak_command(args: &SoakArgs) -> anyhow::Result<()> {
+    let duration_s = hil_core::fault::duration_s(&args.duration)
+        .map_err(|why| UsageError::Message(format!("--duration {}: {why} (e.g. 10m, 60s)", args.duration)))?;
+    let mut sets = args.config.sets.clone();
+    sets.push(format!("run.duration_s={duration_s:?}"));
+    let config = match &args.config.config {
+        Some(file) => Config::load(Some(file), &sets)?,
+        None => Config::from_toml_str(crate::soak::PRESET).and_then(|preset| preset.with_sets(&sets))?,
+    };
+    let load_threads = args.load.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    eprintln!(
+        "hil-bench soak: {duration_s} s at {:.0} Hz, {load_threads} busy threads beside the loop",
+        1.0 / config.mpc.dt_s
+    );
+    let load = crate::soak::Load::start(load_threads).context("starting the load threads")?;
+    let outcome = crate::run::run(&config, crate::run::Mode::RealTime, crate::run::LoopKind::Sil, &[], &[]);
+    let mips = load.stop();
+    let mut outcome = outcome?;
+    outcome.report.soak = Some(crate::soak::SoakSummary { load_threads, load_mips_per_thread: mips, duration_s });
+    if let Some(path) = &args.csv {
+        csv::write_file(path, &outcome.rows).with_context(|| format!("writing {}", path.display()))?;
+    }
+    if let Some(path) = &args.report {
+        crate::report::write_json(path, &outcome.report)?;
+        crate::report::write_hlogs(path, &outcome.hops, outcome.run_s)?;
+    }
+    print!("{}", crate::report::render(&outcome.report));
+    let r = &outcome.report;
+    let hop = |name: &str| r.hops.iter().find(|h| h.name == name);
+    let (lp, wake) = (hop("loop_sample_to_applied"), hop("plant_wakeup_lateness"));
+    println!(
+        "soak: {duration_s} s, {load_threads} load threads ({mips:.0} M iterations/s each): {} misses of {} (rate {:.2e}), \
+         loop p99.9 {:.1} µs max {:.1} µs, wake-up lateness p99.9 {:.1} µs max {:.1} µs, safety {}",
+        r.deadline.misses,
+        r.samples_recorded,
+        r.deadline.rate,
+        lp.map_or(0.0, |h| h.p999_us),
+        lp.map_or(0.0, |h| h.max_us),
+        wake.map_or(0.0, |h| h.p999_us),
+        wake.map_or(0.0, |h| h.max_us),
+        if r.safety.holds { "held" } else { "VIOLATED" }
+    );
+    if outcome.failed || !r.safety.holds {
+        return Err(RunFailed(r.outcome.clone()).into());
     }
     Ok(())
 }

@@ -10,4 +10,5 @@ pub mod report;
 pub mod reproduce;
 pub mod run;
 pub mod sim;
+pub mod soak;
 pub mod traces;

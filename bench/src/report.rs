@@ -200,6 +200,8 @@ pub struct RunReport {
     pub faults: Vec<crate::faults::FaultReport>,
     /// What the actuator was given: the force limit and the zero-force guarantees.
     pub safety: crate::faults::SafetySummary,
+    /// The load a soak ran under (absent for `run`).
+    pub soak: Option<crate::soak::SoakSummary>,
     pub config: Config,
 }
 

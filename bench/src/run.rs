@@ -479,6 +479,7 @@ fn supervise(
         rerun: Vec::new(),
         faults: fault_reports,
         safety,
+        soak: None,
         can: kind.on_can().then(|| report::CanSummary::new(&config.can.interface, &bridge, &got, start_ns)),
         config: config.clone(),
     };

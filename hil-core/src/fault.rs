@@ -198,8 +198,8 @@ impl fmt::Display for Fault {
     }
 }
 
-/// "2s", "300ms", "500us" → seconds (finite, >= 0, at most a day).
-fn duration_s(text: &str) -> Result<f64, String> {
+/// "2s", "300ms", "500us", "10m" → seconds (finite, >= 0, at most a day).
+pub fn duration_s(text: &str) -> Result<f64, String> {
     // Divided, not multiplied by 1e-3: 300ms is then exactly the double nearest 0.3 s.
     let (number, per_second) = if let Some(n) = text.strip_suffix("ms") {
         (n, 1e3)
@@ -207,8 +207,10 @@ fn duration_s(text: &str) -> Result<f64, String> {
         (n, 1e6)
     } else if let Some(n) = text.strip_suffix('s') {
         (n, 1.0)
+    } else if let Some(n) = text.strip_suffix('m') {
+        (n, 1.0 / 60.0)
     } else {
-        return Err(format!("{text:?} needs a unit: s, ms or us"));
+        return Err(format!("{text:?} needs a unit: s, ms, us or m"));
     };
     let value: f64 = number.parse().map_err(|_| format!("{number:?} is not a number"))?;
     let seconds = value / per_second;
