@@ -34,11 +34,11 @@ impl Load {
                 std::thread::Builder::new().name(format!("soak-load-{i}")).spawn(move || {
                     let (mut x, mut iterations) = (i as u64 + 1, 0u64);
                     while !stop.load(Ordering::Relaxed) {
+                        // black_box each step: the loop must be done, not folded into a formula.
                         for _ in 0..10_000 {
-                            x = x.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+                            x = std::hint::black_box(x.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1));
                         }
                         iterations += 10_000;
-                        std::hint::black_box(x);
                     }
                     iterations
                 })
