@@ -82,6 +82,8 @@ pub fn run(config: &Config, run_id: &str, pacing: Pacing) -> Result<()> {
             plant.step(force_n, applied_ns.saturating_sub(plant_time_ns) as f64 * 1e-9);
             plant_time_ns = applied_ns;
         }
+        // A SAFE that came while waiting acts on this sample already, not the next.
+        let stop = stop_requested(&commands, &mut safe)?;
         // Only a finite force within ±u_max_n is applied; silence and the safe state mean zero.
         let mut force_flags = 0;
         if let Some(f) = answer {
@@ -129,7 +131,7 @@ pub fn run(config: &Config, run_id: &str, pacing: Pacing) -> Result<()> {
             ..PlantRecord::default()
         };
         records.send_copy(record).map_err(|e| anyhow::anyhow!("sending a record: {e:?}"))?;
-        if stop_requested(&commands, &mut safe)? || parent_is_gone() {
+        if stop || stop_requested(&commands, &mut safe)? || parent_is_gone() {
             break;
         }
     }
