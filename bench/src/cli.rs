@@ -285,17 +285,23 @@ fn run_command(args: &RunArgs) -> anyhow::Result<()> {
     crate::faults::check(&args.faults, kind, &config).map_err(UsageError::Message)?;
     let outcome = crate::run::run(&config, mode, kind, &args.rerun.sinks, &args.faults)?;
     // Everything measured is written, whether or not the run completed.
-    if let Some(path) = &args.csv {
+    write_outputs(&outcome, args.csv.as_deref(), args.report.as_deref())?;
+    if outcome.failed {
+        return Err(RunFailed(outcome.report.outcome.clone()).into());
+    }
+    Ok(())
+}
+
+/// Writes a run's CSV and report (with its .hlog files) where asked, and prints the report.
+fn write_outputs(outcome: &crate::run::RunOutcome, csv: Option<&std::path::Path>, report: Option<&std::path::Path>) -> anyhow::Result<()> {
+    if let Some(path) = csv {
         csv::write_file(path, &outcome.rows).with_context(|| format!("writing {}", path.display()))?;
     }
-    if let Some(path) = &args.report {
+    if let Some(path) = report {
         crate::report::write_json(path, &outcome.report)?;
         crate::report::write_hlogs(path, &outcome.hops, outcome.run_s)?;
     }
     print!("{}", crate::report::render(&outcome.report));
-    if outcome.failed {
-        return Err(RunFailed(outcome.report.outcome.clone()).into());
-    }
     Ok(())
 }
 
@@ -318,14 +324,7 @@ fn soak_command(args: &SoakArgs) -> anyhow::Result<()> {
     let mips = load.stop();
     let mut outcome = outcome?;
     outcome.report.soak = Some(crate::soak::SoakSummary { load_threads, load_mips_per_thread: mips, duration_s });
-    if let Some(path) = &args.csv {
-        csv::write_file(path, &outcome.rows).with_context(|| format!("writing {}", path.display()))?;
-    }
-    if let Some(path) = &args.report {
-        crate::report::write_json(path, &outcome.report)?;
-        crate::report::write_hlogs(path, &outcome.hops, outcome.run_s)?;
-    }
-    print!("{}", crate::report::render(&outcome.report));
+    write_outputs(&outcome, args.csv.as_deref(), args.report.as_deref())?;
     let r = &outcome.report;
     let hop = |name: &str| r.hops.iter().find(|h| h.name == name);
     let (lp, wake) = (hop("loop_sample_to_applied"), hop("plant_wakeup_lateness"));

@@ -156,29 +156,6 @@ impl CanSummary {
     }
 }
 
-/// What one Rerun sink received (`--rerun`).
-#[derive(Serialize, Debug, Clone, PartialEq)]
-pub struct RerunSummary {
-    /// The sink as given: spawn, connect=URL, save=FILE.
-    pub sink: String,
-    /// Live samples logged.
-    pub logged: u64,
-    /// Live samples dropped because the sink (the viewer behind it) fell behind.
-    pub dropped: u64,
-    /// Queued data never sent: the viewer stopped taking data and the bench gave up on it.
-    pub unsent: u64,
-    /// Everything queued reached the sink.
-    pub complete: bool,
-    /// What went wrong, if anything.
-    pub error: Option<String>,
-}
-
-impl From<recorder::SinkSummary> for RerunSummary {
-    fn from(s: recorder::SinkSummary) -> RerunSummary {
-        RerunSummary { sink: s.sink, logged: s.logged, dropped: s.dropped, unsent: s.unsent, complete: s.complete, error: s.error }
-    }
-}
-
 /// The whole report.
 #[derive(Serialize, Debug, Clone)]
 pub struct RunReport {
@@ -195,7 +172,7 @@ pub struct RunReport {
     /// The CAN loop's bus and safety figures (absent in the shared-memory loop).
     pub can: Option<CanSummary>,
     /// What each Rerun sink received (empty without `--rerun`).
-    pub rerun: Vec<RerunSummary>,
+    pub rerun: Vec<recorder::SinkSummary>,
     /// What each injected fault (`--fault`) did.
     pub faults: Vec<crate::faults::FaultReport>,
     /// What the actuator was given: the force limit and the zero-force guarantees.

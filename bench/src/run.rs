@@ -253,7 +253,7 @@ pub fn run(config: &Config, mode: Mode, kind: LoopKind, rerun: &[recorder::Sink]
     let mut collected = outcome?;
     if let Some(rec) = live {
         rec.histograms(crate::traces::percentile_curves(&collected.hops));
-        collected.report.rerun = rec.finish().into_iter().map(report::RerunSummary::from).collect();
+        collected.report.rerun = rec.finish();
         for sink in collected.report.rerun.iter().filter(|s| !s.complete) {
             eprintln!("hil-bench: --rerun {}: {}", sink.sink, sink.error.as_deref().unwrap_or("incomplete"));
         }

@@ -73,8 +73,8 @@ impl std::fmt::Display for Sink {
     }
 }
 
-/// What one sink received.
-#[derive(Clone, Debug, PartialEq, Eq)]
+/// What one sink received (the report's `rerun` entries).
+#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize)]
 pub struct SinkSummary {
     /// The sink, as given on the command line.
     pub sink: String,
