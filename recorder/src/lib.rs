@@ -218,13 +218,19 @@ impl Lane {
                 progress.fetch_add(1, Ordering::Relaxed);
             }
             let flushed = if is_file { stream.flush_blocking() } else { stream.flush_with_timeout(STALL_TIMEOUT) };
+            let stalled = flushed.is_err() && !is_file;
             if let Err(e) = flushed {
                 error.get_or_insert(format!("flushing: {e}"));
             }
-            let _ = ended_tx.send(error);
-            // Dropping the stream waits for its sink; with a viewer gone that is never.
-            if !is_file {
+            if stalled {
+                // Dropping the stream waits for its sink; with a viewer that takes nothing, that
+                // is never: leave it to the end of the process.
+                let _ = ended_tx.send(error);
                 std::mem::forget(stream);
+            } else {
+                // Flushed: closing the connection is quick, and the viewer sees a clean end.
+                drop(stream);
+                let _ = ended_tx.send(error);
             }
         })?;
         Ok(Lane { sink, jobs, queued: AtomicU64::new(0), dropped: AtomicU64::new(0), done_jobs, logged, ended, thread })
