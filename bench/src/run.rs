@@ -218,7 +218,7 @@ pub fn run(config: &Config, mode: Mode, kind: LoopKind, rerun: &[recorder::Sink]
     for (name, extra_args) in processes {
         // Each process is handed the faults it injects itself (answers held or replaced, a lossy bus).
         let mut args: Vec<String> = extra_args.iter().map(|a| a.to_string()).collect();
-        for fault in faults.iter().filter(|f| f.target().process() == *name && matches!(f, Fault::Delay { .. } | Fault::Force { .. } | Fault::CanDrop { .. } | Fault::CanCorrupt { .. })) {
+        for fault in faults.iter().filter(|f| f.injected_by_target() && f.target().process() == *name) {
             args.extend(["--fault".to_string(), fault.to_string()]);
         }
         match Proc::spawn(name, &bins, &run_id, &config_path, lockstep, &args) {

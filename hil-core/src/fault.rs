@@ -85,6 +85,12 @@ impl Fault {
         }
     }
 
+    /// Whether the target process injects the fault itself (answers held or replaced, a lossy
+    /// bus), rather than hil-bench by a signal.
+    pub fn injected_by_target(&self) -> bool {
+        !matches!(self, Fault::Kill { .. } | Fault::Stall { .. })
+    }
+
     /// Whether sample time `t_s` lies in the fault's window (controller faults).
     pub fn covers(&self, t_s: f64) -> bool {
         match *self {
