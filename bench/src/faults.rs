@@ -170,20 +170,15 @@ pub fn reports(
                 Fault::Delay { from_s, to_s, .. } | Fault::Force { from_s, to_s, .. } => (from_s, to_s.min(end_s)),
                 Fault::CanDrop { .. } | Fault::CanCorrupt { .. } => (0.0, end_s),
             };
-            let inside: Vec<&PlantRecord> = records
-                .iter()
-                .filter(|r| {
-                    let t = r.seq as f64 * dt_s;
-                    t >= window_s.0 && t < window_s.1.max(window_s.0 + 1e-9)
-                })
-                .collect();
+            // A sample is in the window by its time; a one-sample window is never empty.
+            let in_window = |seq: u64| {
+                let t = seq as f64 * dt_s;
+                t >= window_s.0 && t < window_s.1.max(window_s.0 + 1e-9)
+            };
+            let inside: Vec<&PlantRecord> = records.iter().filter(|r| in_window(r.seq)).collect();
             let misses = inside.iter().filter(|r| r.missed != 0).count() as u64;
             // What the actuator's guard (the plant's, or can-bridge's before the bus) did in the window.
             let guarded = |flag: u32| {
-                let in_window = |seq: u64| {
-                    let t = seq as f64 * dt_s;
-                    t >= window_s.0 && t < window_s.1.max(window_s.0 + 1e-9)
-                };
                 inside.iter().filter(|r| r.force_flags & flag != 0).count()
                     + bridge
                         .iter()
