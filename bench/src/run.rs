@@ -232,7 +232,7 @@ pub fn run(config: &Config, mode: Mode, kind: LoopKind, rerun: &[recorder::Sink]
     }
     let taps = Taps { records: &records, forces: &forces, bridge: &bridge_records, live: live.as_ref() };
     let mut actions = crate::faults::schedule(faults);
-    let outcome = supervise(config, mode, kind, &node, &services, &taps, &commands, &mut procs, faults, &mut actions);
+    let outcome = supervise(config, mode, kind, &run_id, &node, &services, &taps, &commands, &mut procs, faults, &mut actions);
     // A process still stopped by a stall fault is let go, so that it can hear STOP.
     for p in procs.iter_mut().filter(|p| p.ended.is_none()) {
         // SAFETY: a signal to our own child.
@@ -296,6 +296,7 @@ fn supervise(
     config: &Config,
     mode: Mode,
     kind: LoopKind,
+    run_id: &str,
     node: &Node<Ipc>,
     services: &RunServices,
     taps: &Taps,
@@ -331,7 +332,7 @@ fn supervise(
     let period_ns = (config.mpc.dt_s * 1e9).round() as u64;
     let start_ns = now_ns() + 100_000_000;
     let names: Vec<&str> = procs.iter().map(|p| p.name).collect();
-    eprintln!("hil-bench: {} connected; sample 0 in 100 ms", names.join(", "));
+    eprintln!("hil-bench: run {run_id}: {} connected; sample 0 in 100 ms", names.join(", "));
     commands
         .send_copy(Command { kind: Command::START, start_ns })
         .map_err(|e| anyhow::anyhow!("sending START: {e:?}"))?;
@@ -353,21 +354,34 @@ fn supervise(
         }
     };
     let poll = Duration::from_micros(((period_ns / 4) / 1000).clamp(100, 1000));
+    let mut broken: Option<String> = None;
     loop {
-        while let Some(r) = records.receive().map_err(|e| anyhow::anyhow!("{e:?}"))? {
+        // A tap that cannot receive (a publisher it cannot connect to) ends the run like a death:
+        // safe state, then the report of what was measured so far.
+        let drained = drain(records, "plant record", |r| {
             got.push(*r);
             if let Some(live) = taps.live {
-                live.offer(&crate::traces::live_sample(&r, config, epoch_offset_ns), geometry);
+                live.offer(&crate::traces::live_sample(r, config, epoch_offset_ns), geometry);
             }
-        }
-        while let Some(f) = forces.receive().map_err(|e| anyhow::anyhow!("{e:?}"))? {
-            if let Some(slot) = answers.get_mut(f.seq as usize) {
-                *slot = Some(*f);
-            }
-        }
-        while let Some(b) = taps.bridge.receive().map_err(|e| anyhow::anyhow!("{e:?}"))? {
-            states_published += usize::from(b.kind == BridgeRecord::STATE);
-            bridge.push(*b);
+        })
+        .and_then(|()| {
+            drain(forces, "force", |f| {
+                if let Some(slot) = answers.get_mut(f.seq as usize) {
+                    *slot = Some(*f);
+                }
+            })
+        })
+        .and_then(|()| {
+            drain(taps.bridge, "bridge record", |b| {
+                states_published += usize::from(b.kind == BridgeRecord::STATE);
+                bridge.push(*b);
+            })
+        });
+        if let Err(why) = drained {
+            eprintln!("hil-bench: {why}; safe state, ending the run and reporting what was measured");
+            let _ = commands.send_copy(Command { kind: Command::SAFE, start_ns: 0 });
+            broken = Some(why);
+            break;
         }
         let recorded = if kind == LoopKind::CanExternal { states_published } else { got.len() };
         if recorded >= samples {
@@ -419,8 +433,9 @@ fn supervise(
         let _ = commands.send_copy(Command { kind: Command::STOP, start_ns: 0 });
         let until = Instant::now() + Duration::from_millis(500);
         while !bridge.iter().any(|b| b.kind == BridgeRecord::EVENT_EXIT) && Instant::now() < until {
-            while let Some(b) = taps.bridge.receive().map_err(|e| anyhow::anyhow!("{e:?}"))? {
-                bridge.push(*b);
+            if let Err(why) = drain(taps.bridge, "bridge record", |b| bridge.push(*b)) {
+                broken.get_or_insert(why);
+                break;
             }
             std::thread::sleep(Duration::from_millis(2));
         }
@@ -452,6 +467,7 @@ fn supervise(
     }
     let outcome = match (died, interrupted) {
         (Some(name), _) => format!("{name} died"),
+        (None, _) if broken.is_some() => format!("failed: {}", broken.as_deref().unwrap_or_default()),
         (None, true) => "interrupted".into(),
         (None, false) if got.len() >= samples => "completed".into(),
         _ => "incomplete".into(),
@@ -490,8 +506,23 @@ fn supervise(
         start_ns,
         run_s: (end_ns.saturating_sub(start_ns)) as f64 * 1e-9,
         died,
-        interrupted: interrupted || (died.is_none() && got.len() < samples),
+        interrupted: interrupted || broken.is_some() || (died.is_none() && got.len() < samples),
     })
+}
+
+/// Takes every sample waiting on `tap`; an error names the tap.
+fn drain<T: std::fmt::Debug + iceoryx2::prelude::ZeroCopySend>(
+    tap: &iceoryx2::port::subscriber::Subscriber<Ipc, T, ()>,
+    what: &str,
+    mut take: impl FnMut(&T),
+) -> Result<(), String> {
+    loop {
+        match tap.receive() {
+            Ok(Some(sample)) => take(&sample),
+            Ok(None) => return Ok(()),
+            Err(e) => return Err(format!("receiving from the {what} service failed: {e:?}")),
+        }
+    }
 }
 
 /// With a real drive there are no plant records: the bridge's states stand in for them. A

@@ -136,6 +136,11 @@ pub struct RunConfig {
     pub lock_memory: bool,
     /// Timer slack of both processes, ns (Linux's default 50 µs delays every wake-up).
     pub timer_slack_ns: usize,
+    /// Keep each process's CPU from going idle: a SCHED_IDLE thread beside it spins whenever
+    /// the process sleeps, and gives way the moment it wakes. On a virtual machine an idle CPU
+    /// halts and the hypervisor deschedules it, which makes wake-ups late by hundreds of µs.
+    /// Costs a whole CPU per process (at the lowest priority).
+    pub keep_cpu_awake: bool,
 }
 
 /// `[can]`: the CAN loop (ODrive CAN Simple): the bus, the nodes, the mechanical mapping between

@@ -35,6 +35,8 @@ pub struct RtRequest {
     pub lock_memory: bool,
     /// Timer slack, ns (the default 50 µs makes every wake-up that late).
     pub timer_slack_ns: u64,
+    /// A SCHED_IDLE spinner thread on the same CPU, so that the CPU never halts.
+    pub keep_cpu_awake: bool,
 }
 
 impl RtRequest {
@@ -45,6 +47,7 @@ impl RtRequest {
             fifo_priority: (run.fifo_priority > 0).then_some(run.fifo_priority as i32),
             lock_memory: run.lock_memory,
             timer_slack_ns: run.timer_slack_ns as u64,
+            keep_cpu_awake: run.keep_cpu_awake,
         }
     }
 }
@@ -74,7 +77,39 @@ pub fn apply(request: &RtRequest) -> Vec<String> {
             refused.push(format!("mlockall: {}", std::io::Error::last_os_error()));
         }
     }
+    if request.keep_cpu_awake
+        && let Err(e) = spawn_spinner(request.cpu)
+    {
+        refused.push(format!("keep_cpu_awake: {e}"));
+    }
     refused
+}
+
+/// Starts a thread that spins at SCHED_IDLE on `cpu` (the process's) for the rest of the
+/// process's life: the CPU then never halts while the process sleeps, and any wake-up of the
+/// process preempts the spinner at once (an idle-policy task always yields to a normal one).
+fn spawn_spinner(cpu: Option<usize>) -> std::io::Result<()> {
+    let (ready_tx, ready_rx) = std::sync::mpsc::channel();
+    std::thread::Builder::new().name("keep-cpu-awake".into()).spawn(move || {
+        // SAFETY: plain syscalls on the calling thread (0) with valid arguments.
+        let set_up = unsafe {
+            let param = libc::sched_param { sched_priority: 0 };
+            let mut ok = libc::sched_setscheduler(0, libc::SCHED_IDLE, &param) == 0;
+            if let Some(cpu) = cpu {
+                let mut set: libc::cpu_set_t = std::mem::zeroed();
+                libc::CPU_SET(cpu, &mut set);
+                ok &= libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) == 0;
+            }
+            if ok { Ok(()) } else { Err(std::io::Error::last_os_error()) }
+        };
+        let spin = set_up.is_ok();
+        let _ = ready_tx.send(set_up);
+        // A spinner that is not at idle priority would compete with the process: it ends instead.
+        while spin {
+            std::hint::spin_loop();
+        }
+    })?;
+    ready_rx.recv().unwrap_or_else(|_| Err(std::io::Error::other("the spinner thread ended")))
 }
 
 /// A process's start: its configuration from `config_path`, then the real-time knobs of `[run]`

@@ -64,6 +64,7 @@ const OUT_OF_RANGE: &[(&str, &str)] = &[
     ("run.fifo_priority", "100"),
     ("run.lock_memory", "1"),
     ("run.timer_slack_ns", "2000000000"),
+    ("run.keep_cpu_awake", "\"on\""),
     ("can.interface", "\"a-very-long-interface-name\""),
     ("can.cart_node_id", "64"),
     ("can.pendulum_node_id", "0"),

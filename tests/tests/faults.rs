@@ -50,7 +50,9 @@ fn a_killed_controller_brings_the_safe_state_and_zero_force() {
     let killed_s = f["signals"][0][0].as_f64().unwrap();
     let safe_s = r["safety"]["safe_state_at_s"].as_f64().expect("the safe state was commanded");
     let zero_s = r["safety"]["zero_force_from_s"].as_f64().expect("the force went to zero");
-    assert!(killed_s >= 1.0 && safe_s >= killed_s, "killed {killed_s} s, safe state {safe_s} s");
+    // Safety times are those of samples: a SAFE that reaches the plant while it waits for the
+    // answer of the sample taken just before the kill acts on that sample already.
+    assert!(killed_s >= 1.0 && safe_s > killed_s - DT_S, "killed {killed_s} s, safe state {safe_s} s");
     // Zero from the first sample after the safe state (or the force timeout) on.
     assert!(zero_s <= safe_s.max(killed_s + 0.2) + DT_S, "zero force from {zero_s} s");
     assert_eq!(*forces.last().unwrap(), 0.0);
