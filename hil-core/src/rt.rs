@@ -60,12 +60,10 @@ pub fn apply(request: &RtRequest) -> Vec<String> {
         if libc::prctl(libc::PR_SET_TIMERSLACK, request.timer_slack_ns.max(1) as libc::c_ulong, 0, 0, 0) != 0 {
             refused.push(format!("timer slack {} ns: {}", request.timer_slack_ns, std::io::Error::last_os_error()));
         }
-        if let Some(cpu) = request.cpu {
-            let mut set: libc::cpu_set_t = std::mem::zeroed();
-            libc::CPU_SET(cpu, &mut set);
-            if libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) != 0 {
-                refused.push(format!("CPU affinity {cpu}: {}", std::io::Error::last_os_error()));
-            }
+        if let Some(cpu) = request.cpu
+            && !pin_calling_thread(cpu)
+        {
+            refused.push(format!("CPU affinity {cpu}: {}", std::io::Error::last_os_error()));
         }
         if let Some(priority) = request.fifo_priority {
             let param = libc::sched_param { sched_priority: priority };
@@ -85,6 +83,16 @@ pub fn apply(request: &RtRequest) -> Vec<String> {
     refused
 }
 
+/// Pins the calling thread (and the threads it starts later) to `cpu`; false if refused.
+fn pin_calling_thread(cpu: usize) -> bool {
+    // SAFETY: a zeroed cpu_set_t is the empty set; the call reads it only.
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        libc::CPU_SET(cpu, &mut set);
+        libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) == 0
+    }
+}
+
 /// Starts a thread that spins at SCHED_IDLE on `cpu` (the process's) for the rest of the
 /// process's life: the CPU then never halts while the process sleeps, and any wake-up of the
 /// process preempts the spinner at once (an idle-policy task always yields to a normal one).
@@ -94,12 +102,7 @@ fn spawn_spinner(cpu: Option<usize>) -> std::io::Result<()> {
         // SAFETY: plain syscalls on the calling thread (0) with valid arguments.
         let set_up = unsafe {
             let param = libc::sched_param { sched_priority: 0 };
-            let mut ok = libc::sched_setscheduler(0, libc::SCHED_IDLE, &param) == 0;
-            if let Some(cpu) = cpu {
-                let mut set: libc::cpu_set_t = std::mem::zeroed();
-                libc::CPU_SET(cpu, &mut set);
-                ok &= libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) == 0;
-            }
+            let ok = libc::sched_setscheduler(0, libc::SCHED_IDLE, &param) == 0 && cpu.is_none_or(pin_calling_thread);
             if ok { Ok(()) } else { Err(std::io::Error::last_os_error()) }
         };
         let spin = set_up.is_ok();
