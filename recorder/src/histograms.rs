@@ -1,8 +1,11 @@
 //! End-of-run latency distributions: each hop's percentile curve (value at each quantile),
 //! sent with `send_columns` on a timeline of its own, as HdrHistogram's percentile plots show it.
 
+#[cfg(feature = "viewer")]
 use crate::Recorder;
+#[cfg(feature = "viewer")]
 use anyhow::Result;
+#[cfg(feature = "viewer")]
 use rerun::{RecordingStream, TimeColumn};
 
 /// Timeline of the percentile curves: the quantile in parts per million (999 000 = p99.9).
@@ -29,6 +32,7 @@ pub fn curve_ppm() -> Vec<i64> {
     ppm
 }
 
+#[cfg(feature = "viewer")]
 impl Recorder {
     /// Queues the percentile curves under `histograms/<hop>_us`.
     pub fn histograms(&self, curves: Vec<Quantiles>) {
@@ -36,6 +40,7 @@ impl Recorder {
     }
 }
 
+#[cfg(feature = "viewer")]
 fn log_curve(stream: &RecordingStream, curve: &Quantiles) -> Result<()> {
     if curve.value_us.is_empty() {
         return Ok(());

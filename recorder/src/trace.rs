@@ -2,7 +2,9 @@
 //! missed deadlines, and the cart-pole drawn to scale, on the `sim_time` timeline (and
 //! `wall_time` for a real-time run).
 
+#[cfg(feature = "viewer")]
 use anyhow::Result;
+#[cfg(feature = "viewer")]
 use rerun::{RecordingStream, TimeColumn};
 
 /// Timeline of the simulated (control-sample) time.
@@ -19,6 +21,7 @@ pub struct CartPole {
     pub rail_half_m: f64,
 }
 
+#[cfg(feature = "viewer")]
 const CART_SIZE_M: [f32; 2] = [0.2, 0.08];
 
 /// A closed-loop trajectory as columns, one entry per control sample.
@@ -42,11 +45,13 @@ pub struct Trace {
     pub iterations: Vec<f64>,
 }
 
+#[cfg(feature = "viewer")]
 /// Entity paths under `prefix` ("" or e.g. "fig05/black/").
 fn at(prefix: &str, path: &str) -> String {
     format!("{prefix}{path}")
 }
 
+#[cfg(feature = "viewer")]
 /// Logs the static parts: the rail, the cart's size, series styles.
 pub(crate) fn log_static(stream: &RecordingStream, prefix: &str, geometry: CartPole) -> Result<()> {
     let rail = geometry.rail_half_m as f32;
@@ -57,6 +62,7 @@ pub(crate) fn log_static(stream: &RecordingStream, prefix: &str, geometry: CartP
     Ok(())
 }
 
+#[cfg(feature = "viewer")]
 /// The cart (a box on the rail) and the rod for each state, y up (the 2D view's y points down).
 fn drawing(state: &[f64; 4], geometry: CartPole) -> ([f32; 2], [[f32; 2]; 2]) {
     let (y, theta) = (state[0] as f32, state[2] as f32);
@@ -66,6 +72,7 @@ fn drawing(state: &[f64; 4], geometry: CartPole) -> ([f32; 2], [[f32; 2]; 2]) {
     ([y, -CART_SIZE_M[1] / 2.0], [pivot, tip])
 }
 
+#[cfg(feature = "viewer")]
 /// Sends a whole trajectory at once, one chunk per entity (`send_columns`).
 pub(crate) fn log_trace(stream: &RecordingStream, prefix: &str, trace: &Trace, geometry: CartPole) -> Result<()> {
     log_static(stream, prefix, geometry)?;
@@ -147,6 +154,7 @@ pub struct Sample {
     pub seq: u64,
 }
 
+#[cfg(feature = "viewer")]
 /// Logs one live sample on both timelines.
 pub(crate) fn log_sample(stream: &RecordingStream, sample: &Sample, geometry: CartPole) -> Result<()> {
     stream.set_duration_secs(SIM_TIME, sample.t_s);
