@@ -364,12 +364,10 @@ pub fn deadline_summary(records: &[PlantRecord], late: &[Option<ForceMsg>], dead
                     *count += 1;
                 }
             }
-            None => {
-                summary.never_answered += 1;
-                c.never_answered += 1;
-            }
+            None => c.never_answered += 1,
         }
     }
+    summary.never_answered = summary.causes.never_answered;
     summary.rate = if records.is_empty() { 0.0 } else { summary.misses as f64 / records.len() as f64 };
     summary
 }

@@ -264,7 +264,7 @@ pub fn run(config: &Config, mode: Mode, kind: LoopKind, rerun: &[recorder::Sink]
         .map(|p| p.summary(start_ns, collected.run_s, collected.died == Some(p.name)))
         .collect();
     Ok(RunOutcome {
-        failed: collected.died.is_some() || collected.interrupted,
+        failed: collected.died.is_some() || collected.ended_early,
         report: collected.report,
         rows: collected.rows,
         hops: collected.hops,
@@ -279,7 +279,8 @@ struct Collected {
     start_ns: u64,
     run_s: f64,
     died: Option<&'static str>,
-    interrupted: bool,
+    /// Interrupted, broken off by a tap that failed, or short of its samples.
+    ended_early: bool,
 }
 
 /// hil-bench's subscribers on the run's channels.
@@ -506,7 +507,7 @@ fn supervise(
         start_ns,
         run_s: (end_ns.saturating_sub(start_ns)) as f64 * 1e-9,
         died,
-        interrupted: interrupted || broken.is_some() || (died.is_none() && got.len() < samples),
+        ended_early: interrupted || broken.is_some() || (died.is_none() && got.len() < samples),
     })
 }
 
