@@ -293,7 +293,11 @@ fn run_command(args: &RunArgs) -> anyhow::Result<()> {
 }
 
 /// Writes a run's CSV and report (with its .hlog files) where asked, and prints the report.
-fn write_outputs(outcome: &crate::run::RunOutcome, csv: Option<&std::path::Path>, report: Option<&std::path::Path>) -> anyhow::Result<()> {
+fn write_outputs(
+    outcome: &crate::run::RunOutcome,
+    csv: Option<&std::path::Path>,
+    report: Option<&std::path::Path>,
+) -> anyhow::Result<()> {
     if let Some(path) = csv {
         csv::write_file(path, &outcome.rows).with_context(|| format!("writing {}", path.display()))?;
     }
@@ -433,12 +437,8 @@ pub fn summary(config: &Config, controller: Controller, outcome: &SimOutcome) ->
             );
         }
         for path in [SolvePath::Unconstrained, SolvePath::Clarabel] {
-            let mut us: Vec<f64> = outcome
-                .samples
-                .iter()
-                .filter(|i| i.path == Some(path))
-                .map(|i| i.solve_ns as f64 / 1e3)
-                .collect();
+            let mut us: Vec<f64> =
+                outcome.samples.iter().filter(|i| i.path == Some(path)).map(|i| i.solve_ns as f64 / 1e3).collect();
             if us.is_empty() {
                 continue;
             }

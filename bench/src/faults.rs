@@ -107,7 +107,12 @@ pub struct SafetySummary {
 }
 
 /// The safety figures of a run from the plant's records (and can-bridge's, on CAN).
-pub fn safety_summary(config: &Config, records: &[PlantRecord], bridge: &[BridgeRecord], start_ns: u64) -> SafetySummary {
+pub fn safety_summary(
+    config: &Config,
+    records: &[PlantRecord],
+    bridge: &[BridgeRecord],
+    start_ns: u64,
+) -> SafetySummary {
     let at = |ns: u64| (ns as f64 - start_ns as f64) * 1e-9;
     let t = |r: &PlantRecord| r.seq as f64 * config.mpc.dt_s;
     let u_max_n = config.mpc.u_max_n;
@@ -120,9 +125,10 @@ pub fn safety_summary(config: &Config, records: &[PlantRecord], bridge: &[Bridge
     };
     let first = |flag: u32| records.iter().find(|r| r.force_flags & flag != 0).map(t);
     let bridge_timeout = bridge.iter().find(|b| b.kind == BridgeRecord::EVENT_FORCE_TIMEOUT).map(|b| at(b.from_ns));
-    let zero_from = records.iter().rposition(|r| r.force_n != 0.0).map_or(records.first().map(t), |last| {
-        records.get(last + 1).map(t)
-    });
+    let zero_from = records
+        .iter()
+        .rposition(|r| r.force_n != 0.0)
+        .map_or(records.first().map(t), |last| records.get(last + 1).map(t));
     SafetySummary {
         u_max_n,
         max_abs_force_applied_n: max_abs,

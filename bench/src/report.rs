@@ -153,10 +153,7 @@ impl CanSummary {
                 Some((at(b.from_ns), what.to_string()))
             })
             .collect();
-        let watchdog = plant
-            .iter()
-            .find(|r| r.axis_error & 0x800 != 0)
-            .map(|r| at(r.scheduled_ns));
+        let watchdog = plant.iter().find(|r| r.axis_error & 0x800 != 0).map(|r| at(r.scheduled_ns));
         CanSummary {
             interface: interface.into(),
             frames_used: counters.used,
@@ -276,19 +273,24 @@ pub fn sample_latencies_us(r: &PlantRecord) -> recorder::Latencies {
 
 /// The CAN loop's own hops: `records` with `force` filled in, and can-bridge's torque records.
 pub fn can_hops(records: &[PlantRecord], torques: &[BridgeRecord]) -> Vec<Hop> {
-    let mut to_bridge =
-        Hop::new("can_encoder_to_bridge", "plant sampled -> its first encoder frame received by can-bridge (kernel stamp)");
+    let mut to_bridge = Hop::new(
+        "can_encoder_to_bridge",
+        "plant sampled -> its first encoder frame received by can-bridge (kernel stamp)",
+    );
     let mut force_to_frame =
         Hop::new("can_force_to_frame", "force received by can-bridge -> its Set_Input_Torque frame written");
     let mut frame_to_drive =
         Hop::new("can_frame_to_drive", "torque frame written (bridge) -> received by the drive (kernel stamp)");
-    let mut drive_read = Hop::new("can_drive_read", "torque frame received (kernel stamp) -> read and applied by the drive");
+    let mut drive_read =
+        Hop::new("can_drive_read", "torque frame received (kernel stamp) -> read and applied by the drive");
     for t in torques.iter().filter(|t| t.kind == BridgeRecord::TORQUE) {
         force_to_frame.record(t.from_ns, t.to_ns);
     }
     for r in records.iter().filter(|r| r.missed == 0 && r.torque_frame_index > 0) {
         to_bridge.record(r.woke_ns, r.force.sampled_ns);
-        if let Some(t) = torques.iter().find(|t| t.kind == BridgeRecord::TORQUE && t.torque_frame_index == r.torque_frame_index) {
+        if let Some(t) =
+            torques.iter().find(|t| t.kind == BridgeRecord::TORQUE && t.torque_frame_index == r.torque_frame_index)
+        {
             frame_to_drive.record(t.to_ns, r.torque_frame_rx_ns);
         }
         drive_read.record(r.torque_frame_rx_ns, r.applied_ns);
@@ -530,7 +532,12 @@ mod tests {
 
     /// Sample `seq` taken at seq ms, woken `wake_us` late; its answer (if any) received `to_us`
     /// after the sample, solved in `solve_us`, sent `send_us` after the solve.
-    fn sample(seq: u64, missed: bool, wake_us: u64, answer: Option<(u64, u64, u64)>) -> (PlantRecord, Option<ForceMsg>) {
+    fn sample(
+        seq: u64,
+        missed: bool,
+        wake_us: u64,
+        answer: Option<(u64, u64, u64)>,
+    ) -> (PlantRecord, Option<ForceMsg>) {
         let scheduled_ns = seq * 1_000_000;
         let woke_ns = scheduled_ns + wake_us * 1000;
         let record = PlantRecord { seq, scheduled_ns, woke_ns, missed: u32::from(missed), ..PlantRecord::default() };
@@ -552,13 +559,13 @@ mod tests {
     fn each_miss_is_blamed_on_the_stage_that_used_most_of_its_deadline() {
         let samples = [
             sample(0, false, 5, Some((5, 1, 1))),
-            sample(1, true, 450, Some((20, 1, 40))),  // woke 450 µs late
-            sample(2, true, 10, Some((600, 1, 1))),   // the state reached the controller 600 µs on
+            sample(1, true, 450, Some((20, 1, 40))), // woke 450 µs late
+            sample(2, true, 10, Some((600, 1, 1))),  // the state reached the controller 600 µs on
             sample(3, false, 5, Some((5, 1, 1))),
-            sample(4, true, 5, Some((5, 700, 1))),    // a 700 µs solve
-            sample(5, true, 5, Some((5, 1, 900))),    // sent 900 µs after its solve
-            sample(6, true, 5, Some((5, 1, 1))),      // sent in time, found late
-            sample(7, true, 5, None),                 // never answered
+            sample(4, true, 5, Some((5, 700, 1))), // a 700 µs solve
+            sample(5, true, 5, Some((5, 1, 900))), // sent 900 µs after its solve
+            sample(6, true, 5, Some((5, 1, 1))),   // sent in time, found late
+            sample(7, true, 5, None),              // never answered
         ];
         let records: Vec<PlantRecord> = samples.iter().map(|s| s.0).collect();
         let answers: Vec<Option<ForceMsg>> = samples.iter().map(|s| s.1).collect();

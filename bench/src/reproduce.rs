@@ -166,9 +166,9 @@ pub fn computation_verdict(table: &[TimingRow]) -> Verdict {
     let increasing = |v: &Option<Vec<f64>>| v.as_ref().is_some_and(|v| v.windows(2).all(|w| w[1] > w[0]));
     let by_nc = series(&[(15, 2), (15, 5), (15, 8)]);
     let by_np = series(&[(10, 5), (15, 5), (20, 5)]);
-    let show = |v: &Option<Vec<f64>>| v.as_ref().map_or("missing".into(), |v| {
-        v.iter().map(|m| format!("{m:.2}")).collect::<Vec<_>>().join(" < ")
-    });
+    let show = |v: &Option<Vec<f64>>| {
+        v.as_ref().map_or("missing".into(), |v| v.iter().map(|m| format!("{m:.2}")).collect::<Vec<_>>().join(" < "))
+    };
     Verdict {
         holds: increasing(&by_nc) && increasing(&by_np),
         evidence: format!(
@@ -309,7 +309,8 @@ fn write_all(options: &Options, dir: &Path, progress: &indicatif::ProgressBar) -
     );
 
     // Figures 5-13.
-    let rec = if options.rerun.is_empty() { None } else { Some(recorder::Recorder::open("reproduce", &options.rerun)?) };
+    let rec =
+        if options.rerun.is_empty() { None } else { Some(recorder::Recorder::open("reproduce", &options.rerun)?) };
     let mut runs: Vec<(PlantModel, &'static str, Vec<CurveRun>)> = Vec::new();
     for group in GROUPS {
         let _ = writeln!(report, "## {}\n", group.title);
@@ -360,16 +361,15 @@ fn write_all(options: &Options, dir: &Path, progress: &indicatif::ProgressBar) -
             ];
             for (number, (axis, short, value)) in group.numbers.iter().zip(quantities) {
                 let file = format!("fig{number:02}_{}.png", model_name(model));
-                let plotted: Vec<Curve> =
-                    curves
-                        .iter()
-                        .map(|c| Curve {
-                            label: c.case.label,
-                            color: c.case.color,
-                            rows: &c.rows,
-                            fit_zoom: settling(&c.rows).is_some(),
-                        })
-                        .collect();
+                let plotted: Vec<Curve> = curves
+                    .iter()
+                    .map(|c| Curve {
+                        label: c.case.label,
+                        color: c.case.color,
+                        rows: &c.rows,
+                        fit_zoom: settling(&c.rows).is_some(),
+                    })
+                    .collect();
                 let title = format!("Fig. {number}: {short}, model {}", model_name(model));
                 plot::figure(&dir.join(&file), &title, axis, &plotted, value)
                     .with_context(|| format!("drawing {file}"))?;
@@ -400,7 +400,14 @@ fn write_all(options: &Options, dir: &Path, progress: &indicatif::ProgressBar) -
             let ((mean_run_ms, std_run_ms), (mean_step_us, std_step_us)) = (mean_std(run_ms), mean_std(step_us));
             Timing { mean_run_ms, std_run_ms, mean_step_us, std_step_us }
         };
-        table.push(TimingRow { np, nc, runs: repetitions, fast: stats(&timings[0]), clarabel: stats(&timings[1]), paper_s });
+        table.push(TimingRow {
+            np,
+            nc,
+            runs: repetitions,
+            fast: stats(&timings[0]),
+            clarabel: stats(&timings[1]),
+            paper_s,
+        });
     }
     let _ = writeln!(report, "## Table 3\n");
     let _ = writeln!(
@@ -466,8 +473,13 @@ fn write_all(options: &Options, dir: &Path, progress: &indicatif::ProgressBar) -
             }
             let contiguous = caught.iter().take_while(|c| **c).count();
             let largest = if contiguous == 0 { "none".to_string() } else { format!("{:.2}", angles[contiguous - 1]) };
-            let also: Vec<String> =
-                angles.iter().zip(&caught).skip(contiguous).filter(|(_, c)| **c).map(|(a, _)| format!("{a:.2}")).collect();
+            let also: Vec<String> = angles
+                .iter()
+                .zip(&caught)
+                .skip(contiguous)
+                .filter(|(_, c)| **c)
+                .map(|(a, _)| format!("{a:.2}"))
+                .collect();
             let _ = writeln!(
                 report,
                 "| {} | {} | {largest} | {} |",
@@ -491,19 +503,37 @@ fn write_all(options: &Options, dir: &Path, progress: &indicatif::ProgressBar) -
         };
         let _ = writeln!(report, "### Model `{}`\n", model_name(model));
         let v = fluctuation_verdict(find("figs05-07", "black"), find("figs05-07", "blue"));
-        let _ = writeln!(report, "- Conclusion (3), the stable fluctuation is caused by Coulomb friction: {}. {}.", v.word(), v.evidence);
+        let _ = writeln!(
+            report,
+            "- Conclusion (3), the stable fluctuation is caused by Coulomb friction: {}. {}.",
+            v.word(),
+            v.evidence
+        );
         let v = force_limit_verdict(find("figs05-07", "red"), 50.0);
-        let _ = writeln!(report, "- Conclusion (4), linear MPC respects the 50 N force limit and still controls: {}. {}.", v.word(), v.evidence);
+        let _ = writeln!(
+            report,
+            "- Conclusion (4), linear MPC respects the 50 N force limit and still controls: {}. {}.",
+            v.word(),
+            v.evidence
+        );
         let by_nc: Vec<(usize, Option<f64>)> =
             [(2, "nc2"), (5, "nc5"), (8, "nc8")].iter().map(|&(n, s)| (n, settling(find("figs08-10", s)))).collect();
-        let by_np: Vec<(usize, Option<f64>)> =
-            [(10, "np10"), (15, "np15"), (20, "np20")].iter().map(|&(n, s)| (n, settling(find("figs11-13", s)))).collect();
+        let by_np: Vec<(usize, Option<f64>)> = [(10, "np10"), (15, "np15"), (20, "np20")]
+            .iter()
+            .map(|&(n, s)| (n, settling(find("figs11-13", s))))
+            .collect();
         let v = horizon_verdict(&by_nc, &by_np);
-        let _ = writeln!(report, "- Conclusion (6), larger control and prediction horizons improve the response: {}. {}.", v.word(), v.evidence);
+        let _ = writeln!(
+            report,
+            "- Conclusion (6), larger control and prediction horizons improve the response: {}. {}.",
+            v.word(),
+            v.evidence
+        );
         let _ = writeln!(report);
     }
     let v = computation_verdict(&table);
-    let _ = writeln!(report, "- Conclusion (5), computation time grows with the horizons: {}. {}.", v.word(), v.evidence);
+    let _ =
+        writeln!(report, "- Conclusion (5), computation time grows with the horizons: {}. {}.", v.word(), v.evidence);
     let _ = writeln!(report);
     if let Some(rec) = rec {
         crate::traces::finish_batch(rec)?;
@@ -515,10 +545,15 @@ fn write_all(options: &Options, dir: &Path, progress: &indicatif::ProgressBar) -
 fn machine_description() -> String {
     let cpu = std::fs::read_to_string("/proc/cpuinfo")
         .ok()
-        .and_then(|t| t.lines().find(|l| l.starts_with("model name")).map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string()))
+        .and_then(|t| {
+            t.lines()
+                .find(|l| l.starts_with("model name"))
+                .map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())
+        })
         .unwrap_or_else(|| "an unknown CPU".into());
     let cpus = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
-    let kernel = std::fs::read_to_string("/proc/sys/kernel/osrelease").map(|s| s.trim().to_string()).unwrap_or_default();
+    let kernel =
+        std::fs::read_to_string("/proc/sys/kernel/osrelease").map(|s| s.trim().to_string()).unwrap_or_default();
     format!("{cpu}, {cpus} CPUs, Linux {kernel}")
 }
 

@@ -165,7 +165,13 @@ fn bin_dir() -> Result<PathBuf> {
 }
 
 /// Runs the loop for `config.run.duration_s` (in lockstep: for that many samples).
-pub fn run(config: &Config, mode: Mode, kind: LoopKind, rerun: &[recorder::Sink], faults: &[Fault]) -> Result<RunOutcome> {
+pub fn run(
+    config: &Config,
+    mode: Mode,
+    kind: LoopKind,
+    rerun: &[recorder::Sink],
+    faults: &[Fault],
+) -> Result<RunOutcome> {
     // Set-up. The CAN loop needs its interface: say so before starting anything.
     if kind.on_can() {
         can_bridge::bus::Bus::open(&config.can.interface).with_context(|| {
@@ -232,7 +238,8 @@ pub fn run(config: &Config, mode: Mode, kind: LoopKind, rerun: &[recorder::Sink]
     }
     let taps = Taps { records: &records, forces: &forces, bridge: &bridge_records, live: live.as_ref() };
     let mut actions = crate::faults::schedule(faults);
-    let outcome = supervise(config, mode, kind, &run_id, &node, &services, &taps, &commands, &mut procs, faults, &mut actions);
+    let outcome =
+        supervise(config, mode, kind, &run_id, &node, &services, &taps, &commands, &mut procs, faults, &mut actions);
     // A process still stopped by a stall fault is let go, so that it can hear STOP.
     for p in procs.iter_mut().filter(|p| p.ended.is_none()) {
         // SAFETY: a signal to our own child.
@@ -259,10 +266,8 @@ pub fn run(config: &Config, mode: Mode, kind: LoopKind, rerun: &[recorder::Sink]
         }
     }
     let start_ns = collected.start_ns;
-    collected.report.processes = procs
-        .iter()
-        .map(|p| p.summary(start_ns, collected.run_s, collected.died == Some(p.name)))
-        .collect();
+    collected.report.processes =
+        procs.iter().map(|p| p.summary(start_ns, collected.run_s, collected.died == Some(p.name))).collect();
     Ok(RunOutcome {
         failed: collected.died.is_some() || collected.ended_early,
         report: collected.report,
@@ -443,24 +448,29 @@ fn supervise(
         if kind == LoopKind::CanExternal {
             // A real drive streams on: what came after the last planned sample is not the run's.
             let beyond = |b: &BridgeRecord| {
-                matches!(b.kind, BridgeRecord::STATE | BridgeRecord::TORQUE) && b.seq >= samples as u64 && b.seq != u64::MAX
+                matches!(b.kind, BridgeRecord::STATE | BridgeRecord::TORQUE)
+                    && b.seq >= samples as u64
+                    && b.seq != u64::MAX
             };
             bridge.retain(|b| !beyond(b));
             got = records_from_bridge(&bridge, &answers, config);
         }
         attach_forces(&mut got, &bridge, &answers);
     }
-    let rows = got
-        .iter()
-        .map(|r| Row { t_s: r.seq as f64 * config.mpc.dt_s, state: r.state, force_n: r.force_n })
-        .collect();
+    let rows =
+        got.iter().map(|r| Row { t_s: r.seq as f64 * config.mpc.dt_s, state: r.state, force_n: r.force_n }).collect();
     let mut hops = report::hops_from_records(&got, kind.on_can());
     if kind.on_can() {
         hops.extend(report::can_hops(&got, &bridge));
     }
     if kind == LoopKind::CanExternal {
         // The drive's side of the bus is not observed: only the bridge's and controller's hops.
-        hops.retain(|h| !matches!(h.name, "plant_wakeup_lateness" | "can_encoder_to_bridge" | "can_frame_to_drive" | "can_drive_read"));
+        hops.retain(|h| {
+            !matches!(
+                h.name,
+                "plant_wakeup_lateness" | "can_encoder_to_bridge" | "can_frame_to_drive" | "can_drive_read"
+            )
+        });
     }
     let mut mpc_paths = [0u64; 3];
     for r in got.iter().filter(|r| r.missed == 0) {

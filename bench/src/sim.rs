@@ -76,10 +76,5 @@ pub fn simulate_with(config: &Config, controller: Controller, fast_path: bool) -
         samples.push(info);
         plant.step(force_n, dt_s);
     }
-    Ok(SimOutcome {
-        rows,
-        samples,
-        counts: mpc.map(|m| m.counts()).unwrap_or_default(),
-        wall: started.elapsed(),
-    })
+    Ok(SimOutcome { rows, samples, counts: mpc.map(|m| m.counts()).unwrap_or_default(), wall: started.elapsed() })
 }

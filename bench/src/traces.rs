@@ -72,7 +72,8 @@ pub fn live_sample(record: &PlantRecord, config: &Config, epoch_offset_ns: i64) 
 
 /// CLOCK_REALTIME - CLOCK_MONOTONIC now, ns.
 pub fn epoch_offset_ns() -> i64 {
-    let realtime = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos() as i64);
+    let realtime =
+        std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos() as i64);
     realtime - hil_core::rt::now_ns() as i64
 }
 

@@ -27,7 +27,11 @@ fn assemble_state_from_a_pair(bencher: divan::Bencher) {
     let mut assembler = Assembler::new(mapping, 0, 1, 1);
     let arrival = |node: u8| {
         let f = encode(node, &Message::EncoderEstimates { pos_rev: 0.5, vel_rev_s: 0.1 });
-        Arrival { frame: Received::Data { id: u32::from(f.id), extended: false, len: f.len, data: f.data }, rx_ns: 1, read_ns: 2 }
+        Arrival {
+            frame: Received::Data { id: u32::from(f.id), extended: false, len: f.len, data: f.data },
+            rx_ns: 1,
+            read_ns: 2,
+        }
     };
     let (cart, pendulum) = (arrival(0), arrival(1));
     bencher.bench_local(|| {

@@ -155,7 +155,12 @@ mod tests {
         let nan = f32::NAN.to_le_bytes();
         let mut frames = vec![
             Received::Data { id: estimates, extended: false, len: 3, data: [0; 8] },
-            Received::Data { id: estimates, extended: false, len: 8, data: [nan[0], nan[1], nan[2], nan[3], 0, 0, 0, 0] },
+            Received::Data {
+                id: estimates,
+                extended: false,
+                len: 8,
+                data: [nan[0], nan[1], nan[2], nan[3], 0, 0, 0, 0],
+            },
             Received::Data { id: 0x7FF, extended: false, len: 8, data: [0; 8] },
             Received::Data { id: estimates, extended: true, len: 8, data: [0; 8] },
             Received::Remote { id: estimates },

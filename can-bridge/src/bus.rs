@@ -3,9 +3,9 @@
 
 use crate::codec::Frame;
 use anyhow::{Context, Result};
+use hil_core::fault::Dice;
 use hil_core::rt::now_ns;
 use socketcan::{CanFrame, CanSocket, EmbeddedFrame, Frame as _, Socket, SocketOptions};
-use hil_core::fault::Dice;
 use std::os::fd::AsRawFd;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::UNIX_EPOCH;
@@ -55,7 +55,8 @@ struct BusFaults {
 impl BusFaults {
     /// A number from the shared dice.
     fn next(&self) -> u64 {
-        let previous = self.dice.fetch_update(Ordering::Relaxed, Ordering::Relaxed, |s| Some(Dice::step(s))).unwrap_or(1);
+        let previous =
+            self.dice.fetch_update(Ordering::Relaxed, Ordering::Relaxed, |s| Some(Dice::step(s))).unwrap_or(1);
         Dice::output(Dice::step(previous))
     }
 
@@ -158,7 +159,9 @@ impl Bus {
                     Received::Data { id: f.raw_id(), extended: f.is_extended(), len: len as u8, data }
                 }
                 CanFrame::Remote(f) => Received::Remote { id: f.raw_id() },
-                CanFrame::Error(f) => Received::Error { bus_off: matches!(f.into_error(), socketcan::CanError::BusOff) },
+                CanFrame::Error(f) => {
+                    Received::Error { bus_off: matches!(f.into_error(), socketcan::CanError::BusOff) }
+                }
             };
             return Ok(Some(Arrival { frame, rx_ns, read_ns }));
         }

@@ -196,10 +196,7 @@ mod tests {
     fn a_firmware_0_6_heartbeat_decodes_its_axis_state() {
         // 0.6: byte 5 procedure result, byte 6 bit 0 trajectory done.
         let payload = [0, 0, 0, 0, 8, 3, 1, 0];
-        assert_eq!(
-            decode(0x001, false, false, &payload),
-            Ok((0, Message::Heartbeat { axis_error: 0, axis_state: 8 }))
-        );
+        assert_eq!(decode(0x001, false, false, &payload), Ok((0, Message::Heartbeat { axis_error: 0, axis_state: 8 })));
     }
 }
 
@@ -207,9 +204,8 @@ mod tests {
 /// pendulum encoder at `pendulum` (the file `can/pendulum-hil.dbc` is this for the default ids).
 pub fn dbc(cart: u8, pendulum: u8) -> String {
     use std::fmt::Write;
-    let mut s = String::from(
-        "VERSION \"\"\n\nNS_ :\n\tCM_\n\tSIG_VALTYPE_\n\nBS_:\n\nBU_: Host Cart_Drive Pendulum_Encoder\n",
-    );
+    let mut s =
+        String::from("VERSION \"\"\n\nNS_ :\n\tCM_\n\tSIG_VALTYPE_\n\nBS_:\n\nBU_: Host Cart_Drive Pendulum_Encoder\n");
     let heartbeat = |s: &mut String, prefix: &str, node: u8, sender: &str| {
         let _ = write!(
             s,

@@ -10,7 +10,8 @@ fn message() -> impl Strategy<Value = Message> {
     prop_oneof![
         (any::<u32>(), any::<u8>()).prop_map(|(axis_error, axis_state)| Message::Heartbeat { axis_error, axis_state }),
         any::<u32>().prop_map(|state| Message::SetAxisState { state }),
-        (finite.clone(), finite.clone()).prop_map(|(pos_rev, vel_rev_s)| Message::EncoderEstimates { pos_rev, vel_rev_s }),
+        (finite.clone(), finite.clone())
+            .prop_map(|(pos_rev, vel_rev_s)| Message::EncoderEstimates { pos_rev, vel_rev_s }),
         finite.prop_map(|torque_nm| Message::SetInputTorque { torque_nm }),
         Just(Message::ClearErrors),
     ]
@@ -77,10 +78,16 @@ fn non_finite_values_are_refused() {
     for bad in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY] {
         let mut frame = encode(1, &Message::EncoderEstimates { pos_rev: 0.0, vel_rev_s: 0.0 });
         frame.data[4..8].copy_from_slice(&bad.to_le_bytes());
-        assert_eq!(decode(u32::from(frame.id), false, false, frame.payload()), Err(DecodeError::NonFinite(CMD_GET_ENCODER_ESTIMATES)));
+        assert_eq!(
+            decode(u32::from(frame.id), false, false, frame.payload()),
+            Err(DecodeError::NonFinite(CMD_GET_ENCODER_ESTIMATES))
+        );
         let mut torque = encode(0, &Message::SetInputTorque { torque_nm: 0.0 });
         torque.data[..4].copy_from_slice(&bad.to_le_bytes());
-        assert_eq!(decode(u32::from(torque.id), false, false, torque.payload()), Err(DecodeError::NonFinite(CMD_SET_INPUT_TORQUE)));
+        assert_eq!(
+            decode(u32::from(torque.id), false, false, torque.payload()),
+            Err(DecodeError::NonFinite(CMD_SET_INPUT_TORQUE))
+        );
     }
 }
 
@@ -97,7 +104,8 @@ fn the_repository_dbc_is_the_one_for_the_default_node_ids() {
 
 #[test]
 fn candump_lines_parse_as_candump_writes_them() {
-    let (t, id, ext, rtr, err, data, len) = parse_candump_line("(1702580000.123456) vcan0 029#0000803F000020C0").unwrap();
+    let (t, id, ext, rtr, err, data, len) =
+        parse_candump_line("(1702580000.123456) vcan0 029#0000803F000020C0").unwrap();
     assert_eq!((t, id, ext, rtr, err, len), (1702580000.123456, 0x029, false, false, false, 8));
     assert_eq!(&data[..8], &[0, 0, 0x80, 0x3F, 0, 0, 0x20, 0xC0]);
     let (_, id, ext, rtr, _, _, len) = parse_candump_line("(1.0) vcan0 1ABCDEF0#R").unwrap();

@@ -1,7 +1,7 @@
 //! The controller: one `step` per sample, from the measured state to the force.
 
 use crate::model::PredictionModel;
-use crate::qp::{settings, QpLayout, RowSetSolver, XA};
+use crate::qp::{QpLayout, RowSetSolver, XA, settings};
 use clarabel::solver::SolverStatus;
 use hil_core::{MpcConfig, OutputConstraints, PlantConfig};
 use nalgebra::DMatrix;
@@ -131,8 +131,8 @@ impl Mpc {
         let gain_m = -chol.solve(&q_x);
         let gain = (0..nc).flat_map(|i| (0..XA).map(move |j| (i, j))).map(|(i, j)| gain_m[(i, j)]).collect();
         let full = SolverPair::new(&layout, 0..layout.n_rows);
-        let hard =
-            (mpc.output_constraints == OutputConstraints::Drop).then(|| SolverPair::new(&layout, 0..layout.n_hard_rows));
+        let hard = (mpc.output_constraints == OutputConstraints::Drop)
+            .then(|| SolverPair::new(&layout, 0..layout.n_hard_rows));
         let (n_vars, n_rows) = (layout.n_vars, layout.n_rows);
         Mpc {
             model,
@@ -283,8 +283,8 @@ impl Mpc {
         for s in &mut self.z[nc..] {
             *s = 0.0;
         }
-        let feasible =
-            (0..self.layout.n_rows).all(|r| self.layout.row_dot(r, &self.z) <= self.b[r] + 1e-9 * (1.0 + self.b[r].abs()));
+        let feasible = (0..self.layout.n_rows)
+            .all(|r| self.layout.row_dot(r, &self.z) <= self.b[r] + 1e-9 * (1.0 + self.b[r].abs()));
         if feasible {
             self.duals.fill(0.0);
         }

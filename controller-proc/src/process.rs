@@ -2,12 +2,12 @@
 
 use crate::{Mpc, SolvePath};
 use anyhow::Result;
-use hil_core::inbox::{Inbox, Outbox};
-use hil_core::ipc::{parent_is_gone, Access, Commands, RunServices};
-use hil_core::messages::{Command, ForceMsg, StateMsg};
-use hil_core::fault::Fault;
-use hil_core::rt::{now_ns, sleep_until_ns};
 use hil_core::Config;
+use hil_core::fault::Fault;
+use hil_core::inbox::{Inbox, Outbox};
+use hil_core::ipc::{Access, Commands, RunServices, parent_is_gone};
+use hil_core::messages::{Command, ForceMsg, StateMsg};
+use hil_core::rt::{now_ns, sleep_until_ns};
 
 /// Answers states until told to stop. `lockstep`: states come as fast as the plant can send
 /// them, so there is no due time to sleep towards. `faults`: the injected misbehaviour (answers

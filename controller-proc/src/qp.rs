@@ -2,7 +2,7 @@
 //! z = ΔU (plus two output slacks under the "soft" policy), q = Q_x X_a and
 //! b = b_0 + b_u u(k-1) + B_x X_a. Only q and b change from step to step.
 
-use crate::model::{gradient_map, hessian, output_weights, PredictionModel};
+use crate::model::{PredictionModel, gradient_map, hessian, output_weights};
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus,

@@ -2,7 +2,7 @@
 //! plant, a fine numerical integration, stepping the augmented model, and a textbook example.
 
 use controller_proc::model::{
-    augment, discretize, gradient_map, hessian, linearize, prediction_matrices, PredictionModel,
+    PredictionModel, augment, discretize, gradient_map, hessian, linearize, prediction_matrices,
 };
 use hil_core::Config;
 use nalgebra::{DMatrix, DVector, Matrix4, Vector4};

@@ -15,8 +15,10 @@ fuzz_target!(|input: &[u8]| {
         Ok(config) => config.validate().expect("an accepted configuration validates"),
         Err(e) => {
             let message = e.to_string();
-            assert!(sets.iter().any(|arg| arg.split_once('=').is_none_or(|(key, _)| message.contains(key.trim()))),
-                "the error names no argument's key: {message}");
+            assert!(
+                sets.iter().any(|arg| arg.split_once('=').is_none_or(|(key, _)| message.contains(key.trim()))),
+                "the error names no argument's key: {message}"
+            );
         }
     }
 });

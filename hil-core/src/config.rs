@@ -230,10 +230,8 @@ impl Config {
     pub fn load(file: Option<&Path>, sets: &[String]) -> Result<Config, ConfigError> {
         let mut layered = Layered::default_layer();
         if let Some(path) = file {
-            let text = std::fs::read_to_string(path).map_err(|e| ConfigError::Io {
-                path: path.display().to_string(),
-                message: e.to_string(),
-            })?;
+            let text = std::fs::read_to_string(path)
+                .map_err(|e| ConfigError::Io { path: path.display().to_string(), message: e.to_string() })?;
             layered.overlay_text(&text, &path.display().to_string())?;
         }
         for arg in sets {
@@ -283,12 +281,7 @@ impl Config {
             &format!("vc_mps > plant.v0_mps = {}", p.v0_mps),
         )?;
         for (i, name) in ["y_m", "y_dot_mps", "theta_rad", "theta_dot_radps"].iter().enumerate() {
-            check(
-                &format!("plant.x0[{i}] ({name})"),
-                p.x0[i],
-                p.x0[i].is_finite(),
-                "a finite number",
-            )?;
+            check(&format!("plant.x0[{i}] ({name})"), p.x0[i], p.x0[i].is_finite(), "a finite number")?;
         }
         check(
             "plant.integrator_rtol",
@@ -376,23 +369,34 @@ impl Config {
             "can.encoder_rate_hz",
             c.encoder_rate_hz,
             c.encoder_rate_hz == 0.0
-                || (per_sample >= 1.0 - 1e-9 && (per_sample - per_sample.round()).abs() < 1e-6 && c.encoder_rate_hz <= 10_000.0),
+                || (per_sample >= 1.0 - 1e-9
+                    && (per_sample - per_sample.round()).abs() < 1e-6
+                    && c.encoder_rate_hz <= 10_000.0),
             &format!("0 (the control rate) or a whole multiple of 1/mpc.dt_s = {} Hz, at most 10000 Hz", 1.0 / m.dt_s),
         )?;
         positive("can.pulley_radius_m", c.pulley_radius_m)?;
         check("can.cart_zero_rev", c.cart_zero_rev, c.cart_zero_rev.abs() <= 1e6, "|cart_zero_rev| <= 1e6")?;
-        check("can.pendulum_zero_rev", c.pendulum_zero_rev, c.pendulum_zero_rev.abs() <= 1e6, "|pendulum_zero_rev| <= 1e6")?;
+        check(
+            "can.pendulum_zero_rev",
+            c.pendulum_zero_rev,
+            c.pendulum_zero_rev.abs() <= 1e6,
+            "|pendulum_zero_rev| <= 1e6",
+        )?;
         check_count("can.pendulum_cpr", c.pendulum_cpr, c.pendulum_cpr <= 1 << 24, "0 (unquantized) or 1..=16777216")?;
-        for (key, value) in [
-            ("can.force_timeout_s", c.force_timeout_s),
-            ("can.watchdog_timeout_s", c.watchdog_timeout_s),
-        ] {
+        for (key, value) in
+            [("can.force_timeout_s", c.force_timeout_s), ("can.watchdog_timeout_s", c.watchdog_timeout_s)]
+        {
             // A timeout shorter than a period would fire between every two answers.
             check(key, value, value > m.dt_s && value <= 60.0, &format!("mpc.dt_s = {} s < value <= 60 s", m.dt_s))?;
         }
         within("can.heartbeat_period_s", c.heartbeat_period_s, 1e-3, 10.0)?;
         let cpus = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
-        check_count("can.bridge_cpu", c.bridge_cpu, c.bridge_cpu < cpus || !r.pin_cpus, &format!("0 <= cpu < {cpus} (this host's CPUs)"))?;
+        check_count(
+            "can.bridge_cpu",
+            c.bridge_cpu,
+            c.bridge_cpu < cpus || !r.pin_cpus,
+            &format!("0 <= cpu < {cpus} (this host's CPUs)"),
+        )?;
         Ok(())
     }
 
@@ -441,10 +445,9 @@ impl Layered {
     }
 
     fn overlay_text(&mut self, text: &str, origin: &str) -> Result<(), ConfigError> {
-        let user: toml::Table = text.parse().map_err(|e: toml::de::Error| ConfigError::Syntax {
-            origin: origin.into(),
-            message: e.to_string(),
-        })?;
+        let user: toml::Table = text
+            .parse()
+            .map_err(|e: toml::de::Error| ConfigError::Syntax { origin: origin.into(), message: e.to_string() })?;
         for (table_name, value) in user {
             let Some(toml::Value::Table(_)) = self.table.get(&table_name) else {
                 return Err(ConfigError::UnknownKey {

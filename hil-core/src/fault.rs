@@ -60,7 +60,9 @@ pub enum Fault {
 
 /// A spec that does not parse: the spec and what was expected.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
-#[error("--fault {spec:?}: {why} (e.g. kill:controller@2s, stall:controller@2s+300ms, delay:controller=2ms@1s..3s, nan:controller@2s, force:controller=1e6@2s..2.1s, can-drop:5%, can-corrupt:1%)")]
+#[error(
+    "--fault {spec:?}: {why} (e.g. kill:controller@2s, stall:controller@2s+300ms, delay:controller=2ms@1s..3s, nan:controller@2s, force:controller=1e6@2s..2.1s, can-drop:5%, can-corrupt:1%)"
+)]
 pub struct FaultSpecError {
     pub spec: String,
     pub why: String,
@@ -169,8 +171,14 @@ impl std::str::FromStr for Fault {
                 let (who, force_n) = if kind == "nan" {
                     (who, f64::NAN)
                 } else {
-                    let (who, value) = who.split_once('=').ok_or_else(|| fail("expected force:controller=NEWTONS@FROM..TO"))?;
-                    (who, value.parse::<f64>().map_err(|_| fail(&format!("{value:?} is not a force (a number, nan, inf or -inf)")))?)
+                    let (who, value) =
+                        who.split_once('=').ok_or_else(|| fail("expected force:controller=NEWTONS@FROM..TO"))?;
+                    (
+                        who,
+                        value
+                            .parse::<f64>()
+                            .map_err(|_| fail(&format!("{value:?} is not a force (a number, nan, inf or -inf)")))?,
+                    )
                 };
                 if target(who)? != Target::Controller {
                     return Err(fail("only the controller's answers can be replaced"));
@@ -181,7 +189,9 @@ impl std::str::FromStr for Fault {
             }
             "can-drop" => Ok(Fault::CanDrop { share: share(rest)? }),
             "can-corrupt" => Ok(Fault::CanCorrupt { share: share(rest)? }),
-            other => Err(fail(&format!("{other:?} is not a fault: kill, stall, delay, nan, force, can-drop or can-corrupt"))),
+            other => {
+                Err(fail(&format!("{other:?} is not a fault: kill, stall, delay, nan, force, can-drop or can-corrupt")))
+            }
         }
     }
 }
@@ -194,7 +204,9 @@ impl fmt::Display for Fault {
         match *self {
             Fault::Kill { target, at_s } => write!(f, "kill:{}@{}", target.name(), secs(at_s)),
             Fault::Stall { target, at_s, for_s } => write!(f, "stall:{}@{}+{}", target.name(), secs(at_s), secs(for_s)),
-            Fault::Delay { by_s, from_s, to_s } => write!(f, "delay:controller={}@{}..{}", secs(by_s), secs(from_s), secs(to_s)),
+            Fault::Delay { by_s, from_s, to_s } => {
+                write!(f, "delay:controller={}@{}..{}", secs(by_s), secs(from_s), secs(to_s))
+            }
             Fault::Force { force_n, from_s, to_s } => {
                 write!(f, "force:controller={force_n}@{}..{}", secs(from_s), secs(to_s))
             }

@@ -97,7 +97,10 @@ pub struct Outbox<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> {
 impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Outbox<T> {
     pub fn new(channel: &crate::ipc::Channel<T>, wakeup: &crate::ipc::Wakeup) -> Result<Outbox<T>> {
         Ok(Outbox {
-            publisher: channel.publisher_builder().create().map_err(|e| anyhow::anyhow!("creating publisher: {e:?}"))?,
+            publisher: channel
+                .publisher_builder()
+                .create()
+                .map_err(|e| anyhow::anyhow!("creating publisher: {e:?}"))?,
             notifier: wakeup.notifier_builder().create().map_err(|e| anyhow::anyhow!("creating notifier: {e:?}"))?,
             loaned: None,
         })

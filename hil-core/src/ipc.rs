@@ -153,8 +153,11 @@ fn user_config() -> Result<iceoryx2::config::Config> {
     let uid = unsafe { libc::getuid() };
     let mut config = iceoryx2::config::Config::global_config().clone();
     let root = format!("/tmp/iceoryx2-uid{uid}/");
-    config.global.set_root_path(&Path::new(root.as_bytes()).map_err(|e| anyhow::anyhow!("iceoryx2 root {root}: {e:?}"))?);
-    config.global.prefix = FileName::new(prefix(uid).as_bytes()).map_err(|e| anyhow::anyhow!("iceoryx2 prefix: {e:?}"))?;
+    config
+        .global
+        .set_root_path(&Path::new(root.as_bytes()).map_err(|e| anyhow::anyhow!("iceoryx2 root {root}: {e:?}"))?);
+    config.global.prefix =
+        FileName::new(prefix(uid).as_bytes()).map_err(|e| anyhow::anyhow!("iceoryx2 prefix: {e:?}"))?;
     Ok(config)
 }
 

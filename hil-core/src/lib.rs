@@ -9,6 +9,4 @@ pub mod messages;
 pub mod rt;
 pub mod safety;
 
-pub use config::{
-    Config, ConfigError, MpcConfig, OutputConstraints, PlantConfig, PlantModel, RunConfig, WaitStrategy,
-};
+pub use config::{Config, ConfigError, MpcConfig, OutputConstraints, PlantConfig, PlantModel, RunConfig, WaitStrategy};

@@ -102,7 +102,10 @@ mod tests {
         d.on_message(&Message::SetInputTorque { torque_nm: 2.0 }, 50);
         assert!(!d.check_watchdog(150));
         assert!(d.check_watchdog(151));
-        assert_eq!((d.torque_nm(), d.axis_state, d.axis_error), (0.0, AXIS_STATE_IDLE, AXIS_ERROR_WATCHDOG_TIMER_EXPIRED));
+        assert_eq!(
+            (d.torque_nm(), d.axis_state, d.axis_error),
+            (0.0, AXIS_STATE_IDLE, AXIS_ERROR_WATCHDOG_TIMER_EXPIRED)
+        );
         d.on_message(&Message::SetAxisState { state: AXIS_STATE_CLOSED_LOOP }, 200);
         assert_eq!(d.axis_state, AXIS_STATE_IDLE, "refused while the error stands");
         d.on_message(&Message::ClearErrors, 210);

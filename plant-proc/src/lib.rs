@@ -6,8 +6,8 @@
 pub mod drive;
 pub mod emulator;
 mod integrator;
-pub mod process;
 mod model;
+pub mod process;
 
 pub use integrator::{DormandPrince, IntervalStats};
 pub use model::{Derivative, Friction, PlantParams, State, coulomb_coefficient, viscous_coefficient};

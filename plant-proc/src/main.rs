@@ -1,5 +1,5 @@
 use clap::Parser;
-use plant_proc::process::{run, Pacing};
+use plant_proc::process::{Pacing, run};
 use std::path::PathBuf;
 use std::process::ExitCode;
 

@@ -118,8 +118,8 @@ impl PlantParams {
             // Cart, Eq. (10): a11 ÿ + a12 θ̈ = cart_rhs.
             let a11 = total_mass;
             let a12 = m * l * (cos - mu_fc * sin);
-            let cart_rhs = u_n + viscous_n - mu_fc * (total_mass * g - m * l * theta_dot_sq * cos)
-                + m * l * theta_dot_sq * sin;
+            let cart_rhs =
+                u_n + viscous_n - mu_fc * (total_mass * g - m * l * theta_dot_sq * cos) + m * l * theta_dot_sq * sin;
             let (a21, a22) = (cos, 4.0 * l / 3.0);
             let det = a11 * a22 - a12 * a21;
             let y_ddot = (cart_rhs * a22 - a12 * pendulum_rhs) / det;
@@ -135,10 +135,7 @@ impl PlantParams {
             }
         }
         let (y_ddot, theta_ddot, normal_n, coulomb_n) = solution;
-        Derivative {
-            dx: [y_dot, y_ddot, theta_dot, theta_ddot],
-            friction: Friction { coulomb_n, viscous_n, normal_n },
-        }
+        Derivative { dx: [y_dot, y_ddot, theta_dot, theta_ddot], friction: Friction { coulomb_n, viscous_n, normal_n } }
     }
 
     /// Kinetic plus potential energy, J (potential zero at theta = π/2).

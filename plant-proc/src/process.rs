@@ -6,11 +6,11 @@
 
 use crate::Plant;
 use anyhow::Result;
+use hil_core::Config;
 use hil_core::inbox::{Inbox, Outbox};
-use hil_core::ipc::{parent_is_gone, Access, Commands, RunServices};
+use hil_core::ipc::{Access, Commands, RunServices, parent_is_gone};
 use hil_core::messages::{Command, ForceMsg, PlantRecord, StateMsg};
 use hil_core::rt::{now_ns, sleep_until_ns};
-use hil_core::Config;
 
 /// How the plant is paced.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -7,14 +7,15 @@
 
 use anyhow::{Context, Result};
 use rerun::RecordingStream;
+use rerun::datatypes::{Bool, TimeInt, TimeRange, TimeRangeBoundary, Utf8, Uuid, VisibleTimeRange};
 use rerun::external::re_log_types::{BlueprintActivationCommand, LogMsg, RecordingId};
 use rerun::external::re_sdk_types::blueprint::archetypes::{
-    ContainerBlueprint, DataframeQuery, TimePanelBlueprint, ViewBlueprint, ViewContents, ViewportBlueprint, VisibleTimeRanges,
+    ContainerBlueprint, DataframeQuery, TimePanelBlueprint, ViewBlueprint, ViewContents, ViewportBlueprint,
+    VisibleTimeRanges,
 };
 use rerun::external::re_sdk_types::blueprint::components::{
     AutoLayout, AutoViews, ContainerKind, IncludedContent, QueryExpression, RootContainer, ViewClass,
 };
-use rerun::datatypes::{Bool, TimeInt, TimeRange, TimeRangeBoundary, Utf8, Uuid, VisibleTimeRange};
 
 /// One view of the layout.
 struct View {
@@ -94,7 +95,8 @@ fn send(stream: &RecordingStream, prefix: &str, settled_s: (f64, f64), live: boo
         ]);
     }
 
-    let application = stream.store_info().map(|info| info.application_id().clone()).context("the recording has no store info")?;
+    let application =
+        stream.store_info().map(|info| info.application_id().clone()).context("the recording has no store info")?;
     let (blueprint, storage) = rerun::RecordingStreamBuilder::new(application)
         .recording_id(RecordingId::random())
         .blueprint()
@@ -119,13 +121,18 @@ fn send(stream: &RecordingStream, prefix: &str, settled_s: (f64, f64), live: boo
             )?;
             blueprint.log(
                 path.as_str(),
-                &ViewBlueprint::new(ViewClass(view.class.into())).with_display_name(view.name.as_str()).with_space_origin(view.origin),
+                &ViewBlueprint::new(ViewClass(view.class.into()))
+                    .with_display_name(view.name.as_str())
+                    .with_space_origin(view.origin),
             )?;
             if let Some((from_s, to_s)) = view.zoom_s {
                 let ns = |s: f64| TimeInt((s * 1e9).round() as i64);
                 let range = VisibleTimeRange {
                     timeline: Utf8(crate::SIM_TIME.into()),
-                    range: TimeRange { start: TimeRangeBoundary::Absolute(ns(from_s)), end: TimeRangeBoundary::Absolute(ns(to_s)) },
+                    range: TimeRange {
+                        start: TimeRangeBoundary::Absolute(ns(from_s)),
+                        end: TimeRangeBoundary::Absolute(ns(to_s)),
+                    },
                 };
                 blueprint.log(format!("{path}/VisibleTimeRanges"), &VisibleTimeRanges::new([range]))?;
             }

@@ -94,4 +94,3 @@ pub struct SinkSummary {
     /// The first error the sink met.
     pub error: Option<String>,
 }
-

@@ -103,7 +103,11 @@ pub(crate) fn log_trace(stream: &RecordingStream, prefix: &str, trace: &Trace, g
         rerun::Boxes2D::from_centers_and_sizes(carts, std::iter::repeat_n(CART_SIZE_M, trace.state.len()))
             .columns_of_unit_batches()?,
     )?;
-    stream.send_columns(at(prefix, "cartpole/rod"), [time()], rerun::LineStrips2D::new(rods).columns_of_unit_batches()?)?;
+    stream.send_columns(
+        at(prefix, "cartpole/rod"),
+        [time()],
+        rerun::LineStrips2D::new(rods).columns_of_unit_batches()?,
+    )?;
     Ok(())
 }
 

@@ -1,7 +1,9 @@
 //! The recorder proper: one recording stream and one thread per sink, fed through bounded queues.
 
 use crate::trace;
-use crate::{CartPole, QUEUE_JOBS, RERUN_VERSION, STALL_TIMEOUT, Sample, Sink, SinkSummary, Trace, VIEWER_BUFFER_BYTES};
+use crate::{
+    CartPole, QUEUE_JOBS, RERUN_VERSION, STALL_TIMEOUT, Sample, Sink, SinkSummary, Trace, VIEWER_BUFFER_BYTES,
+};
 use anyhow::{Context, Result, bail};
 use rerun::RecordingStream;
 use std::path::PathBuf;
@@ -47,14 +49,16 @@ impl Recorder {
         let recording_id = format!("{name}-{}-{}", std::process::id(), unix_ns());
         let mut lanes = Vec::with_capacity(sinks.len());
         for sink in sinks {
-            let builder =
-                rerun::RecordingStreamBuilder::new("pendulum-hil").recording_id(recording_id.as_str())
+            let builder = rerun::RecordingStreamBuilder::new("pendulum-hil")
+                .recording_id(recording_id.as_str())
                 // One recording over several sinks: each sink still gets the recording's name.
                 .send_properties(true)
                 .recording_name(name);
             // A viewer's stream holds at most VIEWER_BUFFER_BYTES (the SDK's default is 100 MiB).
-            let viewer_batching =
-                rerun::log::ChunkBatcherConfig { max_bytes_in_flight: VIEWER_BUFFER_BYTES, ..rerun::log::ChunkBatcherConfig::LOW_LATENCY };
+            let viewer_batching = rerun::log::ChunkBatcherConfig {
+                max_bytes_in_flight: VIEWER_BUFFER_BYTES,
+                ..rerun::log::ChunkBatcherConfig::LOW_LATENCY
+            };
             let builder = if matches!(sink, Sink::Save(_)) { builder } else { builder.batcher_config(viewer_batching) };
             let stream = match sink {
                 Sink::Spawn => {
@@ -71,7 +75,9 @@ impl Recorder {
                     builder.connect_grpc_opts(url.clone()).with_context(|| format!("--rerun connect={url}"))?
                 }
                 // Written under a temporary name, renamed when whole: FILE.rrd is never half a recording.
-                Sink::Save(path) => builder.save(partial(path)).with_context(|| format!("--rerun save={}", path.display()))?,
+                Sink::Save(path) => {
+                    builder.save(partial(path)).with_context(|| format!("--rerun save={}", path.display()))?
+                }
             };
             lanes.push(Lane::start(sink.clone(), stream)?);
         }
@@ -232,7 +238,9 @@ fn reachable(url: &str) -> Result<()> {
     if addresses.iter().any(|a| std::net::TcpStream::connect_timeout(a, Duration::from_secs(1)).is_ok()) {
         Ok(())
     } else {
-        bail!("--rerun connect={url}: no Rerun viewer listens at {authority} (start one with `rerun`, or use --rerun spawn)")
+        bail!(
+            "--rerun connect={url}: no Rerun viewer listens at {authority} (start one with `rerun`, or use --rerun spawn)"
+        )
     }
 }
 

@@ -42,7 +42,10 @@ fn a_stalled_viewer_drops_and_counts_and_the_file_beside_it_is_whole() {
     assert_eq!(viewer.logged + viewer.dropped + viewer.unsent, samples, "every sample logged, dropped or unsent");
     // Liveness, not timing: finish gives up on the viewer (after STALL_TIMEOUT-based patience)
     // instead of waiting for it for ever.
-    assert!(finish_took < Duration::from_secs(60) + 2 * STALL_TIMEOUT, "finish waited {finish_took:?} for a dead viewer");
+    assert!(
+        finish_took < Duration::from_secs(60) + 2 * STALL_TIMEOUT,
+        "finish waited {finish_took:?} for a dead viewer"
+    );
 
     assert!(saved.complete, "{saved:?}");
     assert_eq!((saved.logged, saved.dropped, saved.unsent), (samples, 0, 0), "the file got every sample");

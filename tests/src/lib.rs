@@ -4,8 +4,8 @@
 use hil_core::Config;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::process::{Command, Output};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 /// The embedded default with `table.key=value` overrides, as `--set` would apply them.
 pub fn config_with(sets: &[&str]) -> Config {

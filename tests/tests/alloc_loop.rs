@@ -34,7 +34,8 @@ fn process_loops_allocate_nothing_after_start() {
         let records = services.record.subscriber_builder().buffer_size(ipc::TAP_BUFFER).create().unwrap();
 
         let (c1, id1) = (config.clone(), run_id.clone());
-        let plant = std::thread::spawn(move || plant_proc::process::run(&c1, &id1, plant_proc::process::Pacing::RealTime));
+        let plant =
+            std::thread::spawn(move || plant_proc::process::run(&c1, &id1, plant_proc::process::Pacing::RealTime));
         let (c2, id2) = (config.clone(), run_id.clone());
         let controller = std::thread::spawn(move || controller_proc::process::run(&c2, &id2, false, &[]));
         let until = Instant::now() + Duration::from_secs(10);

@@ -3,8 +3,8 @@
 
 use controller_proc::{Mpc, SolvePath};
 use hil_core::Config;
-use plant_proc::Plant;
 use hil_tests::allocations_in;
+use plant_proc::Plant;
 
 #[global_allocator]
 static GLOBAL: hil_tests::Counting = hil_tests::Counting;

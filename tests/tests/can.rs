@@ -9,10 +9,10 @@ use can_bridge::assembler::Assembler;
 use can_bridge::bus::{Bus, Received};
 use can_bridge::codec::{self, Message};
 use can_bridge::mapping::Mapping;
-use plant_proc::drive::Drive;
 use hil_tests::{bin, hil_bench, json, scratch};
-use std::process::{Command, Stdio};
+use plant_proc::drive::Drive;
 use std::io::{BufRead, BufReader};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 #[global_allocator]
@@ -60,8 +60,19 @@ fn the_can_loop_stabilizes_from_0_2_rad_as_the_shared_memory_loop_does() {
     for mode in ["can", "sil"] {
         let (csv, report) = (dir.join(format!("{mode}.csv")), dir.join(format!("{mode}.json")));
         let out = hil_bench(&[
-            "run", "--mode", mode, "--can-if", "vcan0", "--duration", "6", "--x0", "0,0,0.2,0",
-            "--csv", csv.to_str().unwrap(), "--report", report.to_str().unwrap(),
+            "run",
+            "--mode",
+            mode,
+            "--can-if",
+            "vcan0",
+            "--duration",
+            "6",
+            "--x0",
+            "0,0,0.2,0",
+            "--csv",
+            csv.to_str().unwrap(),
+            "--report",
+            report.to_str().unwrap(),
         ]);
         assert!(out.status.success(), "{mode}");
         let rows = rows(&csv);
@@ -95,8 +106,16 @@ fn in_lockstep_the_can_loop_equals_sim_up_to_the_f32_frames() {
     let (run_csv, sim_csv) = (dir.join("can.csv"), dir.join("sim.csv"));
     let quantized_csv = dir.join("can-8192.csv");
     let run = hil_bench(&[
-        "run", "--mode", "can", "--can-if", "vcan0", "--lockstep", "--set", "can.pendulum_cpr=0",
-        "--csv", run_csv.to_str().unwrap(),
+        "run",
+        "--mode",
+        "can",
+        "--can-if",
+        "vcan0",
+        "--lockstep",
+        "--set",
+        "can.pendulum_cpr=0",
+        "--csv",
+        run_csv.to_str().unwrap(),
     ]);
     assert!(run.status.success());
     assert!(hil_bench(&["sim", "--csv", sim_csv.to_str().unwrap()]).status.success());
@@ -104,17 +123,14 @@ fn in_lockstep_the_can_loop_equals_sim_up_to_the_f32_frames() {
     assert!(quantized.status.success());
     let (can, sim, can_8192) = (rows(&run_csv), rows(&sim_csv), rows(&quantized_csv));
     assert_eq!(can.len(), sim.len());
-    let max_diff = |a: &[Row], f: fn(&Row) -> f64| a.iter().zip(&sim).map(|(x, s)| (f(x) - f(s)).abs()).fold(0.0, f64::max);
-    let report = |a: &[Row]| {
-        (
-            max_diff(a, |r| r.state[0]),
-            max_diff(a, |r| r.state[2]),
-            max_diff(a, |r| r.force_n),
-        )
-    };
+    let max_diff =
+        |a: &[Row], f: fn(&Row) -> f64| a.iter().zip(&sim).map(|(x, s)| (f(x) - f(s)).abs()).fold(0.0, f64::max);
+    let report = |a: &[Row]| (max_diff(a, |r| r.state[0]), max_diff(a, |r| r.state[2]), max_diff(a, |r| r.force_n));
     let (dy, dtheta, du) = report(&can);
     let (qy, qtheta, qu) = report(&can_8192);
-    eprintln!("CAN lockstep vs sim, max |difference| over 200 samples: y {dy:.3e} m, theta {dtheta:.3e} rad, u {du:.3e} N");
+    eprintln!(
+        "CAN lockstep vs sim, max |difference| over 200 samples: y {dy:.3e} m, theta {dtheta:.3e} rad, u {du:.3e} N"
+    );
     eprintln!("  with the 8192-count pendulum encoder: y {qy:.3e} m, theta {qtheta:.3e} rad, u {qu:.3e} N");
     // f32 carries 24 bits: positions of a few rev are good to ~1e-7 rev, the torque to ~1e-7
     // relative. The closed loop may amplify that, but not by orders of magnitude.
@@ -128,8 +144,21 @@ fn killing_the_bridge_makes_the_drive_stop_within_its_watchdog() {
     let dir = scratch("can-kill");
     let (report, csv) = (dir.join("report.json"), dir.join("run.csv"));
     let out = hil_bench(&[
-        "run", "--mode", "can", "--can-if", "vcan0", "--duration", "6", "--x0", "0,0,0.2,0",
-        "--report", report.to_str().unwrap(), "--csv", csv.to_str().unwrap(), "--fault", "kill:bridge@1.5s",
+        "run",
+        "--mode",
+        "can",
+        "--can-if",
+        "vcan0",
+        "--duration",
+        "6",
+        "--x0",
+        "0,0,0.2,0",
+        "--report",
+        report.to_str().unwrap(),
+        "--csv",
+        csv.to_str().unwrap(),
+        "--fault",
+        "kill:bridge@1.5s",
     ]);
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(!out.status.success() && stdout.contains("can-bridge died"));
@@ -142,7 +171,10 @@ fn killing_the_bridge_makes_the_drive_stop_within_its_watchdog() {
     let (watchdog_s, dt_s) = (0.2, 0.05);
     // The drive saw its last torque before the bench saw the bridge die; its watchdog fires
     // `watchdog_s` after that, noticed at the next tick, recorded at the next sample.
-    assert!(watchdog_at_s <= died_at_s + watchdog_s + 2.0 * dt_s, "watchdog at {watchdog_at_s} s, bridge died at {died_at_s} s");
+    assert!(
+        watchdog_at_s <= died_at_s + watchdog_s + 2.0 * dt_s,
+        "watchdog at {watchdog_at_s} s, bridge died at {died_at_s} s"
+    );
     let rows = rows(&csv);
     let first_zero = rows.iter().position(|r| r.t_s >= watchdog_at_s).expect("rows after the watchdog");
     assert!(rows[first_zero..].iter().all(|r| r.force_n == 0.0), "force after the watchdog: {:?}", &rows[first_zero..]);
@@ -241,9 +273,25 @@ fn a_silent_controller_makes_the_bridge_zero_the_torque_within_its_timeout() {
     let (report, csv) = (dir.join("report.json"), dir.join("run.csv"));
     // The drive's watchdog is set longer, so that the bridge's own timeout is what acts.
     let out = hil_bench(&[
-        "run", "--mode", "can", "--can-if", "vcan0", "--duration", "5", "--x0", "0,0,0.2,0",
-        "--set", "can.force_timeout_s=0.2", "--set", "can.watchdog_timeout_s=2",
-        "--report", report.to_str().unwrap(), "--csv", csv.to_str().unwrap(), "--fault", "stall:controller@1.5s+1s",
+        "run",
+        "--mode",
+        "can",
+        "--can-if",
+        "vcan0",
+        "--duration",
+        "5",
+        "--x0",
+        "0,0,0.2,0",
+        "--set",
+        "can.force_timeout_s=0.2",
+        "--set",
+        "can.watchdog_timeout_s=2",
+        "--report",
+        report.to_str().unwrap(),
+        "--csv",
+        csv.to_str().unwrap(),
+        "--fault",
+        "stall:controller@1.5s+1s",
     ]);
     let status = out.status;
 
@@ -261,10 +309,14 @@ fn a_silent_controller_makes_the_bridge_zero_the_torque_within_its_timeout() {
     // `force_timeout_s` after it (checked every dt/4), and stays safe after the controller resumes.
     let last_answer = rows.iter().rev().find(|r| r.t_s < timeout_at_s && r.force_n != 0.0).map_or(0.0, |r| r.t_s);
 
-    assert!(timeout_at_s - last_answer <= 0.2 + 3.0 * 0.05, "timeout at {timeout_at_s} s, last answer at {last_answer} s");
+    assert!(
+        timeout_at_s - last_answer <= 0.2 + 3.0 * 0.05,
+        "timeout at {timeout_at_s} s, last answer at {last_answer} s"
+    );
     let after: Vec<_> = rows.iter().filter(|r| r.t_s > timeout_at_s + 0.05).collect();
     assert!(!after.is_empty() && after.iter().all(|r| r.force_n == 0.0), "force after the timeout");
-    let signals: Vec<&str> = r["faults"][0]["signals"].as_array().unwrap().iter().map(|s| s[1].as_str().unwrap()).collect();
+    let signals: Vec<&str> =
+        r["faults"][0]["signals"].as_array().unwrap().iter().map(|s| s[1].as_str().unwrap()).collect();
     assert_eq!(signals, ["SIGSTOP", "SIGCONT"]);
     assert_eq!(r["safety"]["force_timeout_at_s"].as_f64(), Some(timeout_at_s), "{}", r["safety"]);
 }
@@ -287,7 +339,10 @@ fn assert_drive_safe(r: &serde_json::Value, rows: &[Row]) {
     let s = &r["safety"];
     let u_max = s["u_max_n"].as_f64().unwrap();
     assert_eq!(s["holds"], true, "{s}");
-    assert!(rows.iter().all(|r| r.force_n.is_finite() && r.force_n.abs() <= u_max), "a force beyond ±{u_max} N reached the drive");
+    assert!(
+        rows.iter().all(|r| r.force_n.is_finite() && r.force_n.abs() <= u_max),
+        "a force beyond ±{u_max} N reached the drive"
+    );
 }
 
 #[test]
@@ -333,9 +388,14 @@ fn corrupted_frames_are_refused_or_survived_and_safety_holds() {
     assert!(c["injected_corrupted"].as_u64().unwrap() > 0, "{c}");
     // A flipped bit in a heartbeat's axis error reads as a drive fault: the bridge must then
     // have made the drive safe; a flipped bit in a position is survived or refused (NaN).
-    if let Some(event) = c["events"].as_array().unwrap().iter().find(|e| e[1].as_str().unwrap().starts_with("drive fault")) {
+    if let Some(event) =
+        c["events"].as_array().unwrap().iter().find(|e| e[1].as_str().unwrap().starts_with("drive fault"))
+    {
         let fault_at = event[0].as_f64().unwrap();
-        assert!(rows.iter().filter(|r| r.t_s > fault_at + 0.1).all(|r| r.force_n == 0.0), "torque after the drive fault");
+        assert!(
+            rows.iter().filter(|r| r.t_s > fault_at + 0.1).all(|r| r.force_n == 0.0),
+            "torque after the drive fault"
+        );
     }
 }
 
@@ -353,18 +413,33 @@ fn with_an_external_drive_the_bridge_and_controller_run_unchanged() {
         .unwrap();
     std::thread::sleep(Duration::from_millis(500));
     let out = hil_bench(&[
-        "run", "--mode", "can", "--drive", "external", "--can-if", "vcan0", "--duration", "5",
-        "--report", report.to_str().unwrap(), "--csv", csv.to_str().unwrap(),
+        "run",
+        "--mode",
+        "can",
+        "--drive",
+        "external",
+        "--can-if",
+        "vcan0",
+        "--duration",
+        "5",
+        "--report",
+        report.to_str().unwrap(),
+        "--csv",
+        csv.to_str().unwrap(),
     ]);
     let _ = rig.kill();
     let _ = rig.wait();
     assert!(out.status.success());
     let r = json(&report);
-    let names: Vec<_> = r["processes"].as_array().unwrap().iter().map(|p| p["name"].as_str().unwrap().to_string()).collect();
+    let names: Vec<_> =
+        r["processes"].as_array().unwrap().iter().map(|p| p["name"].as_str().unwrap().to_string()).collect();
     assert_eq!(names, ["can-bridge", "controller-proc"]);
     assert_eq!(r["can"]["states_published"], 100);
     let hops: Vec<_> = r["hops"].as_array().unwrap().iter().map(|h| h["name"].as_str().unwrap().to_string()).collect();
-    assert!(hops.contains(&"can_force_to_frame".to_string()) && !hops.contains(&"can_frame_to_drive".to_string()), "{hops:?}");
+    assert!(
+        hops.contains(&"can_force_to_frame".to_string()) && !hops.contains(&"can_frame_to_drive".to_string()),
+        "{hops:?}"
+    );
     let rows = rows(&csv);
     assert_eq!(rows.len(), 100);
     let (theta, y) = settled(&rows);

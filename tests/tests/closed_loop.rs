@@ -3,7 +3,7 @@
 
 use bench::csv::Row;
 use bench::metrics::peak_to_peak;
-use bench::sim::{simulate, Controller};
+use bench::sim::{Controller, simulate};
 use hil_core::Config;
 use hil_tests::config_with;
 
@@ -18,10 +18,7 @@ fn run(sets: &[&str]) -> Vec<Row> {
 fn coulomb_friction_leaves_a_fluctuation_and_its_absence_does_not() {
     let with = run(&[]);
     let without = run(&["plant.mu=0"]);
-    let (pp_with, pp_without) = (
-        peak_to_peak(&with, 8.0, |r| r.state[2]),
-        peak_to_peak(&without, 8.0, |r| r.state[2]),
-    );
+    let (pp_with, pp_without) = (peak_to_peak(&with, 8.0, |r| r.state[2]), peak_to_peak(&without, 8.0, |r| r.state[2]));
     eprintln!("theta peak-to-peak over 8-10 s: mu 0.05 {pp_with:.3e} rad, mu 0 {pp_without:.3e} rad");
     assert!(pp_with > 5e-3 && pp_with < 0.2, "mu = 0.05: {pp_with} rad");
     assert!(pp_without < 1e-4, "mu = 0: {pp_without} rad");

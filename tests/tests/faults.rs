@@ -32,7 +32,10 @@ fn assert_safe(r: &Value, forces: &[f64]) {
     assert_eq!(s["holds"], true, "{s}");
     assert_eq!(s["non_finite_applied"], 0, "{s}");
     assert!(s["max_abs_force_applied_n"].as_f64().unwrap() <= U_MAX_N, "{s}");
-    assert!(forces.iter().all(|f| f.is_finite() && f.abs() <= U_MAX_N), "the CSV has a force beyond ±{U_MAX_N} N or not finite");
+    assert!(
+        forces.iter().all(|f| f.is_finite() && f.abs() <= U_MAX_N),
+        "the CSV has a force beyond ±{U_MAX_N} N or not finite"
+    );
 }
 
 fn fault(r: &Value) -> &Value {
@@ -69,7 +72,10 @@ fn a_stalled_controller_means_zero_force_within_the_force_timeout() {
     let stopped_s = f["signals"][0][0].as_f64().unwrap();
     let timeout_s = r["safety"]["force_timeout_at_s"].as_f64().expect("the force timeout fired");
     // The last answer came at most one period before the stop; the timeout is 0.2 s after it.
-    assert!(timeout_s > stopped_s && timeout_s <= stopped_s + 0.2 + 2.0 * DT_S, "stopped {stopped_s} s, timeout {timeout_s} s");
+    assert!(
+        timeout_s > stopped_s && timeout_s <= stopped_s + 0.2 + 2.0 * DT_S,
+        "stopped {stopped_s} s, timeout {timeout_s} s"
+    );
     assert!(f["misses"].as_u64().unwrap() >= 10, "{f}");
     // Zero from the timeout to the end (latched, as a drive's watchdog), even after SIGCONT.
     let first_zero = (timeout_s / DT_S).ceil() as usize;

@@ -51,7 +51,10 @@ fn a_runs_shared_memory_is_its_users_alone_and_another_user_runs_beside_it() {
         .unwrap();
     std::thread::sleep(std::time::Duration::from_millis(1500));
     let resources = our_resources();
-    assert!(resources.iter().any(|p| p.to_string_lossy().ends_with(".data")), "no shared memory of the run found: {resources:?}");
+    assert!(
+        resources.iter().any(|p| p.to_string_lossy().ends_with(".data")),
+        "no shared memory of the run found: {resources:?}"
+    );
     // Every file is the owner's alone; folders below the namespace's root (mode 0700) cannot be
     // reached by anyone else whatever their own mode.
     let root = &resources.iter().find(|p| p.starts_with("/tmp") && p.components().count() == 3).unwrap().clone();
@@ -72,7 +75,12 @@ fn a_runs_shared_memory_is_its_users_alone_and_another_user_runs_beside_it() {
         done; true"#;
         let out = as_nobody(probe, &paths);
         let leaks = String::from_utf8_lossy(&out.stdout);
-        assert!(out.status.success() && leaks.trim().is_empty(), "another user reached our run's memory ({}):\n{leaks}{}", out.status, String::from_utf8_lossy(&out.stderr));
+        assert!(
+            out.status.success() && leaks.trim().is_empty(),
+            "another user reached our run's memory ({}):\n{leaks}{}",
+            out.status,
+            String::from_utf8_lossy(&out.stderr)
+        );
 
         // Another user's bench on the same host, at the same time, in its own namespace.
         let theirs_dir = std::env::temp_dir().join(format!("hil-isolation-nobody-{}", std::process::id()));
@@ -80,7 +88,10 @@ fn a_runs_shared_memory_is_its_users_alone_and_another_user_runs_beside_it() {
         std::fs::set_permissions(&theirs_dir, std::fs::Permissions::from_mode(0o777)).unwrap();
         let report = theirs_dir.join("theirs.json");
         let hil_bench = bin("hil-bench");
-        let out = as_nobody(r#""$1" run --duration 1 --x0 0,0,0.2,0 --report "$2""#, &[hil_bench.to_str().unwrap(), report.to_str().unwrap()]);
+        let out = as_nobody(
+            r#""$1" run --duration 1 --x0 0,0,0.2,0 --report "$2""#,
+            &[hil_bench.to_str().unwrap(), report.to_str().unwrap()],
+        );
         eprintln!("nobody's run: {}\n{}", out.status, String::from_utf8_lossy(&out.stderr));
         assert!(out.status.success(), "another user's bench could not run beside ours");
         let theirs: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();

@@ -28,14 +28,21 @@ const ENTITIES: [&str; 15] = [
 ];
 
 fn python() -> PathBuf {
-    PathBuf::from(std::env::var_os("HIL_RERUN_PYTHON").unwrap_or_else(|| panic!("HIL_RERUN_PYTHON is not set: {NEEDS}")))
+    PathBuf::from(
+        std::env::var_os("HIL_RERUN_PYTHON").unwrap_or_else(|| panic!("HIL_RERUN_PYTHON is not set: {NEEDS}")),
+    )
 }
 
 /// `rerun rrd verify FILE` (the stock CLI of the pinned version).
 fn verify(file: &Path) {
     let rerun = python().with_file_name("rerun");
     let out = Command::new(&rerun).args(["rrd", "verify"]).arg(file).output().expect("rerun runs");
-    eprintln!("$ rerun rrd verify {}\n{}\n{}", file.display(), String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    eprintln!(
+        "$ rerun rrd verify {}\n{}\n{}",
+        file.display(),
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
     assert!(out.status.success(), "rerun rrd verify refused {}", file.display());
 }
 
@@ -66,7 +73,10 @@ fn check_against_csv(rrd: &Path, csv: &Path, extra: &[String]) {
     }
     let u = got["series"]["control/u_applied"].as_array().unwrap();
     assert_eq!(u.len(), rows.len());
-    assert!(u.iter().zip(&rows).all(|(p, r)| p[1].as_f64().unwrap() == r.force_n), "u_applied differs from the CSV's u");
+    assert!(
+        u.iter().zip(&rows).all(|(p, r)| p[1].as_f64().unwrap() == r.force_n),
+        "u_applied differs from the CSV's u"
+    );
 }
 
 #[test]
@@ -85,8 +95,17 @@ fn a_run_recording_is_valid_and_holds_what_the_csv_holds() {
     let dir = scratch("rerun-run");
     let (rrd, csv, report) = (dir.join("run.rrd"), dir.join("run.csv"), dir.join("run.json"));
     let out = hil_bench(&[
-        "run", "--duration", "3", "--x0", "0,0,0.2,0", "--csv", csv.to_str().unwrap(),
-        "--report", report.to_str().unwrap(), "--rerun", &format!("save={}", rrd.display()),
+        "run",
+        "--duration",
+        "3",
+        "--x0",
+        "0,0,0.2,0",
+        "--csv",
+        csv.to_str().unwrap(),
+        "--report",
+        report.to_str().unwrap(),
+        "--rerun",
+        &format!("save={}", rrd.display()),
     ]);
     assert!(out.status.success());
     let r = json(&report);
@@ -94,7 +113,8 @@ fn a_run_recording_is_valid_and_holds_what_the_csv_holds() {
     assert_eq!(sink["dropped"], 0, "{sink}");
     assert_eq!(sink["logged"], 60, "{sink}");
     assert_eq!(sink["complete"], true, "{sink}");
-    let hops: Vec<String> = r["hops"].as_array().unwrap().iter().map(|h| format!("latency/{}_us", h["name"].as_str().unwrap())).collect();
+    let hops: Vec<String> =
+        r["hops"].as_array().unwrap().iter().map(|h| format!("latency/{}_us", h["name"].as_str().unwrap())).collect();
     check_against_csv(&rrd, &csv, &hops);
 }
 

@@ -27,7 +27,8 @@ fn lockstep_equals_sim_byte_for_byte() {
 fn a_real_time_run_fills_every_histogram() {
     let dir = scratch("realtime");
     let report = dir.join("report.json");
-    let out = hil_bench(&["run", "--duration", "2", "--report", report.to_str().unwrap(), "--set", "plant.x0=[0,0,0.2,0]"]);
+    let out =
+        hil_bench(&["run", "--duration", "2", "--report", report.to_str().unwrap(), "--set", "plant.x0=[0,0,0.2,0]"]);
     assert!(out.status.success());
     let r = json(&report);
     let samples = 40; // 2 s at 0.05 s

@@ -43,7 +43,9 @@ fn fields(message: &Message) -> String {
     let f = |x: f32| f64::from(x);
     match *message {
         Message::Heartbeat { axis_error, axis_state } => {
-            format!("\"message\": \"Heartbeat\", \"fields\": {{\"Axis_Error\": {axis_error}, \"Axis_State\": {axis_state}}}")
+            format!(
+                "\"message\": \"Heartbeat\", \"fields\": {{\"Axis_Error\": {axis_error}, \"Axis_State\": {axis_state}}}"
+            )
         }
         Message::SetAxisState { state } => {
             format!("\"message\": \"Set_Axis_State\", \"fields\": {{\"Axis_Requested_State\": {state}}}")
