@@ -270,14 +270,14 @@ fn run_command(args: &RunArgs) -> anyhow::Result<()> {
         sets.push(format!("can.interface={interface:?}"));
     }
     let config = args.config.load(&sets)?;
-    let mode = if args.lockstep { crate::run::Mode::Lockstep } else { crate::run::Mode::RealTime };
+    let mode = if args.lockstep { crate::loops::Mode::Lockstep } else { crate::loops::Mode::RealTime };
     let kind = match (args.mode, args.drive) {
-        (LoopArg::Sil, DriveArg::Emulator) => crate::run::LoopKind::Sil,
-        (LoopArg::Can, DriveArg::Emulator) => crate::run::LoopKind::Can,
+        (LoopArg::Sil, DriveArg::Emulator) => crate::loops::LoopKind::Sil,
+        (LoopArg::Can, DriveArg::Emulator) => crate::loops::LoopKind::Can,
         (LoopArg::Can, DriveArg::External) if args.lockstep => {
             return Err(UsageError::Message("--lockstep needs the emulator: a real drive does not wait".into()).into());
         }
-        (LoopArg::Can, DriveArg::External) => crate::run::LoopKind::CanExternal,
+        (LoopArg::Can, DriveArg::External) => crate::loops::LoopKind::CanExternal,
         (LoopArg::Sil, DriveArg::External) => {
             return Err(UsageError::Message("--drive external needs --mode can".into()).into());
         }
@@ -324,7 +324,7 @@ fn soak_command(args: &SoakArgs) -> anyhow::Result<()> {
         1.0 / config.mpc.dt_s
     );
     let load = crate::soak::Load::start(load_threads).context("starting the load threads")?;
-    let outcome = crate::run::run(&config, crate::run::Mode::RealTime, crate::run::LoopKind::Sil, &[], &[]);
+    let outcome = crate::run::run(&config, crate::loops::Mode::RealTime, crate::loops::LoopKind::Sil, &[], &[]);
     let mips = load.stop();
     let mut outcome = outcome?;
     outcome.report.soak = Some(crate::soak::SoakSummary { load_threads, load_mips_per_thread: mips, duration_s });
@@ -408,53 +408,55 @@ pub fn summary(config: &Config, controller: Controller, outcome: &SimOutcome) ->
         metrics::peak_to_peak(rows, tail_from_s, |r| r.force_n)
     );
     if controller == Controller::Mpc {
-        let c = outcome.counts;
-        let _ = writeln!(
-            s,
-            "  QP steps             fast {}, clarabel {} (outputs dropped {}), failed {}; robust retries {}",
-            c.unconstrained, c.clarabel, c.outputs_dropped, c.failed, c.retries
-        );
-        if c.clarabel > 0 {
-            let _ = writeln!(
-                s,
-                "  constraint generation solved {} of the clarabel steps; {} working sets built",
-                c.generated, c.new_row_sets
-            );
-        }
-        let mut iterations: Vec<f64> = outcome
-            .samples
-            .iter()
-            .filter(|i| i.path == Some(SolvePath::Clarabel))
-            .map(|i| i.iterations as f64)
-            .collect();
-        if !iterations.is_empty() {
-            iterations.sort_by(f64::total_cmp);
-            let _ = writeln!(
-                s,
-                "  clarabel iterations  p50 {}  max {} (summed over a step's solves)",
-                metrics::quantile(&iterations, 0.5),
-                iterations[iterations.len() - 1]
-            );
-        }
-        for path in [SolvePath::Unconstrained, SolvePath::Clarabel] {
-            let mut us: Vec<f64> =
-                outcome.samples.iter().filter(|i| i.path == Some(path)).map(|i| i.solve_ns as f64 / 1e3).collect();
-            if us.is_empty() {
-                continue;
-            }
-            us.sort_by(f64::total_cmp);
-            let _ = writeln!(
-                s,
-                "  solve µs, {:<8}     p50 {:.2}  p90 {:.2}  p99 {:.2}  max {:.2}  (n {})",
-                path.name(),
-                metrics::quantile(&us, 0.5),
-                metrics::quantile(&us, 0.9),
-                metrics::quantile(&us, 0.99),
-                us[us.len() - 1],
-                us.len()
-            );
-        }
+        qp_summary(&mut s, outcome);
     }
     let _ = writeln!(s, "  wall time            {:.2} ms", outcome.wall.as_secs_f64() * 1e3);
     s
+}
+
+/// The MPC's part of the summary: steps by QP path, iterations and solve times.
+fn qp_summary(s: &mut String, outcome: &SimOutcome) {
+    use std::fmt::Write;
+    let c = outcome.counts;
+    let _ = writeln!(
+        s,
+        "  QP steps             fast {}, clarabel {} (outputs dropped {}), failed {}; robust retries {}",
+        c.unconstrained, c.clarabel, c.outputs_dropped, c.failed, c.retries
+    );
+    if c.clarabel > 0 {
+        let _ = writeln!(
+            s,
+            "  constraint generation solved {} of the clarabel steps; {} working sets built",
+            c.generated, c.new_row_sets
+        );
+    }
+    let mut iterations: Vec<f64> =
+        outcome.samples.iter().filter(|i| i.path == Some(SolvePath::Clarabel)).map(|i| i.iterations as f64).collect();
+    if !iterations.is_empty() {
+        iterations.sort_by(f64::total_cmp);
+        let _ = writeln!(
+            s,
+            "  clarabel iterations  p50 {}  max {} (summed over a step's solves)",
+            metrics::quantile(&iterations, 0.5),
+            iterations[iterations.len() - 1]
+        );
+    }
+    for path in [SolvePath::Unconstrained, SolvePath::Clarabel] {
+        let mut us: Vec<f64> =
+            outcome.samples.iter().filter(|i| i.path == Some(path)).map(|i| i.solve_ns as f64 / 1e3).collect();
+        if us.is_empty() {
+            continue;
+        }
+        us.sort_by(f64::total_cmp);
+        let _ = writeln!(
+            s,
+            "  solve µs, {:<8}     p50 {:.2}  p90 {:.2}  p99 {:.2}  max {:.2}  (n {})",
+            path.name(),
+            metrics::quantile(&us, 0.5),
+            metrics::quantile(&us, 0.9),
+            metrics::quantile(&us, 0.99),
+            us[us.len() - 1],
+            us.len()
+        );
+    }
 }

@@ -4,6 +4,7 @@
 pub mod cli;
 pub mod csv;
 pub mod faults;
+pub mod loops;
 pub mod metrics;
 pub mod plot;
 pub mod report;

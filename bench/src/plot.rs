@@ -24,23 +24,30 @@ pub fn figure(path: &Path, title: &str, axis: &str, curves: &[Curve], value: fn(
     root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
     let root = root.titled(title, ("sans-serif", 26)).map_err(|e| anyhow!("{e}"))?;
     let (left, right) = root.split_horizontally(860);
-    panel(&left, curves, value, 0.0, end_s, axis, "whole run", false)?;
-    let zoom_from_s = 6.0_f64.min(end_s * 0.6);
-    panel(&right, curves, value, zoom_from_s, end_s, axis, "zoom on the settled part (unsettled runs clipped)", true)?;
+    panel(&left, curves, value, Span { from_s: 0.0, to_s: end_s, zoom: false }, axis, "whole run")?;
+    let zoom = Span { from_s: 6.0_f64.min(end_s * 0.6), to_s: end_s, zoom: true };
+    panel(&right, curves, value, zoom, axis, "zoom on the settled part (unsettled runs clipped)")?;
     root.present().map_err(|e| anyhow!("writing {}: {e}", path.display()))?;
     Ok(())
+}
+
+/// The time span a panel shows; a zoomed one fits its y range to the settled curves.
+#[derive(Clone, Copy)]
+struct Span {
+    from_s: f64,
+    to_s: f64,
+    zoom: bool,
 }
 
 fn panel(
     area: &DrawingArea<BitMapBackend, plotters::coord::Shift>,
     curves: &[Curve],
     value: fn(&Row) -> f64,
-    from_s: f64,
-    to_s: f64,
+    span: Span,
     axis: &str,
     caption: &str,
-    zoom: bool,
 ) -> Result<()> {
+    let Span { from_s, to_s, zoom } = span;
     let fitted = |c: &&Curve| !zoom || c.fit_zoom || curves.iter().all(|c| !c.fit_zoom);
     let (lo, hi) = curves
         .iter()

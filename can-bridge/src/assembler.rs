@@ -92,7 +92,7 @@ impl Assembler {
         self.cart = None;
         self.pendulum = None;
         self.pairs += 1;
-        if (self.pairs - 1) % self.pairs_per_sample != 0 {
+        if !(self.pairs - 1).is_multiple_of(self.pairs_per_sample) {
             return None;
         }
         let (y, y_dot) = self.mapping.cart_m(f64::from(cart_pos), f64::from(cart_vel));

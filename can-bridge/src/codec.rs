@@ -251,9 +251,24 @@ pub fn dbc(cart: u8, pendulum: u8) -> String {
     s
 }
 
-/// One line of a `candump -L` log, `(time) iface ID#DATA`: (time s, id, extended, remote, error
-/// frame, payload bytes, length). None for lines that are not frames.
-pub fn parse_candump_line(line: &str) -> Option<(f64, u32, bool, bool, bool, [u8; 64], usize)> {
+/// One frame of a `candump -L` log.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CandumpFrame {
+    /// The capture's timestamp, s.
+    pub time_s: f64,
+    /// The identifier, without the extended and error flags.
+    pub id: u32,
+    pub extended: bool,
+    pub remote: bool,
+    /// An error frame (the error flag of an extended id).
+    pub error: bool,
+    /// The payload, `len` bytes of it.
+    pub data: [u8; 64],
+    pub len: usize,
+}
+
+/// One line of a `candump -L` log, `(time) iface ID#DATA`; None for lines that are not frames.
+pub fn parse_candump_line(line: &str) -> Option<CandumpFrame> {
     let mut parts = line.split_whitespace();
     let time: f64 = parts.next()?.trim_start_matches('(').trim_end_matches(')').parse().ok()?;
     let _interface = parts.next()?;
@@ -276,5 +291,5 @@ pub fn parse_candump_line(line: &str) -> Option<(f64, u32, bool, bool, bool, [u8
             len = i + 1;
         }
     }
-    Some((time, id, extended, remote, error, data, len))
+    Some(CandumpFrame { time_s: time, id, extended, remote, error, data, len })
 }

@@ -53,22 +53,20 @@ proptest! {
         remote in any::<bool>(),
         payload in proptest::collection::vec(any::<u8>(), 0..=64),
     ) {
-        match decode(id, extended, remote, &payload) {
-            Ok((node, message)) => {
-                prop_assert!(!extended && !remote && id <= 0x7FF);
-                prop_assert_eq!(split_id(id as u16).0, node);
-                // What was accepted means the same once re-encoded (the DBC's length).
-                let again = encode(node, &message);
-                prop_assert_eq!(u32::from(again.id), id);
-                prop_assert_eq!(decode(id, false, false, again.payload()), Ok((node, message)));
-                if let Message::EncoderEstimates { pos_rev, vel_rev_s } = message {
-                    prop_assert!(pos_rev.is_finite() && vel_rev_s.is_finite());
-                }
-                if let Message::SetInputTorque { torque_nm } = message {
-                    prop_assert!(torque_nm.is_finite());
-                }
+        // A refused frame is fine; an accepted one must be what it claims.
+        if let Ok((node, message)) = decode(id, extended, remote, &payload) {
+            prop_assert!(!extended && !remote && id <= 0x7FF);
+            prop_assert_eq!(split_id(id as u16).0, node);
+            // What was accepted means the same once re-encoded (the DBC's length).
+            let again = encode(node, &message);
+            prop_assert_eq!(u32::from(again.id), id);
+            prop_assert_eq!(decode(id, false, false, again.payload()), Ok((node, message)));
+            if let Message::EncoderEstimates { pos_rev, vel_rev_s } = message {
+                prop_assert!(pos_rev.is_finite() && vel_rev_s.is_finite());
             }
-            Err(_) => {}
+            if let Message::SetInputTorque { torque_nm } = message {
+                prop_assert!(torque_nm.is_finite());
+            }
         }
     }
 }
@@ -104,13 +102,14 @@ fn the_repository_dbc_is_the_one_for_the_default_node_ids() {
 
 #[test]
 fn candump_lines_parse_as_candump_writes_them() {
-    let (t, id, ext, rtr, err, data, len) =
-        parse_candump_line("(1702580000.123456) vcan0 029#0000803F000020C0").unwrap();
-    assert_eq!((t, id, ext, rtr, err, len), (1702580000.123456, 0x029, false, false, false, 8));
-    assert_eq!(&data[..8], &[0, 0, 0x80, 0x3F, 0, 0, 0x20, 0xC0]);
-    let (_, id, ext, rtr, _, _, len) = parse_candump_line("(1.0) vcan0 1ABCDEF0#R").unwrap();
-    assert_eq!((id, ext, rtr, len), (0x1ABCDEF0, true, true, 0));
-    let (_, _, _, _, err, _, _) = parse_candump_line("(1.0) vcan0 20000004#0004000000000000").unwrap();
-    assert!(err);
+    let f = parse_candump_line("(1702580000.123456) vcan0 029#0000803F000020C0").unwrap();
+    assert_eq!(
+        (f.time_s, f.id, f.extended, f.remote, f.error, f.len),
+        (1702580000.123456, 0x029, false, false, false, 8)
+    );
+    assert_eq!(&f.data[..8], &[0, 0, 0x80, 0x3F, 0, 0, 0x20, 0xC0]);
+    let f = parse_candump_line("(1.0) vcan0 1ABCDEF0#R").unwrap();
+    assert_eq!((f.id, f.extended, f.remote, f.len), (0x1ABCDEF0, true, true, 0));
+    assert!(parse_candump_line("(1.0) vcan0 20000004#0004000000000000").unwrap().error);
     assert!(parse_candump_line("not a frame").is_none());
 }

@@ -10,8 +10,11 @@ fn main() {
     divan::main();
 }
 
-/// (previous state, previous force, state) of every step of a closed-loop run that took `path`.
-fn steps_taking(sets: &[&str], path: SolvePath) -> (Config, Vec<([f64; 4], f64, [f64; 4])>) {
+/// One step to replay: (previous state, previous force N, state).
+type Step = ([f64; 4], f64, [f64; 4]);
+
+/// Every step of a closed-loop run that took `path`.
+fn steps_taking(sets: &[&str], path: SolvePath) -> (Config, Vec<Step>) {
     let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
     let config = Config::load(None, &sets).unwrap();
     let mut plant = Plant::new(&config.plant);

@@ -247,10 +247,17 @@ impl Config {
         layered.finish()
     }
 
-    /// This configuration with `table.key=value` overrides applied, validated.
+    /// This configuration with `table.key=value` overrides applied, validated. A key that
+    /// follows the control period and holds its derived value keeps following it.
     pub fn with_sets(&self, sets: &[String]) -> Result<Config, ConfigError> {
         let mut layered = Layered::default_layer();
-        layered.overlay_text(&self.to_toml_string(), "configuration")?;
+        let mut own: toml::Table = self.to_toml_string().parse().expect("the configuration is valid TOML");
+        for (table, keys) in own.iter_mut() {
+            if let toml::Value::Table(keys) = keys {
+                keys.retain(|key, value| derived_default(table, key, self.mpc.dt_s) != value.as_float());
+            }
+        }
+        layered.overlay_text(&own.to_string(), "configuration")?;
         for arg in sets {
             layered.overlay_set(arg)?;
         }
@@ -437,11 +444,40 @@ fn within(key: &str, value: f64, low: f64, high: f64) -> Result<(), ConfigError>
 /// The default as a TOML table, with user layers merged into it key by key.
 struct Layered {
     table: toml::Table,
+    /// The keys a layer above the default set (`table.key`): these keep their value, the
+    /// others of [`DERIVED`] follow what they depend on.
+    explicit: std::collections::BTreeSet<String>,
+}
+
+/// Keys whose default depends on the control period: unless a layer sets them, they take
+/// `value(dt_s)`, so that changing `mpc.dt_s` alone never leaves another key out of its range.
+/// Each rule gives the embedded default's value at its dt_s = 0.05 s.
+const DERIVED: &[(&str, &str, DerivedValue)] = &[
+    // Half the control period: 25 ms at 20 Hz, 500 µs at 1 kHz (the preset's).
+    ("run", "deadline_us", |dt_s| 0.5 * dt_s * 1e6),
+    // 0.2 s, or four periods when that is longer.
+    ("run", "force_timeout_s", |dt_s| (4.0 * dt_s).max(0.2)),
+    ("can", "force_timeout_s", |dt_s| (4.0 * dt_s).max(0.2)),
+    ("can", "watchdog_timeout_s", |dt_s| (4.0 * dt_s).max(0.2)),
+    // 50 µs and 200 µs, or a quarter and a half of a period shorter than those allow.
+    ("run", "predictive_margin_us", |dt_s| (0.25 * dt_s * 1e6).min(50.0)),
+    ("run", "predictive_spin_us", |dt_s| (0.5 * dt_s * 1e6).min(200.0)),
+];
+
+/// A derived key's value at the control period dt_s (s).
+type DerivedValue = fn(f64) -> f64;
+
+/// The value `table.key` takes at `dt_s` when nobody sets it, if it is a [`DERIVED`] key.
+fn derived_default(table: &str, key: &str, dt_s: f64) -> Option<f64> {
+    DERIVED.iter().find(|(t, k, _)| *t == table && *k == key).map(|(_, _, value)| value(dt_s))
 }
 
 impl Layered {
     fn default_layer() -> Layered {
-        Layered { table: DEFAULT_TOML.parse().expect("the embedded default is valid TOML") }
+        Layered {
+            table: DEFAULT_TOML.parse().expect("the embedded default is valid TOML"),
+            explicit: Default::default(),
+        }
     }
 
     fn overlay_text(&mut self, text: &str, origin: &str) -> Result<(), ConfigError> {
@@ -521,10 +557,28 @@ impl Layered {
             }
         }
         keys.insert(key.to_string(), value);
+        self.explicit.insert(full_key);
         Ok(())
     }
 
-    fn finish(self) -> Result<Config, ConfigError> {
+    fn finish(mut self) -> Result<Config, ConfigError> {
+        let dt_s = self.table.get("mpc").and_then(|m| m.get("dt_s")).and_then(toml::Value::as_float);
+        if let Some(dt_s) = dt_s {
+            for (table, key, value) in DERIVED {
+                if !self.explicit.contains(&format!("{table}.{key}"))
+                    && let Some(toml::Value::Table(keys)) = self.table.get_mut(*table)
+                {
+                    keys.insert(key.to_string(), toml::Value::Float(value(dt_s)));
+                }
+            }
+        }
+        // On a one-CPU host the controller's default CPU is the plant's.
+        let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
+        if !self.explicit.contains("run.controller_cpu")
+            && let Some(toml::Value::Table(run)) = self.table.get_mut("run")
+        {
+            run.insert("controller_cpu".into(), toml::Value::Integer(1.min(cpus as i64 - 1)));
+        }
         let config: Config = toml::Value::Table(self.table).try_into().map_err(|e: toml::de::Error| {
             ConfigError::Syntax { origin: "configuration".into(), message: e.to_string() }
         })?;
@@ -579,5 +633,47 @@ fn kind_article(value: &toml::Value) -> &'static str {
         toml::Value::Boolean(_) => "the boolean",
         toml::Value::Array(_) => "the array",
         _ => "the table",
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn load(sets: &[&str]) -> Result<Config, ConfigError> {
+        Config::load(None, &sets.iter().map(|s| s.to_string()).collect::<Vec<_>>())
+    }
+
+    #[test]
+    fn keys_tied_to_the_period_follow_it_unless_set() {
+        let default = Config::default();
+        assert_eq!(
+            (default.run.deadline_us, default.run.force_timeout_s, default.can.watchdog_timeout_s),
+            (25_000.0, 0.2, 0.2)
+        );
+        // 100 Hz: half a period of deadline; the 0.2 s timeouts still fit.
+        let fast = load(&["mpc.dt_s=0.01"]).unwrap();
+        assert_eq!((fast.run.deadline_us, fast.run.force_timeout_s), (5_000.0, 0.2));
+        // 2 Hz: the timeouts grow to four periods, so they outlast a period.
+        let slow = load(&["mpc.dt_s=0.5"]).unwrap();
+        assert_eq!(slow.run.deadline_us, 250_000.0);
+        assert_eq!((slow.run.force_timeout_s, slow.can.force_timeout_s, slow.can.watchdog_timeout_s), (2.0, 2.0, 2.0));
+        // 10 kHz: the predictive wait's margins shrink below the 100 µs period.
+        let tiny = load(&["mpc.dt_s=0.0001"]).unwrap();
+        assert_eq!((tiny.run.predictive_margin_us, tiny.run.predictive_spin_us), (25.0, 50.0));
+        // A value the user gives is kept, and refused when it contradicts the period.
+        assert_eq!(load(&["mpc.dt_s=0.01", "run.deadline_us=1000"]).unwrap().run.deadline_us, 1000.0);
+        let refused = load(&["run.deadline_us=25000", "mpc.dt_s=0.01"]).unwrap_err().to_string();
+        assert!(refused.contains("run.deadline_us") && refused.contains("25000"), "{refused}");
+    }
+
+    #[test]
+    fn with_sets_keeps_derived_keys_following_and_set_keys_fixed() {
+        let derived = Config::default().with_sets(&["mpc.dt_s=0.01".into()]).unwrap();
+        assert_eq!(derived.run.deadline_us, 5_000.0);
+        let fixed = load(&["run.deadline_us=20000"]).unwrap().with_sets(&["mpc.dt_s=0.04".into()]).unwrap();
+        assert_eq!(fixed.run.deadline_us, 20_000.0);
+        // The effective configuration written out reads back equal.
+        assert_eq!(Config::from_toml_str(&derived.to_toml_string()).unwrap(), derived);
     }
 }

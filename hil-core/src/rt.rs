@@ -108,8 +108,10 @@ fn spawn_spinner(cpu: Option<usize>) -> std::io::Result<()> {
         let spin = set_up.is_ok();
         let _ = ready_tx.send(set_up);
         // A spinner that is not at idle priority would compete with the process: it ends instead.
-        while spin {
-            std::hint::spin_loop();
+        if spin {
+            loop {
+                std::hint::spin_loop();
+            }
         }
     })?;
     ready_rx.recv().unwrap_or_else(|_| Err(std::io::Error::other("the spinner thread ended")))

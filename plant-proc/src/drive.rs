@@ -45,12 +45,10 @@ impl Drive {
                 self.fed_ns = now_ns;
                 return true;
             }
-            Message::SetAxisState { state: AXIS_STATE_CLOSED_LOOP } => {
-                // A drive with an error refuses to leave idle until the error is cleared.
-                if self.axis_error == 0 {
-                    self.axis_state = AXIS_STATE_CLOSED_LOOP;
-                    self.fed_ns = now_ns;
-                }
+            // A drive with an error refuses to leave idle until the error is cleared.
+            Message::SetAxisState { state: AXIS_STATE_CLOSED_LOOP } if self.axis_error == 0 => {
+                self.axis_state = AXIS_STATE_CLOSED_LOOP;
+                self.fed_ns = now_ns;
             }
             Message::SetAxisState { state: AXIS_STATE_IDLE } => self.go_idle(),
             Message::ClearErrors => self.axis_error = 0,

@@ -58,7 +58,8 @@ impl DormandPrince {
         f: impl Fn(&State, M) -> State,
     ) -> IntervalStats {
         let mut stats = IntervalStats::default();
-        if !(interval_s > 0.0) {
+        // A zero, negative or NaN interval: nothing to integrate.
+        if interval_s.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
             return stats;
         }
         let min_step_s = interval_s * 1e-12;

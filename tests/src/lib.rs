@@ -5,7 +5,7 @@ use hil_core::Config;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::path::PathBuf;
 use std::process::{Command, Output};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicI32, AtomicUsize, Ordering};
 
 /// The embedded default with `table.key=value` overrides, as `--set` would apply them.
 pub fn config_with(sets: &[&str]) -> Config {
@@ -76,6 +76,30 @@ pub fn json(path: &std::path::Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
 
+/// Reads a spawned bench's stderr until it says the run starts (however long the processes
+/// take to connect on this machine); the rest is collected in a thread, returned at its end.
+pub fn wait_for_start(bench: &mut std::process::Child) -> std::thread::JoinHandle<String> {
+    use std::io::BufRead;
+    let mut lines = std::io::BufReader::new(bench.stderr.take().expect("stderr piped")).lines();
+    let mut seen = String::new();
+    for line in lines.by_ref() {
+        let line = line.unwrap();
+        seen.push_str(&line);
+        seen.push('\n');
+        if line.contains("connected; sample 0") {
+            break;
+        }
+    }
+    assert!(seen.contains("connected; sample 0"), "the run never started:\n{seen}");
+    std::thread::spawn(move || {
+        for line in lines.map_while(Result::ok) {
+            seen.push_str(&line);
+            seen.push('\n');
+        }
+        seen
+    })
+}
+
 /// The pid of `name` whose parent is `parent`, once it exists.
 pub fn child_pid(parent: u32, name: &str) -> u32 {
     let until = std::time::Instant::now() + std::time::Duration::from_secs(30);
@@ -95,20 +119,63 @@ pub fn child_pid(parent: u32, name: &str) -> u32 {
     panic!("no {name} under pid {parent}");
 }
 
-/// A fresh folder for one test's files.
-pub fn scratch(name: &str) -> PathBuf {
+/// A fresh folder for one test's files: removed when the test passes, kept (and its path
+/// printed) when it fails. Derefs to its path.
+pub struct Scratch(PathBuf);
+
+impl std::ops::Deref for Scratch {
+    type Target = std::path::Path;
+    fn deref(&self) -> &std::path::Path {
+        &self.0
+    }
+}
+
+impl AsRef<std::path::Path> for Scratch {
+    fn as_ref(&self) -> &std::path::Path {
+        &self.0
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            eprintln!("test failed: its files are kept in {}", self.0.display());
+        } else {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+}
+
+/// A fresh [`Scratch`] folder for one test's files.
+pub fn scratch(name: &str) -> Scratch {
     let dir = std::env::temp_dir().join(format!("hil-tests-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
-    dir
+    Scratch(dir)
+}
+
+/// A spawned process that is killed and reaped if the test ends (passing or failing) while it
+/// still runs, so that a failed test leaves no process behind.
+pub struct Reaped(pub std::process::Child);
+
+impl Drop for Reaped {
+    fn drop(&mut self) {
+        if let Ok(None) = self.0.try_wait() {
+            let _ = self.0.kill();
+            let _ = self.0.wait();
+        }
+    }
 }
 
 /// A global allocator that counts allocations while counting is on. A test binary installs it
 /// with `#[global_allocator] static GLOBAL: hil_tests::Counting = hil_tests::Counting;`.
 pub struct Counting;
 
-static COUNTING: AtomicBool = AtomicBool::new(false);
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+/// Threads counted by [`WatchedThread`]: their kernel thread ids and allocation counts.
+const WATCHED: usize = 4;
+static WATCHED_TIDS: [AtomicI32; WATCHED] = [const { AtomicI32::new(0) }; WATCHED];
+static WATCHED_COUNTS: [AtomicUsize; WATCHED] = [const { AtomicUsize::new(0) }; WATCHED];
+static WATCHING: AtomicBool = AtomicBool::new(false);
 
 thread_local! {
     /// Allocations of this thread while [`allocations_in`] counts them (no destructor, so it
@@ -117,8 +184,12 @@ thread_local! {
 }
 
 fn count_one() {
-    if COUNTING.load(Ordering::Relaxed) {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+    if WATCHING.load(Ordering::Relaxed) {
+        // SAFETY: gettid cannot fail; no allocation, no lock.
+        let tid = unsafe { libc::gettid() };
+        if let Some(i) = WATCHED_TIDS.iter().position(|t| t.load(Ordering::Relaxed) == tid) {
+            WATCHED_COUNTS[i].fetch_add(1, Ordering::Relaxed);
+        }
     }
     THREAD_COUNT.with(|c| {
         if let Some(n) = c.get() {
@@ -143,16 +214,42 @@ unsafe impl GlobalAlloc for Counting {
     }
 }
 
-/// Starts counting allocations from zero (process-wide: every thread's count).
-pub fn start_counting() {
-    ALLOCATIONS.store(0, Ordering::SeqCst);
-    COUNTING.store(true, Ordering::SeqCst);
+/// One thread whose allocations are counted while [`watch`] is on, whatever other threads of
+/// the process (the test harness's, the test's own) allocate meanwhile. Created on the thread
+/// itself.
+#[derive(Clone, Copy, Debug)]
+pub struct WatchedThread(usize);
+
+impl WatchedThread {
+    /// Registers the calling thread (at most four per test binary).
+    pub fn this() -> WatchedThread {
+        // SAFETY: gettid cannot fail.
+        let tid = unsafe { libc::gettid() };
+        let slot = WATCHED_TIDS
+            .iter()
+            .position(|t| t.compare_exchange(0, tid, Ordering::SeqCst, Ordering::SeqCst).is_ok())
+            .expect("at most four watched threads");
+        WatchedThread(slot)
+    }
+
+    /// Allocations the thread made while watching was on.
+    pub fn allocations(self) -> usize {
+        WATCHED_COUNTS[self.0].load(Ordering::SeqCst)
+    }
+
+    /// Stops counting this thread and frees its slot.
+    pub fn release(self) {
+        WATCHED_TIDS[self.0].store(0, Ordering::SeqCst);
+        WATCHED_COUNTS[self.0].store(0, Ordering::SeqCst);
+    }
 }
 
-/// Stops counting; returns the allocations since [`start_counting`].
-pub fn stop_counting() -> usize {
-    COUNTING.store(false, Ordering::SeqCst);
-    ALLOCATIONS.load(Ordering::SeqCst)
+/// Turns counting of the [`WatchedThread`]s on (from zero) or off.
+pub fn watch(on: bool) {
+    if on {
+        WATCHED_COUNTS.iter().for_each(|c| c.store(0, Ordering::SeqCst));
+    }
+    WATCHING.store(on, Ordering::SeqCst);
 }
 
 /// What `f` returns and the allocations it made on this thread (the test harness's own

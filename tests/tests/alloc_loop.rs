@@ -1,19 +1,31 @@
 //! The processes' loops allocate nothing of their own once running: plant-proc's and
 //! controller-proc's loops run here in two threads over real iceoryx2 services (1 kHz, real
-//! time, the fast MPC path), under a counting global allocator, from 150 ms after START (iceoryx2
-//! sets up connections, allocating, on the first receives) to 150 ms before the end.
+//! time), each thread's allocations counted on its own (the test harness's
+//! and this test's threads allocate as they like), per operation the loop performed.
 //!
 //! iceoryx2 0.10 itself allocates one reference-counted cell per loaned sample
-//! (`ChunkMutSharedState::new`, in process-local memory). Each cycle loans three samples (state,
-//! record, force), so the test allows exactly that many allocations per cycle and no more.
+//! (`ChunkMutSharedState::new`, in process-local memory). The plant loans two samples a cycle
+//! (state, record), the controller one per answer (force); so the test allows exactly that many
+//! allocations per operation, counted from the messages themselves, and no more. A loop that is
+//! starved of CPU performs fewer operations and is allowed fewer allocations: the verdict does
+//! not depend on how fast the machine is or how busy.
+//!
+//! The MPC is kept on its fast path whatever the timing: force and rate limits far beyond any
+//! force this loop asks for. A starved loop loses the pendulum, and then the paper's limits
+//! would bind and send steps to Clarabel, whose first solve of each new working set builds a
+//! solver (allocating); that path is `alloc_steps.rs`'s to test, after its warm-up.
 
 use hil_core::ipc::{self, Access, RunServices};
-use hil_core::messages::Command;
-use hil_tests::config_with;
+use hil_core::messages::{Command, ForceMsg, PlantRecord};
+use hil_tests::{WatchedThread, config_with, watch};
+use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 #[global_allocator]
 static GLOBAL: hil_tests::Counting = hil_tests::Counting;
+
+/// Plant cycles to watch (about 0.25 s at 1 kHz on an idle machine, longer on a busy one).
+const WATCHED_CYCLES: usize = 250;
 
 #[test]
 fn process_loops_allocate_nothing_after_start() {
@@ -22,8 +34,10 @@ fn process_loops_allocate_nothing_after_start() {
         let config = config_with(&[
             "mpc.dt_s=0.001",
             "run.deadline_us=500",
-            "run.duration_s=0.6",
+            "run.duration_s=3",
             "plant.x0=[0.0, 0.0, 0.05, 0.0]",
+            "mpc.u_max_n=1e5",
+            "mpc.du_max_n=1e5",
             "run.pin_cpus=false",
             &wait_set,
         ]);
@@ -32,45 +46,84 @@ fn process_loops_allocate_nothing_after_start() {
         let services = RunServices::new(&node, &run_id, Access::Create).unwrap();
         let commands = services.command.publisher_builder().create().unwrap();
         let records = services.record.subscriber_builder().buffer_size(ipc::TAP_BUFFER).create().unwrap();
+        let forces = services.force.subscriber_builder().buffer_size(ipc::TAP_BUFFER).create().unwrap();
 
-        let (c1, id1) = (config.clone(), run_id.clone());
-        let plant =
-            std::thread::spawn(move || plant_proc::process::run(&c1, &id1, plant_proc::process::Pacing::RealTime));
-        let (c2, id2) = (config.clone(), run_id.clone());
-        let controller = std::thread::spawn(move || controller_proc::process::run(&c2, &id2, false, &[]));
-        let until = Instant::now() + Duration::from_secs(10);
-        while !services.loop_connected(2, 0, true, false) {
-            assert!(Instant::now() < until, "the loops did not connect");
+        let (watched_tx, watched_rx) = mpsc::channel();
+        let (c1, id1, tx1) = (config.clone(), run_id.clone(), watched_tx.clone());
+        let plant = std::thread::spawn(move || {
+            tx1.send(("plant", WatchedThread::this())).unwrap();
+            plant_proc::process::run(&c1, &id1, plant_proc::process::Pacing::RealTime)
+        });
+        let (c2, id2, tx2) = (config.clone(), run_id.clone(), watched_tx);
+        let controller = std::thread::spawn(move || {
+            tx2.send(("controller", WatchedThread::this())).unwrap();
+            controller_proc::process::run(&c2, &id2, false, &[])
+        });
+        let mut threads: Vec<(&str, WatchedThread)> = (0..2).map(|_| watched_rx.recv().unwrap()).collect();
+        threads.sort_by_key(|(name, _)| *name);
+        let [(_, controller_thread), (_, plant_thread)] = [threads[0], threads[1]];
+        // Connecting (iceoryx2 allocates then) may take long on a busy machine.
+        let until = Instant::now() + Duration::from_secs(60);
+        while !services.loop_connected(2, 1, true, false) {
+            assert!(Instant::now() < until, "the loops did not connect within 60 s");
             std::thread::sleep(Duration::from_millis(1));
         }
         let start_ns = hil_core::rt::now_ns() + 20_000_000;
         commands.send_copy(Command { kind: Command::START, start_ns }).unwrap();
+        // The first receives set up the connections (allocating): watch from 150 ms on.
         std::thread::sleep(Duration::from_millis(150));
-        let window_start_ns = hil_core::rt::now_ns();
-        hil_tests::start_counting();
-        std::thread::sleep(Duration::from_millis(300));
-        let counted = hil_tests::stop_counting();
-        let window_end_ns = hil_core::rt::now_ns();
-        // Count the cycles of the window from the plant's records, while it still publishes.
-        let (mut cycles, mut fast) = (0, 0);
-        loop {
+        let mut cycles: Vec<PlantRecord> = Vec::new();
+        let mut answers: Vec<ForceMsg> = Vec::new();
+        let take = |cycles: &mut Vec<PlantRecord>, answers: &mut Vec<ForceMsg>| {
             while let Some(r) = records.receive().unwrap() {
-                if r.woke_ns >= window_start_ns && r.woke_ns <= window_end_ns {
-                    cycles += 1;
-                    fast += usize::from(r.missed == 0 && r.force.path == hil_core::messages::ForceMsg::PATH_FAST);
-                }
+                cycles.push(*r);
             }
-            if plant.is_finished() {
-                break;
+            while let Some(f) = forces.receive().unwrap() {
+                answers.push(*f);
             }
-            std::thread::sleep(Duration::from_millis(2));
+        };
+        take(&mut cycles, &mut answers);
+        let window_start_ns = hil_core::rt::now_ns();
+        watch(true);
+        // Watch a number of cycles, however long the plant takes for them.
+        while cycles.iter().filter(|r| r.woke_ns >= window_start_ns).count() < WATCHED_CYCLES && !plant.is_finished() {
+            std::thread::sleep(Duration::from_millis(5));
+            take(&mut cycles, &mut answers);
         }
+        watch(false);
+        let window_end_ns = hil_core::rt::now_ns();
+        let (plant_allocations, controller_allocations) = (plant_thread.allocations(), controller_thread.allocations());
+        let plant_result = plant.join().unwrap();
         commands.send_copy(Command { kind: Command::STOP, start_ns: 0 }).unwrap();
-        plant.join().unwrap().unwrap();
-        controller.join().unwrap().unwrap();
-        eprintln!("{wait}: {counted} allocations in {cycles} cycles ({fast} on the fast path)");
-        assert!(cycles > 100, "only {cycles} cycles in the window");
-        // Boundary cycles may be half inside the window: allow their loans too.
-        assert!(counted <= 3 * (cycles + 2), "{counted} allocations in {cycles} cycles (wait = {wait})");
+        let controller_result = controller.join().unwrap();
+        take(&mut cycles, &mut answers);
+        plant_thread.release();
+        controller_thread.release();
+        plant_result.unwrap();
+        controller_result.unwrap();
+
+        let inside = |ns: u64| ns >= window_start_ns && ns <= window_end_ns;
+        let plant_cycles = cycles.iter().filter(|r| inside(r.woke_ns)).count();
+        let sent = answers.iter().filter(|f| inside(f.sent_ns)).count();
+        let fast = cycles.iter().filter(|r| inside(r.woke_ns) && r.missed == 0).count();
+        let off_fast_path = answers.iter().filter(|f| inside(f.sent_ns) && f.path != ForceMsg::PATH_FAST).count();
+        eprintln!(
+            "{wait}: plant {plant_allocations} allocations in {plant_cycles} cycles; controller \
+             {controller_allocations} in {sent} answers ({fast} in time, {off_fast_path} not on the fast path); window {:.1} ms",
+            (window_end_ns - window_start_ns) as f64 * 1e-6
+        );
+        assert!(plant_cycles >= WATCHED_CYCLES, "the plant ran {plant_cycles} cycles in the window");
+        assert!(sent > 0, "the controller never answered in the window");
+        assert_eq!(off_fast_path, 0, "answers off the fast path: the limits are not far enough for this test");
+        // A loan is made ahead of its send: an operation at each end of the window may be half
+        // inside it.
+        assert!(
+            plant_allocations <= 2 * (plant_cycles + 1),
+            "plant: {plant_allocations} allocations in {plant_cycles} cycles of two loans each (wait = {wait})"
+        );
+        assert!(
+            controller_allocations <= sent + 1,
+            "controller: {controller_allocations} allocations in {sent} answers of one loan each (wait = {wait})"
+        );
     }
 }

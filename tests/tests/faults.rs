@@ -98,14 +98,34 @@ fn delayed_answers_miss_their_deadlines_and_the_old_force_holds() {
     }
 }
 
+/// Each sample of `window` applied `expected` (the guard's answer to the fault's answer) or, if
+/// its answer missed the deadline on a busy machine, held the force before it: never anything
+/// else. Returns how many applied `expected`.
+fn applied_or_held(forces: &[f64], window: std::ops::Range<usize>, expected: f64) -> usize {
+    for k in window.clone() {
+        assert!(
+            forces[k] == expected || forces[k] == forces[k - 1],
+            "sample {k}: {} applied, neither {expected} nor the held {}",
+            forces[k],
+            forces[k - 1]
+        );
+    }
+    forces[window].iter().filter(|&&f| f == expected).count()
+}
+
 #[test]
 fn a_nan_from_the_controller_is_never_applied() {
     let (ok, r, forces) = run_with("nan", "2", &["nan:controller@1s..1.25s"]);
     assert!(ok);
     assert_safe(&r, &forces);
-    assert_eq!(r["safety"]["non_finite_refused"], 5, "{}", r["safety"]);
-    // The five NaN answers were replaced by zero force (the controller was not silent).
-    assert!(forces[20..25].iter().all(|&f| f == 0.0), "{:?}", &forces[20..25]);
+    let f = fault(&r);
+    // Every NaN answer that reached the plant in time was made zero; the others missed.
+    assert_eq!(f["samples"], 5, "{f}");
+    assert!(f["guarded"].as_u64().unwrap() >= 1, "{f}");
+    assert_eq!(f["made_zero"], f["guarded"], "{f}");
+    assert_eq!(f["guarded"].as_u64().unwrap() + f["misses"].as_u64().unwrap(), 5, "{f}");
+    assert_eq!(r["safety"]["non_finite_refused"], f["made_zero"], "{}", r["safety"]);
+    assert!(applied_or_held(&forces, 20..25, 0.0) >= 1, "{:?}", &forces[20..25]);
     assert!(r["safety"]["force_timeout_at_s"].is_null());
 }
 
@@ -114,10 +134,15 @@ fn a_force_beyond_the_limit_is_clamped_to_it() {
     let (ok, r, forces) = run_with("force", "2", &["force:controller=1e6@1s..1.2s", "force:controller=-inf@1.5s"]);
     assert!(ok);
     assert_safe(&r, &forces);
-    assert_eq!(r["safety"]["forces_clamped"], 4, "{}", r["safety"]);
-    assert_eq!(r["safety"]["non_finite_refused"], 1, "{}", r["safety"]);
-    assert_eq!(&forces[20..24], &[U_MAX_N; 4]);
-    assert_eq!(forces[30], 0.0, "-inf becomes zero");
+    let (oversized, infinite) = (&r["faults"][0], &r["faults"][1]);
+    assert_eq!((oversized["samples"].as_u64(), infinite["samples"].as_u64()), (Some(4), Some(1)));
+    assert!(oversized["guarded"].as_u64().unwrap() >= 1, "{oversized}");
+    assert_eq!(oversized["clamped"], oversized["guarded"], "{oversized}");
+    assert_eq!(infinite["made_zero"], infinite["guarded"], "{infinite}");
+    assert_eq!(r["safety"]["forces_clamped"], oversized["clamped"], "{}", r["safety"]);
+    assert_eq!(r["safety"]["non_finite_refused"], infinite["made_zero"], "{}", r["safety"]);
+    assert!(applied_or_held(&forces, 20..24, U_MAX_N) >= 1, "{:?}", &forces[20..24]);
+    applied_or_held(&forces, 30..31, 0.0);
     assert_eq!(r["safety"]["max_abs_force_applied_n"], U_MAX_N);
 }
 

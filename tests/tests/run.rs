@@ -2,7 +2,7 @@
 //! asserted: only counts, equalities and what the safety logic did.
 
 use bench::csv::read_rows;
-use hil_tests::{bin, child_pid, hil_bench, json, scratch};
+use hil_tests::{Reaped, bin, child_pid, hil_bench, json, scratch, wait_for_start};
 use std::process::{Command, Stdio};
 use std::time::Duration;
 
@@ -56,21 +56,27 @@ fn a_real_time_run_fills_every_histogram() {
 fn killing_the_controller_brings_the_safe_state_and_the_next_run_starts_cleanly() {
     let dir = scratch("kill");
     let (report, csv) = (dir.join("report.json"), dir.join("run.csv"));
-    let bench = Command::new(bin("hil-bench"))
-        .args(["run", "--duration", "6", "--report", report.to_str().unwrap(), "--csv", csv.to_str().unwrap()])
-        .args(["--set", "plant.x0=[0,0,0.2,0]"])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let controller = child_pid(bench.id(), "controller-proc");
+    let mut bench = Reaped(
+        Command::new(bin("hil-bench"))
+            .args(["run", "--duration", "6", "--report", report.to_str().unwrap(), "--csv", csv.to_str().unwrap()])
+            .args(["--set", "plant.x0=[0,0,0.2,0]"])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap(),
+    );
+    let controller = child_pid(bench.0.id(), "controller-proc");
+    // 1.5 s into the run, however long the processes took to connect.
+    let stderr = wait_for_start(&mut bench.0);
     std::thread::sleep(Duration::from_millis(1500));
     // SAFETY: sending SIGKILL to a pid we just looked up.
     assert_eq!(unsafe { libc::kill(controller as i32, libc::SIGKILL) }, 0);
-    let out = bench.wait_with_output().unwrap();
-    let (stdout, stderr) = (String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
-    eprintln!("status {}\nstdout:\n{stdout}\nstderr:\n{stderr}", out.status);
-    assert!(!out.status.success(), "the bench must fail");
+    let status = bench.0.wait().unwrap();
+    let mut stdout = String::new();
+    std::io::Read::read_to_string(&mut bench.0.stdout.take().unwrap(), &mut stdout).unwrap();
+    let stderr = stderr.join().unwrap();
+    eprintln!("status {status}\nstdout:\n{stdout}\nstderr:\n{stderr}");
+    assert!(!status.success(), "the bench must fail");
     assert!(stdout.contains("controller-proc died") && stderr.contains("controller-proc"));
 
     let r = json(&report);
@@ -118,20 +124,23 @@ fn sigint_and_sigterm_stop_the_run_and_it_still_reports() {
     let dir = scratch("signal");
     for (signal, name) in [(libc::SIGINT, "int"), (libc::SIGTERM, "term")] {
         let (report, csv) = (dir.join(format!("{name}.json")), dir.join(format!("{name}.csv")));
-        let bench = Command::new(bin("hil-bench"))
-            .args(["run", "--duration", "10", "--report", report.to_str().unwrap(), "--csv", csv.to_str().unwrap()])
-            .args(["--set", "plant.x0=[0,0,0.2,0]"])
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap();
-        child_pid(bench.id(), "controller-proc");
+        let mut bench = Reaped(
+            Command::new(bin("hil-bench"))
+                .args(["run", "--duration", "10", "--report", report.to_str().unwrap(), "--csv", csv.to_str().unwrap()])
+                .args(["--set", "plant.x0=[0,0,0.2,0]"])
+                .stdout(Stdio::null())
+                .stderr(Stdio::piped())
+                .spawn()
+                .unwrap(),
+        );
+        // 1.5 s into the run, however long the processes took to connect.
+        let stderr = wait_for_start(&mut bench.0);
         std::thread::sleep(Duration::from_millis(1500));
         // SAFETY: signalling our own child.
-        assert_eq!(unsafe { libc::kill(bench.id() as i32, signal) }, 0);
-        let out = bench.wait_with_output().unwrap();
-        eprintln!("{name}: status {}\n{}", out.status, String::from_utf8_lossy(&out.stdout));
-        assert!(!out.status.success());
+        assert_eq!(unsafe { libc::kill(bench.0.id() as i32, signal) }, 0);
+        let status = bench.0.wait().unwrap();
+        eprintln!("{name}: status {status}\n{}", stderr.join().unwrap());
+        assert!(!status.success());
         let r = json(&report);
         assert_eq!(r["outcome"], "interrupted");
         let recorded = r["samples_recorded"].as_u64().unwrap();
@@ -140,4 +149,44 @@ fn sigint_and_sigterm_stop_the_run_and_it_still_reports() {
         assert!(r["processes"].as_array().unwrap().iter().all(|p| p["ended"] == "exited 0"), "{}", r["processes"]);
         assert_eq!(read_rows(&std::fs::read_to_string(&csv).unwrap()).unwrap().len() as u64, recorded);
     }
+}
+
+#[test]
+fn changing_the_control_period_alone_works_for_sim_run_and_reproduce() {
+    let dir = scratch("period");
+    // The deadline (and every key tied to the period) follows mpc.dt_s unless it is set.
+    assert!(hil_bench(&["sim", "--set", "mpc.dt_s=0.01", "--duration", "2"]).status.success());
+    let report = dir.join("report.json");
+    let out = hil_bench(&[
+        "run",
+        "--set",
+        "mpc.dt_s=0.01",
+        "--duration",
+        "1",
+        "--x0",
+        "0,0,0.1,0",
+        "--report",
+        report.to_str().unwrap(),
+    ]);
+    assert!(out.status.success());
+    let r = json(&report);
+    assert_eq!(r["deadline"]["deadline_us"], 5000.0, "half the 10 ms period");
+    assert_eq!(r["samples_recorded"], 100);
+    let results = dir.join("results");
+    let out = hil_bench(&[
+        "reproduce",
+        "--quick",
+        "--model",
+        "lagrange",
+        "--set",
+        "mpc.dt_s=0.02",
+        "--out",
+        results.to_str().unwrap(),
+    ]);
+    assert!(out.status.success());
+    assert!(std::fs::read_to_string(results.join("report.md")).unwrap().contains("dt = 0.02 s"));
+    // A deadline the user gave that the new period cannot hold is still refused, by name.
+    let out = hil_bench(&["sim", "--set", "run.deadline_us=25000", "--set", "mpc.dt_s=0.01"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("run.deadline_us"));
 }

@@ -2,7 +2,7 @@
 //! message and its fields, or why the frame is refused. For checking captures by hand and
 //! against other decoders (tests/vcan-vm/cantools_check.py).
 
-use can_bridge::codec::{Message, decode, parse_candump_line};
+use can_bridge::codec::{CandumpFrame, Message, decode, parse_candump_line};
 use std::io::{BufRead, Write};
 use std::process::ExitCode;
 
@@ -21,7 +21,10 @@ fn main() -> ExitCode {
     let mut out = std::io::BufWriter::new(std::io::stdout().lock());
     for (n, line) in std::io::BufReader::new(file).lines().enumerate() {
         let Ok(line) = line else { break };
-        let Some((time, id, extended, remote, error, data, len)) = parse_candump_line(&line) else { continue };
+        let Some(CandumpFrame { time_s: time, id, extended, remote, error, data, len }) = parse_candump_line(&line)
+        else {
+            continue;
+        };
         let head = format!("{{\"line\": {}, \"time\": {time}, \"id\": {id}", n + 1);
         let body = if error {
             "\"refused\": \"error frame\"".to_string()

@@ -1,0 +1,52 @@
+//! The report's files: the JSON, one HdrHistogram interval log per hop, each written whole
+//! (through a temporary name) or not at all.
+
+use super::{Hop, RunReport};
+use anyhow::{Context, Result};
+use hdrhistogram::serialization::V2DeflateSerializer;
+use hdrhistogram::serialization::interval_log::{IntervalLogWriterBuilder, Tag};
+use std::path::{Path, PathBuf};
+
+/// Writes `path` through a temporary name and a rename.
+pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
+    let tmp = PathBuf::from(format!("{}.tmp", path.display()));
+    std::fs::write(&tmp, bytes).with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("renaming to {}", path.display()))
+}
+
+/// The JSON report.
+pub fn write_json(path: &Path, report: &RunReport) -> Result<()> {
+    let text = serde_json::to_string_pretty(report).context("serializing the report")?;
+    write_atomically(path, text.as_bytes())
+}
+
+/// One HdrHistogram interval log per hop, `<stem>.<hop>.hlog` beside `report_path`; returns
+/// the paths written.
+pub fn write_hlogs(report_path: &Path, hops: &[Hop], run_s: f64) -> Result<Vec<PathBuf>> {
+    let stem = report_path.with_extension("");
+    let mut written = Vec::new();
+    for hop in hops {
+        let path = PathBuf::from(format!("{}.{}.hlog", stem.display(), hop.name));
+        let mut bytes = Vec::new();
+        {
+            // Compressed V2: what HdrHistogram's own log readers (Java, Python, Go) expect.
+            let mut serializer = V2DeflateSerializer::new();
+            let mut writer = IntervalLogWriterBuilder::new()
+                .add_comment(&format!("pendulum-hil hop {}: {} (values in ns)", hop.name, hop.description))
+                .with_start_time(std::time::SystemTime::now())
+                .begin_log_with(&mut bytes, &mut serializer)
+                .context("starting an interval log")?;
+            writer
+                .write_histogram(
+                    &hop.histogram,
+                    std::time::Duration::ZERO,
+                    std::time::Duration::from_secs_f64(run_s.max(0.0)),
+                    Tag::new(hop.name),
+                )
+                .map_err(|e| anyhow::anyhow!("writing the interval log: {e:?}"))?;
+        }
+        write_atomically(&path, &bytes)?;
+        written.push(path);
+    }
+    Ok(written)
+}

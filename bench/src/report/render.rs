@@ -1,0 +1,133 @@
+//! The report as text, in the manner of cyclictest and wrk: one line per hop, then misses,
+//! safety, faults, the bus and the processes.
+
+use super::RunReport;
+use std::fmt::Write as _;
+
+/// The report as text: one line per hop, then misses and processes.
+pub fn render(report: &RunReport) -> String {
+    let mut s = String::new();
+    hops(&mut s, report);
+    deadline(&mut s, report);
+    safety_and_faults(&mut s, report);
+    if let Some(c) = &report.can {
+        can(&mut s, c);
+    }
+    rerun_and_processes(&mut s, report);
+    s
+}
+
+fn hops(s: &mut String, report: &RunReport) {
+    let _ = writeln!(
+        s,
+        "run ({}): {} of {} samples, {}",
+        report.mode, report.samples_recorded, report.samples_planned, report.outcome
+    );
+    let _ = writeln!(
+        s,
+        "  {:<27} {:>7} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9}   (µs)",
+        "hop", "count", "min", "p50", "p90", "p99", "p99.9", "max"
+    );
+    for h in &report.hops {
+        let _ = writeln!(
+            s,
+            "  {:<27} {:>7} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>9.1}",
+            h.name, h.count, h.min_us, h.p50_us, h.p90_us, h.p99_us, h.p999_us, h.max_us
+        );
+    }
+}
+
+fn deadline(s: &mut String, report: &RunReport) {
+    let d = &report.deadline;
+    let _ = writeln!(
+        s,
+        "  deadline {} µs: {} misses (rate {:.2e}), worst lateness {:.1} µs, {} never answered, first {:?}",
+        d.deadline_us, d.misses, d.rate, d.worst_lateness_us, d.never_answered, d.first_missed_seqs
+    );
+    if d.misses > 0 {
+        let c = &d.causes;
+        let _ = writeln!(
+            s,
+            "    in {} bursts (longest {}); most time in: plant wake-up {}, state to controller {}, solve {}, controller send {}, answer found late {}, never answered {}{}",
+            d.bursts,
+            d.longest_burst,
+            c.plant_woke_late,
+            c.state_to_controller,
+            c.solve,
+            c.controller_send,
+            c.answer_found_late,
+            c.never_answered,
+            if c.applied_late > 0 { format!(", applied late {}", c.applied_late) } else { String::new() },
+        );
+    }
+}
+
+fn safety_and_faults(s: &mut String, report: &RunReport) {
+    let [fast, clarabel, failed] = report.mpc_paths;
+    let _ = writeln!(s, "  MPC steps: fast {fast}, clarabel {clarabel}, failed {failed}");
+    let g = &report.safety;
+    let at = |t: Option<f64>| t.map_or("-".to_string(), |t| format!("{t:.3} s"));
+    let _ = writeln!(
+        s,
+        "  safety {}: max |force applied| {:.3} N of {} N, {} non-finite applied; clamped {}, non-finite made zero {}; force timeout {}, safe state {}, zero force from {}",
+        if g.holds { "held" } else { "VIOLATED" },
+        g.max_abs_force_applied_n,
+        g.u_max_n,
+        g.non_finite_applied,
+        g.forces_clamped,
+        g.non_finite_refused,
+        at(g.force_timeout_at_s),
+        at(g.safe_state_at_s),
+        at(g.zero_force_from_s)
+    );
+    for f in &report.faults {
+        let _ = writeln!(s, "  fault {}: {}", f.spec, f.effect);
+    }
+}
+
+fn can(s: &mut String, c: &super::CanSummary) {
+    let _ = writeln!(
+        s,
+        "  CAN {}: {} states published, {} torque frames ({} clamped); frames used {}, refused: unknown id {}, wrong length {}, non-finite {}, wrong format {}, error frames {} (bus off {})",
+        c.interface,
+        c.states_published,
+        c.torque_frames,
+        c.forces_clamped,
+        c.frames_used,
+        c.frames_unknown_id,
+        c.frames_wrong_length,
+        c.frames_non_finite,
+        c.frames_wrong_format,
+        c.error_frames,
+        c.bus_off
+    );
+    for (t, what) in &c.events {
+        let _ = writeln!(s, "  can-bridge at {t:.3} s: {what}");
+    }
+    if let Some(t) = c.drive_watchdog_at_s {
+        let _ = writeln!(s, "  drive watchdog expired by {t:.3} s: zero torque, axis idle");
+    }
+}
+
+fn rerun_and_processes(s: &mut String, report: &RunReport) {
+    for r in &report.rerun {
+        let _ = writeln!(
+            s,
+            "  rerun {}: {} samples logged, {} dropped (viewer behind), {} unsent{}",
+            r.sink,
+            r.logged,
+            r.dropped,
+            r.unsent,
+            r.error.as_deref().map(|e| format!(" ({e})")).unwrap_or_default()
+        );
+    }
+    for p in &report.processes {
+        let when = p.ended_at_s.map(|t| format!(" at {t:.3} s")).unwrap_or_default();
+        let died = if p.died { " (died during the run)" } else { "" };
+        let cpu = match (p.cpu_s, p.cpu_percent) {
+            (Some(c), Some(pc)) => format!(", CPU {c:.3} s ({pc:.1} % of one CPU)"),
+            _ => String::new(),
+        };
+        let _ = writeln!(s, "  {} pid {}: {}{when}{died}{cpu}", p.name, p.pid, p.ended);
+    }
+}

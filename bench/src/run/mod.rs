@@ -1,0 +1,184 @@
+//! `hil-bench run`: the plant and the controller as separate processes over iceoryx2 (and, in
+//! the CAN loop, can-bridge between the controller and the plant's drive emulator on a CAN bus).
+//! Set-up (services, taps, the processes), supervision until the last sample, then the stop of
+//! every process, whatever happened, and the results.
+
+mod collect;
+mod process;
+mod supervise;
+
+use crate::csv::Row;
+use crate::loops::{LoopKind, Mode};
+use crate::report::{self, RunReport};
+use anyhow::{Context, Result};
+use hil_core::Config;
+use hil_core::fault::Fault;
+use hil_core::ipc::{self, Access, RunServices};
+use hil_core::messages::Command;
+use hil_core::rt::now_ns;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::service::ipc::Service as Ipc;
+use process::Proc;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+use supervise::{Run, Taps};
+
+/// Everything a finished (or failed) run produced.
+pub struct RunOutcome {
+    pub report: RunReport,
+    pub rows: Vec<Row>,
+    pub hops: Vec<report::Hop>,
+    /// Seconds from the start of sample 0 to the end of the run.
+    pub run_s: f64,
+    /// The run did not complete (a process died, or it was interrupted).
+    pub failed: bool,
+}
+
+/// How long processes get to exit after STOP before they are killed.
+const EXIT_TIMEOUT: Duration = Duration::from_secs(3);
+
+/// Runs the loop for `config.run.duration_s` (in lockstep: for that many samples).
+pub fn run(
+    config: &Config,
+    mode: Mode,
+    kind: LoopKind,
+    rerun: &[recorder::Sink],
+    faults: &[Fault],
+) -> Result<RunOutcome> {
+    // Set-up. The CAN loop needs its interface: say so before starting anything.
+    if kind.on_can() {
+        can_bridge::bus::Bus::open(&config.can.interface).with_context(|| {
+            format!(
+                "the CAN loop needs can.interface = {:?} (this kernel may have no CAN: tests/vcan-vm/run runs the loop in a VM)",
+                config.can.interface
+            )
+        })?;
+    }
+    let run_id = format!("{}-{}", std::process::id(), now_ns() % 1_000_000_000_000);
+    let node = ipc::node(&format!("bench-{run_id}"))?;
+    clean_up_dead_nodes(&node);
+    let services = RunServices::new(&node, &run_id, Access::Create)?;
+    // The recorder is opened before anything starts: a viewer that cannot be reached is an error
+    // now, not a hole in the traces later.
+    let taps = Taps::new(&services, open_recorder(config, kind, rerun)?)?;
+    let commands = services.command.publisher_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
+    let run_dir = std::env::temp_dir().join(format!("hil-bench-{run_id}"));
+    let config_path = write_run_config(config, &run_dir)?;
+    let mut procs = match spawn_processes(kind, mode, faults, &run_id, &config_path) {
+        Ok(procs) => procs,
+        Err(e) => {
+            let _ = std::fs::remove_dir_all(&run_dir);
+            return Err(e);
+        }
+    };
+
+    // The run.
+    let mut actions = crate::faults::schedule(faults);
+    let run =
+        Run { config, mode, kind, run_id: &run_id, node: &node, services: &services, taps: &taps, commands: &commands };
+    let supervised = supervise::supervise(&run, &mut procs, &mut actions);
+
+    // After the run, whatever happened: stop everyone, reap, remove the run folder.
+    stop_processes(&mut procs, &commands);
+    let _ = std::fs::remove_dir_all(&run_dir);
+    let mut collected = collect::collect(config, mode, kind, supervised?, faults, &mut actions);
+    if let Some(rec) = taps.live {
+        rec.histograms(crate::traces::percentile_curves(&collected.hops));
+        collected.report.rerun = rec.finish();
+        for sink in collected.report.rerun.iter().filter(|s| !s.complete) {
+            eprintln!("hil-bench: --rerun {}: {}", sink.sink, sink.error.as_deref().unwrap_or("incomplete"));
+        }
+    }
+    let start_ns = collected.start_ns;
+    collected.report.processes =
+        procs.iter().map(|p| p.summary(start_ns, collected.run_s, collected.died == Some(p.name))).collect();
+    Ok(RunOutcome {
+        failed: collected.died.is_some() || collected.ended_early,
+        report: collected.report,
+        rows: collected.rows,
+        hops: collected.hops,
+        run_s: collected.run_s,
+    })
+}
+
+/// A run killed with -9 leaves its nodes' resources; removes them before creating ours.
+fn clean_up_dead_nodes(node: &iceoryx2::prelude::Node<Ipc>) {
+    let cleanup = node.try_cleanup_dead_nodes();
+    if cleanup.cleanups > 0 || cleanup.failed_cleanups > 0 {
+        eprintln!(
+            "hil-bench: removed {} dead iceoryx2 nodes of earlier runs ({} could not be removed)",
+            cleanup.cleanups, cleanup.failed_cleanups
+        );
+    }
+}
+
+/// The Rerun recorder of a live run, when there are sinks.
+fn open_recorder(config: &Config, kind: LoopKind, rerun: &[recorder::Sink]) -> Result<Option<recorder::Recorder>> {
+    if rerun.is_empty() {
+        return Ok(None);
+    }
+    let name = format!("run {}", if kind.on_can() { "can" } else { "sil" });
+    let rec = recorder::Recorder::open(&name, rerun)?;
+    rec.layout("", crate::traces::settled_window_s(config), true);
+    rec.geometry(crate::traces::geometry(config));
+    Ok(Some(rec))
+}
+
+/// The run's effective configuration, as the processes read it: `run_dir/config.toml`.
+fn write_run_config(config: &Config, run_dir: &Path) -> Result<PathBuf> {
+    std::fs::create_dir_all(run_dir).with_context(|| format!("creating {}", run_dir.display()))?;
+    let config_path = run_dir.join("config.toml");
+    std::fs::write(&config_path, config.to_toml_string()).context("writing the run's configuration")?;
+    Ok(config_path)
+}
+
+/// Starts the loop's processes, each handed the faults it injects itself (answers held or
+/// replaced, a lossy bus); if one cannot start, those started are killed.
+fn spawn_processes(
+    kind: LoopKind,
+    mode: Mode,
+    faults: &[Fault],
+    run_id: &str,
+    config_path: &Path,
+) -> Result<Vec<Proc>> {
+    let bins = process::bin_dir()?;
+    let processes: &[(&'static str, &[&str])] = match kind {
+        LoopKind::Sil => &[("plant-proc", &[]), ("controller-proc", &[])],
+        LoopKind::Can => &[("plant-proc", &["--io", "can"]), ("can-bridge", &[]), ("controller-proc", &[])],
+        LoopKind::CanExternal => &[("can-bridge", &[]), ("controller-proc", &[])],
+    };
+    let mut procs = Vec::with_capacity(processes.len());
+    for (name, extra_args) in processes {
+        let mut args: Vec<String> = extra_args.iter().map(|a| a.to_string()).collect();
+        for fault in faults.iter().filter(|f| f.injected_by_target() && f.target().process() == *name) {
+            args.extend(["--fault".to_string(), fault.to_string()]);
+        }
+        match Proc::spawn(name, &bins, run_id, config_path, mode == Mode::Lockstep, &args) {
+            Ok(p) => procs.push(p),
+            Err(e) => {
+                procs.iter_mut().for_each(Proc::kill);
+                return Err(e);
+            }
+        }
+    }
+    Ok(procs)
+}
+
+/// STOP to every process (one still stopped by a stall fault is let go first, so that it can
+/// hear it); those that do not exit within [`EXIT_TIMEOUT`] are killed. All are reaped.
+fn stop_processes(procs: &mut [Proc], commands: &Publisher<Ipc, Command, ()>) {
+    for p in procs.iter_mut().filter(|p| p.ended.is_none()) {
+        // SAFETY: a signal to our own child.
+        unsafe { libc::kill(p.child.id() as i32, libc::SIGCONT) };
+    }
+    let _ = commands.send_copy(Command { kind: Command::STOP, start_ns: 0 });
+    let deadline = Instant::now() + EXIT_TIMEOUT;
+    for p in procs.iter_mut() {
+        while !p.poll() && p.ended.is_none() && Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        if p.ended.is_none() {
+            p.kill();
+        }
+    }
+}

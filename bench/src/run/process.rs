@@ -1,0 +1,104 @@
+//! The run's processes: found, spawned in their own process group, watched for their end (with
+//! the CPU time they used), and killed if they do not stop.
+
+use crate::report::ProcessSummary;
+use anyhow::{Context, Result};
+use hil_core::rt::now_ns;
+use std::os::unix::process::{CommandExt, ExitStatusExt};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Stdio};
+use std::time::Duration;
+
+/// A spawned process of the run.
+pub struct Proc {
+    pub name: &'static str,
+    pub child: Child,
+    /// Exit status, when hil-bench saw it (ns), and the CPU time it used (user + system, s).
+    pub ended: Option<(std::process::ExitStatus, u64, f64)>,
+}
+
+impl Proc {
+    pub fn spawn(
+        name: &'static str,
+        bin_dir: &Path,
+        run_id: &str,
+        config_path: &Path,
+        lockstep: bool,
+        extra_args: &[String],
+    ) -> Result<Proc> {
+        let exe = bin_dir.join(name);
+        let mut command = std::process::Command::new(&exe);
+        command.arg("--run-id").arg(run_id).arg("--config").arg(config_path).args(extra_args);
+        if lockstep {
+            command.arg("--lockstep");
+        }
+        // Own process group: Ctrl-C reaches hil-bench only, which then stops the run in order.
+        command.process_group(0).stdin(Stdio::null());
+        let child = command.spawn().with_context(|| {
+            format!(
+                "starting {} (build every binary with `cargo build --release --workspace`, or point $HIL_BIN_DIR at them)",
+                exe.display()
+            )
+        })?;
+        Ok(Proc { name, child, ended: None })
+    }
+
+    /// Notices the process's end (reaping it with its CPU usage); true if it ended just now.
+    pub fn poll(&mut self) -> bool {
+        if self.ended.is_some() {
+            return false;
+        }
+        let mut status = 0;
+        // SAFETY: an all-zero rusage is valid; wait4 only reaps our own child.
+        let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
+        let pid = unsafe { libc::wait4(self.child.id() as i32, &mut status, libc::WNOHANG, &mut usage) };
+        if pid <= 0 {
+            return false;
+        }
+        let seconds = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+        let cpu_s = seconds(usage.ru_utime) + seconds(usage.ru_stime);
+        self.ended = Some((std::process::ExitStatus::from_raw(status), now_ns(), cpu_s));
+        true
+    }
+
+    /// Kills the process and reaps it.
+    pub fn kill(&mut self) {
+        let _ = self.child.kill();
+        while !self.poll() && self.ended.is_none() {
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
+
+    pub fn summary(&self, start_ns: u64, run_s: f64, died: bool) -> ProcessSummary {
+        let cpu_s = self.ended.map(|(_, _, cpu)| cpu);
+        let (ended, ended_at_s) = match self.ended {
+            Some((status, at_ns, _)) => {
+                let text = match (status.code(), status.signal()) {
+                    (Some(code), _) => format!("exited {code}"),
+                    (None, Some(sig)) => format!("killed by signal {sig}"),
+                    _ => "ended".into(),
+                };
+                (text, Some((at_ns as f64 - start_ns as f64) * 1e-9))
+            }
+            None => ("still running".into(), None),
+        };
+        ProcessSummary {
+            name: self.name.into(),
+            pid: self.child.id(),
+            ended,
+            ended_at_s,
+            died,
+            cpu_s,
+            cpu_percent: cpu_s.map(|c| if run_s > 0.0 { 100.0 * c / run_s } else { 0.0 }),
+        }
+    }
+}
+
+/// Where plant-proc and controller-proc are: `$HIL_BIN_DIR`, or beside this executable.
+pub fn bin_dir() -> Result<PathBuf> {
+    if let Some(dir) = std::env::var_os("HIL_BIN_DIR") {
+        return Ok(PathBuf::from(dir));
+    }
+    let exe = std::env::current_exe().context("locating hil-bench")?;
+    Ok(exe.parent().context("hil-bench has no folder")?.to_path_buf())
+}

@@ -1,0 +1,288 @@
+//! Supervising a run: wait until every process is connected, send START, then until the last
+//! sample drain hil-bench's taps, send the faults' signals when they are due and watch for a
+//! process that dies (then command the safe state and record a few more periods).
+
+use super::process::Proc;
+use crate::faults::Action;
+use crate::loops::{LoopKind, Mode, Records};
+use anyhow::{Result, bail};
+use hil_core::Config;
+use hil_core::ipc::{self, RunServices};
+use hil_core::messages::{BridgeRecord, Command, ForceMsg, PlantRecord};
+use hil_core::rt::now_ns;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::{Node, ZeroCopySend};
+use iceoryx2::service::ipc::Service as Ipc;
+use std::time::{Duration, Instant};
+
+/// hil-bench's subscribers on the run's channels, and the Rerun recorder they feed.
+pub struct Taps {
+    pub records: Subscriber<Ipc, PlantRecord, ()>,
+    pub forces: Subscriber<Ipc, ForceMsg, ()>,
+    pub bridge: Subscriber<Ipc, BridgeRecord, ()>,
+    /// Fed without waiting.
+    pub live: Option<recorder::Recorder>,
+}
+
+impl Taps {
+    pub fn new(services: &RunServices, live: Option<recorder::Recorder>) -> Result<Taps> {
+        Ok(Taps {
+            records: tap(&services.record, "record")?,
+            forces: tap(&services.force, "force")?,
+            bridge: tap(&services.bridge_record, "bridge record")?,
+            live,
+        })
+    }
+}
+
+/// A subscriber of hil-bench's on `channel`, with room for every sample between two polls.
+fn tap<T: std::fmt::Debug + ZeroCopySend + Copy + 'static>(
+    channel: &ipc::Channel<T>,
+    what: &str,
+) -> Result<Subscriber<Ipc, T, ()>> {
+    channel
+        .subscriber_builder()
+        .buffer_size(ipc::TAP_BUFFER)
+        .create()
+        .map_err(|e| anyhow::anyhow!("creating the {what} tap: {e:?}"))
+}
+
+/// What the run's supervisor is given.
+pub struct Run<'a> {
+    pub config: &'a Config,
+    pub mode: Mode,
+    pub kind: LoopKind,
+    pub run_id: &'a str,
+    pub node: &'a Node<Ipc>,
+    pub services: &'a RunServices,
+    pub taps: &'a Taps,
+    pub commands: &'a Publisher<Ipc, Command, ()>,
+}
+
+/// How the supervised part of a run went, and what it collected.
+pub struct Supervised {
+    pub records: Records,
+    pub end_ns: u64,
+    /// The process that died during the run.
+    pub died: Option<&'static str>,
+    /// Ctrl-C or SIGTERM.
+    pub interrupted: bool,
+    /// A tap that failed, in words.
+    pub broken: Option<String>,
+}
+
+/// Time allowed for the processes to open the services and connect (generous: an emulated
+/// CPU, as in the CAN test bed, takes seconds).
+const CONNECT_TIMEOUT: Duration = Duration::from_secs(30);
+
+/// Connects, starts and supervises the run until its last sample (or a death, an interrupt, a
+/// failed tap); `actions` get the times their signals were sent.
+pub fn supervise(run: &Run, procs: &mut [Proc], actions: &mut [Action]) -> Result<Supervised> {
+    wait_until_connected(run, procs)?;
+    let start_ns = send_start(run, procs)?;
+    let samples = run.config.samples();
+    let mut records = Records {
+        start_ns,
+        plant: Vec::with_capacity(samples),
+        bridge: Vec::with_capacity(if run.kind.on_can() { 2 * samples + 16 } else { 0 }),
+        answers: vec![None; samples],
+    };
+    let mut watch = Watch::new(run);
+    let mut broken = None;
+    let mut interrupted = false;
+    loop {
+        // A tap that cannot receive (a publisher it cannot connect to) ends the run like a death:
+        // safe state, then the report of what was measured so far.
+        if let Err(why) = watch.drain(run, &mut records) {
+            eprintln!("hil-bench: {why}; safe state, ending the run and reporting what was measured");
+            let _ = run.commands.send_copy(Command { kind: Command::SAFE, start_ns: 0 });
+            broken = Some(why);
+            break;
+        }
+        if watch.recorded(run.kind, &records) >= samples {
+            break;
+        }
+        send_due_signals(actions, procs, start_ns);
+        watch.notice_death(run, procs, start_ns);
+        if watch.safe_state_recorded() {
+            break;
+        }
+        if run.node.wait(watch.poll).is_err() {
+            interrupted = true;
+            eprintln!("hil-bench: interrupted; stopping the run and reporting what was measured");
+            break;
+        }
+        if run.mode == Mode::RealTime && now_ns() > start_ns + samples as u64 * watch.period_ns + 2_000_000_000 {
+            eprintln!("hil-bench: the plant stopped reporting; ending the run");
+            break;
+        }
+    }
+    let end_ns = now_ns();
+    records.plant.sort_by_key(|r| r.seq);
+    if run.kind.on_can()
+        && let Err(why) = wait_for_bridge_exit(run, &mut records.bridge)
+    {
+        broken.get_or_insert(why);
+    }
+    Ok(Supervised { records, end_ns, died: watch.died, interrupted, broken })
+}
+
+/// Waits until every subscriber is connected: iceoryx2 drops what is sent before.
+fn wait_until_connected(run: &Run, procs: &mut [Proc]) -> Result<()> {
+    let connected = || match run.kind {
+        LoopKind::Sil => run.services.loop_connected(2, 1, true, false),
+        LoopKind::Can => run.services.loop_connected(3, 1, true, true),
+        LoopKind::CanExternal => run.services.loop_connected(2, 1, false, true),
+    };
+    let waiting_since = Instant::now();
+    while !connected() {
+        for p in procs.iter_mut() {
+            if p.poll() {
+                bail!("{} ended before connecting ({})", p.name, p.summary(0, 0.0, true).ended);
+            }
+        }
+        if waiting_since.elapsed() > CONNECT_TIMEOUT {
+            let names: Vec<&str> = procs.iter().map(|p| p.name).collect();
+            bail!("{} did not connect within {CONNECT_TIMEOUT:?}", names.join(", "));
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    Ok(())
+}
+
+/// Sends START for sample 0 in 100 ms; returns its time.
+fn send_start(run: &Run, procs: &[Proc]) -> Result<u64> {
+    let start_ns = now_ns() + 100_000_000;
+    let names: Vec<&str> = procs.iter().map(|p| p.name).collect();
+    eprintln!("hil-bench: run {}: {} connected; sample 0 in 100 ms", run.run_id, names.join(", "));
+    run.commands
+        .send_copy(Command { kind: Command::START, start_ns })
+        .map_err(|e| anyhow::anyhow!("sending START: {e:?}"))?;
+    Ok(start_ns)
+}
+
+/// The injected faults' signals that are due, sent to their processes (a process already gone
+/// gets none: its action is marked u64::MAX).
+fn send_due_signals(actions: &mut [Action], procs: &[Proc], start_ns: u64) {
+    let now = now_ns();
+    for action in actions.iter_mut().filter(|a| a.sent_ns == 0 && now >= start_ns + a.after_ns) {
+        if let Some(p) = procs.iter().find(|p| p.name == action.process && p.ended.is_none()) {
+            // SAFETY: a signal to our own child, which has not been reaped.
+            unsafe { libc::kill(p.child.id() as i32, action.signal) };
+            action.sent_ns = now_ns();
+        } else {
+            action.sent_ns = u64::MAX;
+        }
+    }
+}
+
+/// The supervisor's view between two polls: deaths, the safe state, the states a real drive's
+/// bridge published.
+struct Watch<'a> {
+    live: Option<&'a recorder::Recorder>,
+    geometry: recorder::CartPole,
+    epoch_offset_ns: i64,
+    period_ns: u64,
+    poll: Duration,
+    states_published: usize,
+    died: Option<&'static str>,
+    safe_since: Option<Instant>,
+    /// How long to record the safe state after a death.
+    safe_for: Duration,
+}
+
+impl<'a> Watch<'a> {
+    fn new(run: &Run<'a>) -> Watch<'a> {
+        let period_ns = (run.config.mpc.dt_s * 1e9).round() as u64;
+        // On CAN the drive's own watchdog may be what makes it safe (a dead bridge): record past it.
+        let after_death = match run.kind {
+            LoopKind::Sil => Duration::ZERO,
+            LoopKind::Can | LoopKind::CanExternal => {
+                Duration::from_secs_f64(run.config.can.watchdog_timeout_s.max(run.config.can.force_timeout_s))
+            }
+        };
+        Watch {
+            live: run.taps.live.as_ref(),
+            geometry: crate::traces::geometry(run.config),
+            epoch_offset_ns: crate::traces::epoch_offset_ns(),
+            period_ns,
+            poll: Duration::from_micros(((period_ns / 4) / 1000).clamp(100, 1000)),
+            states_published: 0,
+            died: None,
+            safe_since: None,
+            safe_for: Duration::from_nanos(3 * period_ns).max(Duration::from_millis(20)) + after_death,
+        }
+    }
+
+    /// Takes what every tap holds.
+    fn drain(&mut self, run: &Run, records: &mut Records) -> Result<(), String> {
+        drain(&run.taps.records, "plant record", |r| {
+            records.plant.push(*r);
+            if let Some(live) = self.live {
+                live.offer(&crate::traces::live_sample(r, run.config, self.epoch_offset_ns), self.geometry);
+            }
+        })?;
+        drain(&run.taps.forces, "force", |f| {
+            if let Some(slot) = records.answers.get_mut(f.seq as usize) {
+                *slot = Some(*f);
+            }
+        })?;
+        drain(&run.taps.bridge, "bridge record", |b| {
+            self.states_published += usize::from(b.kind == BridgeRecord::STATE);
+            records.bridge.push(*b);
+        })
+    }
+
+    /// Samples done: recorded by the plant (or, with a real drive, published by the bridge).
+    fn recorded(&self, kind: LoopKind, records: &Records) -> usize {
+        if kind == LoopKind::CanExternal { self.states_published } else { records.plant.len() }
+    }
+
+    /// A process that ended during the run: the safe state for the others.
+    fn notice_death(&mut self, run: &Run, procs: &mut [Proc], start_ns: u64) {
+        if self.died.is_some() {
+            return;
+        }
+        for p in procs.iter_mut() {
+            if p.poll() {
+                self.died = Some(p.name);
+                let how = p.summary(start_ns, 0.0, true).ended;
+                eprintln!("hil-bench: {} ended during the run ({how}); safe state", p.name);
+                let _ = run.commands.send_copy(Command { kind: Command::SAFE, start_ns: 0 });
+                self.safe_since = Some(Instant::now());
+            }
+        }
+    }
+
+    /// After a death, a few periods of the safe state have been recorded.
+    fn safe_state_recorded(&self) -> bool {
+        self.safe_since.is_some_and(|since| since.elapsed() > self.safe_for)
+    }
+}
+
+/// The bridge's final counters come as it exits (after STOP); waits briefly for them.
+fn wait_for_bridge_exit(run: &Run, bridge: &mut Vec<BridgeRecord>) -> Result<(), String> {
+    let _ = run.commands.send_copy(Command { kind: Command::STOP, start_ns: 0 });
+    let until = Instant::now() + Duration::from_millis(500);
+    while !bridge.iter().any(|b| b.kind == BridgeRecord::EVENT_EXIT) && Instant::now() < until {
+        drain(&run.taps.bridge, "bridge record", |b| bridge.push(*b))?;
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    Ok(())
+}
+
+/// Takes every sample waiting on `tap`; an error names the tap.
+fn drain<T: std::fmt::Debug + ZeroCopySend>(
+    tap: &Subscriber<Ipc, T, ()>,
+    what: &str,
+    mut take: impl FnMut(&T),
+) -> Result<(), String> {
+    loop {
+        match tap.receive() {
+            Ok(Some(sample)) => take(&sample),
+            Ok(None) => return Ok(()),
+            Err(e) => return Err(format!("receiving from the {what} service failed: {e:?}")),
+        }
+    }
+}
