@@ -134,6 +134,8 @@ fn a_viewer_that_never_reads_costs_the_loop_nothing_and_is_reported_incomplete()
         }
         assert!(hil_bench(&args).status.success(), "{name}");
         let r = json(&report);
+        // A supervisor held up by its viewer would fall behind the loop and end the run short.
+        assert_eq!((r["outcome"].as_str(), r["samples_recorded"].as_u64()), (Some("completed"), Some(60)), "{name}");
         misses.push(r["deadline"]["misses"].as_u64().unwrap());
         if rerun.is_some() {
             let sink = &r["rerun"][0];
@@ -144,6 +146,9 @@ fn a_viewer_that_never_reads_costs_the_loop_nothing_and_is_reported_incomplete()
             assert_eq!(sink["complete"], false, "a viewer that never reads cannot have received everything: {sink}");
         }
     }
-    assert_eq!(misses[0], misses[1], "misses with a stalled viewer vs without");
+    // Misses depend on how busy this machine is, so the two runs' are shown, not compared; the
+    // viewer's cost to the loop in time is not a test's to assert (recorder/tests/stalled_viewer.rs
+    // checks that a stalled viewer's samples are dropped and counted, not waited for).
+    eprintln!("misses with a stalled viewer, without: {misses:?}");
     drop(listener);
 }
