@@ -218,6 +218,19 @@ pub enum UsageError {
 }
 
 impl ConfigArgs {
+    /// Says once, on stderr, of each `--set` whose key the command does not read (`reads` says
+    /// which it reads; `what` names the command and what it reads instead) that it has no effect.
+    pub fn warn_unread(&self, reads: impl Fn(&str, &str) -> bool, what: &str) {
+        for set in &self.sets {
+            let key = set.split_once('=').map_or(set.as_str(), |(key, _)| key).trim();
+            if let Some((table, name)) = key.split_once('.')
+                && !reads(table, name)
+            {
+                eprintln!("hil-bench: --set {set} has no effect: {what}");
+            }
+        }
+    }
+
     /// Loads the configuration, with extra `--set`-style overrides from other flags last.
     pub fn load(&self, extra_sets: &[String]) -> Result<Config, UsageError> {
         let mut sets = self.sets.clone();
@@ -239,8 +252,14 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     }
 }
 
+/// What the one-process closed loop reads: the plant, the controller and the duration.
+fn sim_reads(table: &str, key: &str) -> bool {
+    matches!(table, "plant" | "mpc") || (table, key) == ("run", "duration_s")
+}
+
 fn sim_command(args: &SimArgs) -> anyhow::Result<()> {
     let config = args.config.load(&args.run.sets())?;
+    args.config.warn_unread(sim_reads, "sim reads [plant], [mpc] and run.duration_s");
     let controller = match args.controller {
         ControllerArg::Mpc => Controller::Mpc,
         ControllerArg::None => Controller::None,
@@ -282,7 +301,8 @@ fn run_command(args: &RunArgs) -> anyhow::Result<()> {
             return Err(UsageError::Message("--drive external needs --mode can".into()).into());
         }
     };
-    crate::faults::check(&args.faults, kind, &config).map_err(UsageError::Message)?;
+    crate::faults::check(&args.faults, kind, mode, &config).map_err(UsageError::Message)?;
+    warn_unread_by_run(args, kind, mode);
     let outcome = crate::run::run(&config, mode, kind, &args.rerun.sinks, &args.faults)?;
     // Everything measured is written, whether or not the run completed.
     write_outputs(&outcome, args.csv.as_deref(), args.report.as_deref())?;
@@ -290,6 +310,25 @@ fn run_command(args: &RunArgs) -> anyhow::Result<()> {
         return Err(RunFailed(outcome.report.outcome.clone()).into());
     }
     Ok(())
+}
+
+/// The keys and flags a run of this loop and mode ignores: the bus in the shared-memory loop; the
+/// deadline and the plant's force timeout in lockstep, where the plant waits for every answer.
+fn warn_unread_by_run(args: &RunArgs, kind: crate::loops::LoopKind, mode: crate::loops::Mode) {
+    use crate::loops::{LoopKind, Mode};
+    if kind == LoopKind::Sil {
+        args.config
+            .warn_unread(|table, _| table != "can", "the shared-memory loop reads no [can] key (use --mode can)");
+        if let Some(interface) = &args.can_if {
+            eprintln!(
+                "hil-bench: --can-if {interface} has no effect: the shared-memory loop uses no bus (use --mode can)"
+            );
+        }
+    }
+    if mode == Mode::Lockstep {
+        let waits = |table: &str, key: &str| !matches!((table, key), ("run", "deadline_us" | "force_timeout_s"));
+        args.config.warn_unread(waits, "in lockstep the plant waits for every answer: no deadline, no force timeout");
+    }
 }
 
 /// Writes a run's CSV and report (with its .hlog files) where asked, and prints the report.
@@ -318,6 +357,8 @@ fn soak_command(args: &SoakArgs) -> anyhow::Result<()> {
         Some(file) => Config::load(Some(file), &sets)?,
         None => Config::from_toml_str(crate::soak::PRESET).and_then(|preset| preset.with_sets(&sets))?,
     };
+    args.config.warn_unread(|table, _| table != "can", "a soak runs the shared-memory loop, which reads no [can] key");
+    args.config.warn_unread(|table, key| (table, key) != ("run", "duration_s"), "a soak lasts --duration");
     let load_threads = args.load.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     eprintln!(
         "hil-bench soak: {duration_s} s at {:.0} Hz, {load_threads} busy threads beside the loop",
@@ -353,6 +394,8 @@ fn soak_command(args: &SoakArgs) -> anyhow::Result<()> {
 fn reproduce_command(args: &ReproduceArgs) -> anyhow::Result<()> {
     use hil_core::PlantModel;
     let base = args.config.load(&[])?;
+    args.config
+        .warn_unread(sim_reads, "reproduce simulates in one process: it reads [plant], [mpc] and run.duration_s");
     let models = match args.model {
         ModelArg::Lagrange => vec![PlantModel::Lagrange],
         ModelArg::Paper => vec![PlantModel::Paper],

@@ -1,14 +1,23 @@
 //! `hil-bench run --fault`: which faults a loop can take, and the signals hil-bench sends on
 //! schedule (the faults the processes inject themselves they are handed at their start).
 
-use crate::loops::LoopKind;
+use crate::loops::{LoopKind, Mode};
 use hil_core::Config;
 use hil_core::fault::{Fault, Target};
 
-/// Refuses a fault the loop cannot take, naming it and why.
-pub fn check(faults: &[Fault], kind: LoopKind, config: &Config) -> Result<(), String> {
+/// Refuses a fault the loop cannot take, naming it and why. Kill and stall are signals sent on
+/// the wall clock: in lockstep, whose samples come as fast as the processes answer (1 s of plant
+/// time can pass in 5 ms), they could never land on the sample they name, so they are refused.
+/// Delay and the force faults act on each sample's answer, in both modes.
+pub fn check(faults: &[Fault], kind: LoopKind, mode: Mode, config: &Config) -> Result<(), String> {
     let duration_s = config.run.duration_s;
     for fault in faults {
+        if mode == Mode::Lockstep && matches!(fault, Fault::Kill { .. } | Fault::Stall { .. }) {
+            return Err(format!(
+                "--fault {fault}: a signal on the wall clock, and --lockstep has no wall-clock schedule (its samples come \
+                 as fast as the processes answer): run it without --lockstep"
+            ));
+        }
         let present = match fault.target() {
             Target::Controller => true,
             Target::Plant => kind != LoopKind::CanExternal,

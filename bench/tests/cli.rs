@@ -103,3 +103,16 @@ fn every_flag_is_explained() {
     }
     assert!(help.contains("rad/s") && help.contains(" s"));
 }
+
+#[test]
+fn a_set_the_command_does_not_read_is_said_to_have_no_effect() {
+    let out = hil_bench(&["sim", "--duration", "0.5", "--set", "can.interface=can0", "--set", "run.wait=spin"]);
+    assert!(out.status.success());
+    let err = stderr(&out);
+    for key in ["--set can.interface=can0 has no effect", "--set run.wait=spin has no effect"] {
+        assert!(err.contains(key), "{err}");
+    }
+    // What sim reads gets no warning.
+    let out = hil_bench(&["sim", "--duration", "0.5", "--set", "plant.mu=0", "--set", "run.duration_s=0.5"]);
+    assert!(!stderr(&out).contains("no effect"), "{}", stderr(&out));
+}

@@ -161,3 +161,42 @@ fn faults_the_loop_cannot_take_are_refused_before_anything_starts() {
         assert!(stderr.contains(fault) && stderr.contains(says), "{fault}: {stderr}");
     }
 }
+
+#[test]
+fn every_fault_kind_in_lockstep_acts_or_is_refused() {
+    // Signals on the wall clock cannot land on a lockstep sample: refused, naming the fault.
+    for fault in ["kill:controller@1s", "stall:controller@1s+0.3s", "kill:plant@0.5s"] {
+        let out = hil_bench(&["run", "--lockstep", "--duration", "2", "--fault", fault]);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{fault}: {stderr}");
+        assert!(stderr.contains(fault) && stderr.contains("--lockstep"), "{fault}: {stderr}");
+    }
+    // The per-answer faults act on exactly the samples they name: lockstep is deterministic.
+    let dir = scratch("fault-lockstep");
+    let report = dir.join("report.json");
+    let out = hil_bench(&[
+        "run",
+        "--lockstep",
+        "--duration",
+        "2",
+        "--x0",
+        "0,0,0.2,0",
+        "--report",
+        report.to_str().unwrap(),
+        "--fault",
+        "delay:controller=30ms@1s..1.15s",
+        "--fault",
+        "nan:controller@1.5s..1.6s",
+        "--fault",
+        "force:controller=1e6@0.5s..0.7s",
+    ]);
+    assert!(out.status.success());
+    let r = json(&report);
+    let (delay, nan, force) = (&r["faults"][0], &r["faults"][1], &r["faults"][2]);
+    assert_eq!((delay["samples"].as_u64(), delay["misses"].as_u64()), (Some(3), Some(0)), "{delay}");
+    assert!(delay["least_answer_us"].as_f64().unwrap() >= 30_000.0, "every answer held 30 ms: {delay}");
+    assert!(delay["effect"].as_str().unwrap().contains("lockstep"), "{delay}");
+    assert_eq!((nan["guarded"].as_u64(), nan["made_zero"].as_u64()), (Some(2), Some(2)), "{nan}");
+    assert_eq!((force["guarded"].as_u64(), force["clamped"].as_u64()), (Some(4), Some(4)), "{force}");
+    assert_safe(&r, &[]);
+}

@@ -190,3 +190,23 @@ fn changing_the_control_period_alone_works_for_sim_run_and_reproduce() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("run.deadline_us"));
 }
+
+#[test]
+fn each_process_uses_at_most_one_cpu_over_its_life() {
+    let dir = scratch("cpu");
+    for (name, extra) in [("lockstep", &["--lockstep"][..]), ("real-time", &[][..])] {
+        let report = dir.join(format!("{name}.json"));
+        let mut args = vec!["run", "--duration", "1", "--x0", "0,0,0.2,0", "--report", report.to_str().unwrap()];
+        args.extend(extra);
+        assert!(hil_bench(&args).status.success(), "{name}");
+        let r = json(&report);
+        for p in r["processes"].as_array().unwrap() {
+            // Single-threaded loops (no keep_cpu_awake spinner): the share of one CPU over the
+            // interval the CPU time covers can never pass 100 %.
+            let (cpu_s, life_s, percent) =
+                (p["cpu_s"].as_f64().unwrap(), p["life_s"].as_f64().unwrap(), p["cpu_percent"].as_f64().unwrap());
+            assert!(cpu_s <= life_s && (0.0..=100.0).contains(&percent), "{name}: {p}");
+            assert!((percent - 100.0 * cpu_s / life_s).abs() < 1e-9, "{name}: {p}");
+        }
+    }
+}

@@ -14,7 +14,7 @@ pub use deadline::{DeadlineSummary, MissCauses, deadline_summary};
 pub use files::{write_atomically, write_hlogs, write_json};
 pub use hops::{Hop, HopSummary, can_hops, hops_from_records, sample_latencies_us, summarize};
 pub use render::render;
-pub use safety::{FaultReport, SafetySummary, fault_reports, safety_summary};
+pub use safety::{FaultReport, RunFacts, SafetySummary, fault_reports, safety_summary};
 
 use hil_core::Config;
 use serde::Serialize;
@@ -30,9 +30,12 @@ pub struct ProcessSummary {
     pub ended_at_s: Option<f64>,
     /// True when it ended before the run was over.
     pub died: bool,
-    /// CPU time it used, user + system, s.
+    /// CPU time it used over its life (start-up included), user + system, s.
     pub cpu_s: Option<f64>,
-    /// That CPU time as a share of the run's wall time, % of one CPU.
+    /// Its life: from its start to hil-bench seeing its end, s.
+    pub life_s: Option<f64>,
+    /// cpu_s as a share of life_s, % of one CPU: at most 100 for a single thread (the spinner of
+    /// run.keep_cpu_awake is a second thread and adds up to 100).
     pub cpu_percent: Option<f64>,
 }
 

@@ -124,8 +124,8 @@ fn rerun_and_processes(s: &mut String, report: &RunReport) {
     for p in &report.processes {
         let when = p.ended_at_s.map(|t| format!(" at {t:.3} s")).unwrap_or_default();
         let died = if p.died { " (died during the run)" } else { "" };
-        let cpu = match (p.cpu_s, p.cpu_percent) {
-            (Some(c), Some(pc)) => format!(", CPU {c:.3} s ({pc:.1} % of one CPU)"),
+        let cpu = match (p.cpu_s, p.life_s, p.cpu_percent) {
+            (Some(c), Some(l), Some(pc)) => format!(", CPU {c:.3} s in its {l:.3} s ({pc:.1} % of one CPU)"),
             _ => String::new(),
         };
         let _ = writeln!(s, "  {} pid {}: {}{when}{died}{cpu}", p.name, p.pid, p.ended);

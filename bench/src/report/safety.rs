@@ -25,6 +25,9 @@ pub struct FaultReport {
     pub guarded: u64,
     pub clamped: u64,
     pub made_zero: u64,
+    /// The shortest time from a state's arrival at the controller to its answer's send, over the
+    /// window's answered samples, µs (a delay fault holds every one at least its delay).
+    pub least_answer_us: Option<f64>,
     /// What happened, in words (with times).
     pub effect: String,
 }
@@ -90,26 +93,19 @@ pub fn safety_summary(
 }
 
 /// What each fault did.
-pub fn fault_reports(
-    faults: &[Fault],
-    actions: &[Action],
-    config: &Config,
-    records: &[PlantRecord],
-    bridge: &[BridgeRecord],
-    safety: &SafetySummary,
-    start_ns: u64,
-) -> Vec<FaultReport> {
-    let run = RunFacts { config, records, bridge, safety, start_ns };
+pub fn fault_reports(faults: &[Fault], actions: &[Action], run: &RunFacts) -> Vec<FaultReport> {
     faults.iter().enumerate().map(|(i, fault)| run.fault_report(i, fault, actions)).collect()
 }
 
 /// What a run recorded, for judging its faults.
-struct RunFacts<'a> {
-    config: &'a Config,
-    records: &'a [PlantRecord],
-    bridge: &'a [BridgeRecord],
-    safety: &'a SafetySummary,
-    start_ns: u64,
+pub struct RunFacts<'a> {
+    pub config: &'a Config,
+    pub lockstep: bool,
+    pub records: &'a [PlantRecord],
+    pub bridge: &'a [BridgeRecord],
+    pub safety: &'a SafetySummary,
+    /// When sample 0 was due, ns.
+    pub start_ns: u64,
 }
 
 impl RunFacts<'_> {
@@ -134,6 +130,7 @@ impl RunFacts<'_> {
             guarded: self.guarded(window_s, &inside, None) as u64,
             clamped: self.guarded(window_s, &inside, Some(safety::CLAMPED)) as u64,
             made_zero: self.guarded(window_s, &inside, Some(safety::NON_FINITE)) as u64,
+            least_answer_us: least_answer_us(&inside),
             effect,
         }
     }
@@ -181,6 +178,12 @@ impl RunFacts<'_> {
                 target.process(),
                 signals.first().map_or("never".into(), |(s, _)| format!("at {s:.3} s")),
                 signals.get(1).map_or("never".into(), |(s, _)| format!("at {s:.3} s")),
+                inside.len()
+            ),
+            Fault::Delay { by_s, .. } if self.lockstep => format!(
+                "answers held {:.0} µs for {} samples (lockstep: the plant waited for each, no deadline applies); \
+                 {safety_words}",
+                by_s * 1e6,
                 inside.len()
             ),
             Fault::Delay { by_s, .. } => format!(
@@ -246,6 +249,15 @@ impl RunFacts<'_> {
             .map(|b| b.counters)
             .unwrap_or_default()
     }
+}
+
+/// The shortest received-to-sent time of the answers applied in `inside`, µs.
+fn least_answer_us(inside: &[&PlantRecord]) -> Option<f64> {
+    inside
+        .iter()
+        .filter(|r| r.missed == 0 && r.force.received_ns != 0)
+        .map(|r| r.force.sent_ns.saturating_sub(r.force.received_ns) as f64 / 1e3)
+        .reduce(f64::min)
 }
 
 /// A sample is in the window by its time; a one-sample window is never empty.

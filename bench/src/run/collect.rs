@@ -52,7 +52,9 @@ pub fn collect(
         action.sent_ns = 0;
     }
     let safety = report::safety_summary(config, got, bridge, start_ns);
-    let fault_reports = report::fault_reports(faults, actions, config, got, bridge, &safety, start_ns);
+    let facts =
+        report::RunFacts { config, lockstep: mode == Mode::Lockstep, records: got, bridge, safety: &safety, start_ns };
+    let fault_reports = report::fault_reports(faults, actions, &facts);
     let report = RunReport {
         mode: mode_name(mode, kind, config),
         samples_planned: samples as u64,

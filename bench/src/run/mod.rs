@@ -90,8 +90,7 @@ pub fn run(
         }
     }
     let start_ns = collected.start_ns;
-    collected.report.processes =
-        procs.iter().map(|p| p.summary(start_ns, collected.run_s, collected.died == Some(p.name))).collect();
+    collected.report.processes = procs.iter().map(|p| p.summary(start_ns, collected.died == Some(p.name))).collect();
     Ok(RunOutcome {
         failed: collected.died.is_some() || collected.ended_early,
         report: collected.report,

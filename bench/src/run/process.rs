@@ -13,6 +13,8 @@ use std::time::Duration;
 pub struct Proc {
     pub name: &'static str,
     pub child: Child,
+    /// When it was started, ns (CLOCK_MONOTONIC).
+    pub spawned_ns: u64,
     /// Exit status, when hil-bench saw it (ns), and the CPU time it used (user + system, s).
     pub ended: Option<(std::process::ExitStatus, u64, f64)>,
 }
@@ -34,13 +36,14 @@ impl Proc {
         }
         // Own process group: Ctrl-C reaches hil-bench only, which then stops the run in order.
         command.process_group(0).stdin(Stdio::null());
+        let spawned_ns = now_ns();
         let child = command.spawn().with_context(|| {
             format!(
                 "starting {} (build every binary with `cargo build --release --workspace`, or point $HIL_BIN_DIR at them)",
                 exe.display()
             )
         })?;
-        Ok(Proc { name, child, ended: None })
+        Ok(Proc { name, child, spawned_ns, ended: None })
     }
 
     /// Notices the process's end (reaping it with its CPU usage); true if it ended just now.
@@ -69,8 +72,10 @@ impl Proc {
         }
     }
 
-    pub fn summary(&self, start_ns: u64, run_s: f64, died: bool) -> ProcessSummary {
+    /// How it ended, when (s from sample 0 at `start_ns`), and its CPU time over its life.
+    pub fn summary(&self, start_ns: u64, died: bool) -> ProcessSummary {
         let cpu_s = self.ended.map(|(_, _, cpu)| cpu);
+        let life_s = self.ended.map(|(_, at_ns, _)| at_ns.saturating_sub(self.spawned_ns) as f64 * 1e-9);
         let (ended, ended_at_s) = match self.ended {
             Some((status, at_ns, _)) => {
                 let text = match (status.code(), status.signal()) {
@@ -89,9 +94,16 @@ impl Proc {
             ended_at_s,
             died,
             cpu_s,
-            cpu_percent: cpu_s.map(|c| if run_s > 0.0 { 100.0 * c / run_s } else { 0.0 }),
+            life_s,
+            cpu_percent: cpu_s.zip(life_s).map(|(cpu_s, life_s)| cpu_share_percent(cpu_s, life_s)),
         }
     }
+}
+
+/// CPU time as a share of one CPU over the same interval, %: the process's whole life, start-up
+/// included, as its rusage counts it.
+pub fn cpu_share_percent(cpu_s: f64, life_s: f64) -> f64 {
+    if life_s > 0.0 { 100.0 * cpu_s / life_s } else { 0.0 }
 }
 
 /// Where plant-proc and controller-proc are: `$HIL_BIN_DIR`, or beside this executable.
@@ -101,4 +113,18 @@ pub fn bin_dir() -> Result<PathBuf> {
     }
     let exe = std::env::current_exe().context("locating hil-bench")?;
     Ok(exe.parent().context("hil-bench has no folder")?.to_path_buf())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::cpu_share_percent;
+
+    #[test]
+    fn the_cpu_share_divides_by_the_interval_the_cpu_time_covers() {
+        // 14 ms of CPU in a 250 ms life: 5.6 %, however short the run's sampled part was.
+        assert!((cpu_share_percent(0.014, 0.25) - 5.6).abs() < 1e-12);
+        // A single thread busy all its life: 100 %; a process that never ran: 0.
+        assert_eq!(cpu_share_percent(1.5, 1.5), 100.0);
+        assert_eq!(cpu_share_percent(0.0, 0.0), 0.0);
+    }
 }

@@ -139,7 +139,7 @@ fn wait_until_connected(run: &Run, procs: &mut [Proc]) -> Result<()> {
     while !connected() {
         for p in procs.iter_mut() {
             if p.poll() {
-                bail!("{} ended before connecting ({})", p.name, p.summary(0, 0.0, true).ended);
+                bail!("{} ended before connecting ({})", p.name, p.summary(0, true).ended);
             }
         }
         if waiting_since.elapsed() > CONNECT_TIMEOUT {
@@ -247,7 +247,7 @@ impl<'a> Watch<'a> {
         for p in procs.iter_mut() {
             if p.poll() {
                 self.died = Some(p.name);
-                let how = p.summary(start_ns, 0.0, true).ended;
+                let how = p.summary(start_ns, true).ended;
                 eprintln!("hil-bench: {} ended during the run ({how}); safe state", p.name);
                 let _ = run.commands.send_copy(Command { kind: Command::SAFE, start_ns: 0 });
                 self.safe_since = Some(Instant::now());
