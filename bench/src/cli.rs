@@ -217,6 +217,11 @@ pub enum UsageError {
     Message(String),
 }
 
+/// Refuses, before anything runs, a horizon the MPC cannot be built for (exit 2, as a bad key).
+fn check_horizon(config: &Config) -> Result<(), UsageError> {
+    controller_proc::horizon::check(&config.plant, &config.mpc).map_err(|e| UsageError::Message(e.to_string()))
+}
+
 impl ConfigArgs {
     /// Says once, on stderr, of each `--set` whose key the command does not read (`reads` says
     /// which it reads; `what` names the command and what it reads instead) that it has no effect.
@@ -260,6 +265,9 @@ fn sim_reads(table: &str, key: &str) -> bool {
 fn sim_command(args: &SimArgs) -> anyhow::Result<()> {
     let config = args.config.load(&args.run.sets())?;
     args.config.warn_unread(sim_reads, "sim reads [plant], [mpc] and run.duration_s");
+    if args.controller == ControllerArg::Mpc {
+        check_horizon(&config)?;
+    }
     let controller = match args.controller {
         ControllerArg::Mpc => Controller::Mpc,
         ControllerArg::None => Controller::None,
@@ -302,6 +310,7 @@ fn run_command(args: &RunArgs) -> anyhow::Result<()> {
         }
     };
     crate::faults::check(&args.faults, kind, mode, &config).map_err(UsageError::Message)?;
+    check_horizon(&config)?;
     warn_unread_by_run(args, kind, mode);
     let outcome = crate::run::run(&config, mode, kind, &args.rerun.sinks, &args.faults)?;
     // Everything measured is written, whether or not the run completed.
@@ -358,6 +367,7 @@ fn soak_command(args: &SoakArgs) -> anyhow::Result<()> {
         None => Config::from_toml_str(crate::soak::PRESET).and_then(|preset| preset.with_sets(&sets))?,
     };
     args.config.warn_unread(|table, _| table != "can", "a soak runs the shared-memory loop, which reads no [can] key");
+    check_horizon(&config)?;
     args.config.warn_unread(|table, key| (table, key) != ("run", "duration_s"), "a soak lasts --duration");
     let load_threads = args.load.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     eprintln!(

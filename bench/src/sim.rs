@@ -49,7 +49,7 @@ pub fn simulate_with(config: &Config, controller: Controller, fast_path: bool) -
     let mut plant = Plant::new(&config.plant);
     let mut mpc = match controller {
         Controller::Mpc => {
-            let mut mpc = Mpc::new(&config.plant, &config.mpc);
+            let mut mpc = Mpc::new(&config.plant, &config.mpc)?;
             mpc.set_fast_path(fast_path);
             Some(mpc)
         }

@@ -116,3 +116,25 @@ fn a_set_the_command_does_not_read_is_said_to_have_no_effect() {
     let out = hil_bench(&["sim", "--duration", "0.5", "--set", "plant.mu=0", "--set", "run.duration_s=0.5"]);
     assert!(!stderr(&out).contains("no effect"), "{}", stderr(&out));
 }
+
+#[test]
+fn a_horizon_the_mpc_cannot_be_built_for_exits_2_naming_its_keys() {
+    for sets in [&["--set", "mpc.np=60"][..], &["--set", "mpc.np=100", "--set", "mpc.nc=50"], &["--set", "mpc.np=5000"]]
+    {
+        let mut args = vec!["sim"];
+        args.extend(sets);
+        let out = hil_bench(&args);
+        let err = stderr(&out);
+        assert_eq!(out.status.code(), Some(2), "{sets:?}: {err}");
+        for key in ["mpc.np", "mpc.nc", "mpc.dt_s", "cannot be built"] {
+            assert!(err.contains(key), "{sets:?}: {err}");
+        }
+        assert!(!err.contains("panicked"), "{err}");
+    }
+    // The longest horizon the message offers builds and runs.
+    let out = hil_bench(&["sim", "--set", "mpc.np=60"]);
+    let err = stderr(&out);
+    let np = err.split("is mpc.np = ").nth(1).and_then(|rest| rest.split(' ').next()).expect("a longest horizon");
+    let out = hil_bench(&["sim", "--duration", "1", "--set", &format!("mpc.np={np}")]);
+    assert!(out.status.success(), "mpc.np={np}");
+}

@@ -18,7 +18,7 @@ fn steps_taking(sets: &[&str], path: SolvePath) -> (Config, Vec<Step>) {
     let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
     let config = Config::load(None, &sets).unwrap();
     let mut plant = Plant::new(&config.plant);
-    let mut mpc = Mpc::new(&config.plant, &config.mpc);
+    let mut mpc = Mpc::new(&config.plant, &config.mpc).unwrap();
     let (mut prev, mut prev_u) = (plant.state(), 0.0);
     let mut found = Vec::new();
     for _ in 0..config.samples() {
@@ -36,7 +36,7 @@ fn steps_taking(sets: &[&str], path: SolvePath) -> (Config, Vec<Step>) {
 
 fn bench_steps(bencher: Bencher, sets: &[&str], path: SolvePath, fast_path: bool) {
     let (config, steps) = steps_taking(sets, path);
-    let mut mpc = Mpc::new(&config.plant, &config.mpc);
+    let mut mpc = Mpc::new(&config.plant, &config.mpc).unwrap();
     mpc.set_fast_path(fast_path);
     let mut i = 0;
     bencher.bench_local(|| {

@@ -61,6 +61,15 @@ pub struct PathCounts {
 pub enum MpcError {
     #[error("state component {index} is {value}: the controller needs finite measurements")]
     NonFiniteState { index: usize, value: f64 },
+    /// Boxed: `step` returns this error type on the hot path, where it must stay small.
+    #[error(transparent)]
+    Horizon(Box<crate::HorizonError>),
+}
+
+impl From<Box<crate::HorizonError>> for MpcError {
+    fn from(e: Box<crate::HorizonError>) -> MpcError {
+        MpcError::Horizon(e)
+    }
 }
 
 /// The last step's QP and its solution, for checking optimality from outside.
@@ -119,22 +128,24 @@ pub struct Mpc {
 }
 
 impl Mpc {
-    /// Builds the model, the QP and its solvers (all allocation happens here).
-    pub fn new(plant: &PlantConfig, mpc: &MpcConfig) -> Mpc {
+    /// Builds the model, the QP and its solvers (all allocation happens here); refuses a horizon
+    /// whose QP cannot be solved in floating point ([`crate::horizon::check`]).
+    pub fn new(plant: &PlantConfig, mpc: &MpcConfig) -> Result<Mpc, Box<crate::HorizonError>> {
+        crate::horizon::check(plant, mpc).map_err(Box::new)?;
         let model = PredictionModel::new(plant, mpc.dt_s, mpc.np, mpc.nc);
         let layout = QpLayout::new(&model, mpc);
         let nc = mpc.nc;
         let n = layout.n_vars;
         let h = DMatrix::from_fn(nc, nc, |i, j| layout.p[i * n + j]);
         let q_x = DMatrix::from_fn(nc, XA, |i, j| layout.q_x[i * XA + j]);
-        let chol = h.cholesky().expect("the Hessian is positive definite (w_du > 0)");
+        let chol = h.cholesky().expect("the horizon check found the Hessian positive definite");
         let gain_m = -chol.solve(&q_x);
         let gain = (0..nc).flat_map(|i| (0..XA).map(move |j| (i, j))).map(|(i, j)| gain_m[(i, j)]).collect();
         let full = SolverPair::new(&layout, 0..layout.n_rows);
         let hard = (mpc.output_constraints == OutputConstraints::Drop)
             .then(|| SolverPair::new(&layout, 0..layout.n_hard_rows));
         let (n_vars, n_rows) = (layout.n_vars, layout.n_rows);
-        Mpc {
+        Ok(Mpc {
             model,
             layout,
             u_max_n: mpc.u_max_n,
@@ -153,7 +164,7 @@ impl Mpc {
             z: vec![0.0; n_vars],
             duals: vec![0.0; n_rows],
             enforced_rows: n_rows,
-        }
+        })
     }
 
     /// Turns the unconstrained fast path on or off (off: Clarabel solves every step).

@@ -19,7 +19,7 @@ pub fn run(config: &Config, run_id: &str, lockstep: bool, faults: &[Fault]) -> R
     let states = Inbox::<StateMsg>::new(&services.state, &services.state_wakeup, &config.run)?;
     let mut forces = Outbox::<ForceMsg>::new(&services.force, &services.force_wakeup)?;
     let commands = Commands::new(&services)?;
-    let mut mpc = Mpc::new(&config.plant, &config.mpc);
+    let mut mpc = Mpc::new(&config.plant, &config.mpc)?;
     let period_ns = (config.mpc.dt_s * 1e9).round() as u64;
     let Some(start_ns) = commands.wait_for_start()? else { return Ok(()) };
 

@@ -53,7 +53,7 @@ fn closed_loop_check(policy: OutputConstraints, theta0: f64, model: &str) -> (us
     )
     .unwrap();
     let mut plant = Plant::with_state(&config.plant, [0.0, 0.0, theta0, 0.0]);
-    let mut mpc = Mpc::new(&config.plant, &config.mpc);
+    let mut mpc = Mpc::new(&config.plant, &config.mpc).unwrap();
     mpc.set_fast_path(false);
     let mut worst = 0.0f64;
     let mut solved = 0;
@@ -86,8 +86,8 @@ fn clarabel_answers_satisfy_kkt_for_every_policy() {
 fn fast_path_answers_equal_clarabels() {
     let config = Config::default();
     let mut plant = Plant::with_state(&config.plant, [0.0, 0.0, 0.2, 0.0]);
-    let mut fast = Mpc::new(&config.plant, &config.mpc);
-    let mut clarabel = Mpc::new(&config.plant, &config.mpc);
+    let mut fast = Mpc::new(&config.plant, &config.mpc).unwrap();
+    let mut clarabel = Mpc::new(&config.plant, &config.mpc).unwrap();
     clarabel.set_fast_path(false);
     let mut compared = 0;
     for _ in 0..200 {

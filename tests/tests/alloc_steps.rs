@@ -15,7 +15,7 @@ static GLOBAL: hil_tests::Counting = hil_tests::Counting;
 fn count(sets: &[&str], fast_path: bool, x0: [f64; 4]) -> (usize, usize, [usize; 2]) {
     let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
     let config = Config::load(None, &sets).unwrap();
-    let mut mpc = Mpc::new(&config.plant, &config.mpc);
+    let mut mpc = Mpc::new(&config.plant, &config.mpc).unwrap();
     mpc.set_fast_path(fast_path);
     let mut result = (0, 0, [0, 0]);
     for _pass in 0..2 {
