@@ -259,12 +259,12 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
 
 /// What the one-process closed loop reads: the plant, the controller and the duration.
 fn sim_reads(table: &str, key: &str) -> bool {
-    matches!(table, "plant" | "mpc") || (table, key) == ("run", "duration_s")
+    matches!(table, "plant" | "mpc") || matches!((table, key), ("run", "duration_s" | "fall_angle_rad"))
 }
 
 fn sim_command(args: &SimArgs) -> anyhow::Result<()> {
     let config = args.config.load(&args.run.sets())?;
-    args.config.warn_unread(sim_reads, "sim reads [plant], [mpc] and run.duration_s");
+    args.config.warn_unread(sim_reads, "sim reads [plant], [mpc], run.duration_s and run.fall_angle_rad");
     if args.controller == ControllerArg::Mpc {
         check_horizon(&config)?;
     }
@@ -404,8 +404,10 @@ fn soak_command(args: &SoakArgs) -> anyhow::Result<()> {
 fn reproduce_command(args: &ReproduceArgs) -> anyhow::Result<()> {
     use hil_core::PlantModel;
     let base = args.config.load(&[])?;
-    args.config
-        .warn_unread(sim_reads, "reproduce simulates in one process: it reads [plant], [mpc] and run.duration_s");
+    args.config.warn_unread(
+        sim_reads,
+        "reproduce simulates in one process: it reads [plant], [mpc], run.duration_s and run.fall_angle_rad",
+    );
     let models = match args.model {
         ModelArg::Lagrange => vec![PlantModel::Lagrange],
         ModelArg::Paper => vec![PlantModel::Paper],
@@ -441,6 +443,7 @@ pub fn summary(config: &Config, controller: Controller, outcome: &SimOutcome) ->
         p.model, p.mu, m.np, m.nc, m.dt_s, m.u_max_n, m.output_constraints, p.x0, duration_s, rows.len(), controller
     )
     .map(|_| ());
+    let _ = writeln!(s, "  {}", crate::verdict::ControlVerdict::of(rows, config).line());
     let settling = match metrics::settling_time_s(rows, band) {
         Some(t) => format!("{t:.2} s"),
         None => "not settled".into(),

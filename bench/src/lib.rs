@@ -13,3 +13,4 @@ pub mod run;
 pub mod sim;
 pub mod soak;
 pub mod traces;
+pub mod verdict;

@@ -67,6 +67,7 @@ pub fn live_sample(record: &PlantRecord, config: &Config, epoch_offset_ns: i64) 
             let deadline_ns = record.scheduled_ns + (config.run.deadline_us * 1e3) as u64;
             (record.applied_ns != 0).then(|| record.applied_ns.saturating_sub(deadline_ns) as f64 / 1e3)
         }),
+        event: None,
     }
 }
 

@@ -59,6 +59,8 @@ pub struct PlantConfig {
     pub vc_mps: f64,
     /// Initial state [y m, y_dot m/s, theta rad, theta_dot rad/s].
     pub x0: [f64; 4],
+    /// The rail's end stops at y = ±rail_half_length_m, m; 0 means no rail (the cart goes anywhere).
+    pub rail_half_length_m: f64,
     /// Integrator relative tolerance per state component, dimensionless.
     pub integrator_rtol: f64,
     /// Integrator absolute tolerance per state component, in the component's unit.
@@ -141,6 +143,11 @@ pub struct RunConfig {
     /// halts and the hypervisor deschedules it, which makes wake-ups late by hundreds of µs.
     /// Costs a whole CPU per process (at the lowest priority).
     pub keep_cpu_awake: bool,
+    /// |theta| beyond this is "pendulum fell" (an event of every report), rad.
+    pub fall_angle_rad: f64,
+    /// At the fall the plant applies zero force (the safe state) and the run ends a few samples
+    /// later, as a rig's operator would stop it.
+    pub stop_on_fall: bool,
 }
 
 /// `[can]`: the CAN loop (ODrive CAN Simple): the bus, the nodes, the mechanical mapping between
@@ -291,6 +298,20 @@ impl Config {
             check(&format!("plant.x0[{i}] ({name})"), p.x0[i], p.x0[i].is_finite(), "a finite number")?;
         }
         check(
+            "plant.rail_half_length_m",
+            p.rail_half_length_m,
+            p.rail_half_length_m >= 0.0 && p.rail_half_length_m <= 1e6,
+            "0 (no rail) or 0 < rail_half_length_m <= 1e6",
+        )?;
+        if p.rail_half_length_m > 0.0 {
+            check(
+                "plant.x0[0] (y_m)",
+                p.x0[0],
+                p.x0[0].abs() <= p.rail_half_length_m,
+                &format!("on the rail, |y| <= plant.rail_half_length_m = {}", p.rail_half_length_m),
+            )?;
+        }
+        check(
             "plant.integrator_rtol",
             p.integrator_rtol,
             p.integrator_rtol >= 1e-14 && p.integrator_rtol <= 1e-2,
@@ -324,6 +345,12 @@ impl Config {
 
         let r = &self.run;
         check("run.duration_s", r.duration_s, r.duration_s > 0.0 && r.duration_s <= 1e6, "0 < duration_s <= 1e6")?;
+        check(
+            "run.fall_angle_rad",
+            r.fall_angle_rad,
+            r.fall_angle_rad > 0.0 && r.fall_angle_rad <= std::f64::consts::PI,
+            "0 < fall_angle_rad <= π",
+        )?;
         let period_us = m.dt_s * 1e6;
         check(
             "run.deadline_us",

@@ -50,12 +50,18 @@ impl DormandPrince {
     /// friction appearing at |v| = v_c) is then smooth within every step, and the error control
     /// does not chase the switch with ever smaller steps (it did: millions of rejected steps when
     /// the cart hovered at v_c). A switch takes effect at the next step; steps there are short.
+    ///
+    /// `past(x)` says how far x lies beyond a boundary (an end stop; negative inside): a step
+    /// that would end beyond it by more than `atol` is cut, by the secant, to end at it, and the
+    /// state that reached it is handed to `impact` (which puts it back on the boundary).
     pub fn integrate<M: Copy + PartialEq>(
         &mut self,
         x: &mut State,
         interval_s: f64,
         mode: impl Fn(&State) -> M,
         f: impl Fn(&State, M) -> State,
+        past: impl Fn(&State) -> f64,
+        impact: impl Fn(&mut State),
     ) -> IntervalStats {
         let mut stats = IntervalStats::default();
         // A zero, negative or NaN interval: nothing to integrate.
@@ -99,6 +105,14 @@ impl DormandPrince {
             }
 
             let factor = if err == 0.0 { 5.0 } else { (0.9 * err.powf(-0.2)).clamp(0.2, 5.0) };
+            let beyond = past(&stage);
+            if (err <= 1.0 || step <= min_step_s) && beyond > self.atol && step > min_step_s {
+                // The step crossed the boundary: retry it ending where the secant puts the crossing.
+                let before = (-past(x)).max(0.0);
+                stats.rejected += 1;
+                h = (step * (before / (before + beyond)).clamp(0.01, 0.99)).max(min_step_s);
+                continue;
+            }
             if err <= 1.0 || step <= min_step_s {
                 if err > 1.0 {
                     stats.forced += 1;
@@ -106,6 +120,11 @@ impl DormandPrince {
                 stats.accepted += 1;
                 *x = stage;
                 k[0] = k[6];
+                if beyond >= 0.0 {
+                    impact(x);
+                    m = mode(x);
+                    k[0] = f(x, m);
+                }
                 t = if last { interval_s } else { t + step };
                 // A clipped last step says nothing about the step size the dynamics allow.
                 if !last || factor < 1.0 {

@@ -10,7 +10,7 @@ mod model;
 pub mod process;
 
 pub use integrator::{DormandPrince, IntervalStats};
-pub use model::{Derivative, Friction, PlantParams, State, coulomb_coefficient, viscous_coefficient};
+pub use model::{Derivative, Friction, Mode, PlantParams, State, coulomb_coefficient, viscous_coefficient};
 
 use hil_core::PlantConfig;
 
@@ -52,14 +52,22 @@ impl Plant {
         self.integrator.integrate(
             &mut self.state,
             interval_s,
-            |x| params.viscous_engaged(x),
-            |x, viscous| params.derivative_in_mode(x, force_n, viscous).dx,
+            |x| params.mode(x, force_n),
+            |x, mode| params.derivative_held(x, force_n, mode).dx,
+            |x| params.past_stop_m(x),
+            |x| params.impact(x),
         )
     }
 
     /// The friction forces acting now, with `force_n` applied (for logging).
     pub fn friction(&self, force_n: f64) -> Friction {
-        self.params.derivative(&self.state, force_n).friction
+        let mode = self.params.mode(&self.state, force_n);
+        self.params.derivative_held(&self.state, force_n, mode).friction
+    }
+
+    /// The end stop the cart is held at (+1, -1), or 0 when it is free or there is no rail.
+    pub fn at_stop(&self, force_n: f64) -> i8 {
+        self.params.mode(&self.state, force_n).stop
     }
 
     /// Mechanical energy (kinetic plus potential, zero with the pendulum level), J.

@@ -46,6 +46,17 @@ pub struct PlantParams {
     pub v0_mps: f64,
     /// End of the Coulomb ramp v_c, m/s.
     pub vc_mps: f64,
+    /// End stops at y = ±rail_half_length_m, m; 0: no rail.
+    pub rail_half_length_m: f64,
+}
+
+/// How the cart moves during an integrator step: held for the whole step.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Mode {
+    /// Viscous friction acts (f_v of Fig. 3: |y_dot| >= v_c).
+    pub viscous: bool,
+    /// The cart is held at an end stop: +1 at +rail, -1 at -rail, 0 free.
+    pub stop: i8,
 }
 
 /// f_c of the paper's Fig. 2 (DESIGN.md erratum 4): 0 inside ±v_0, a linear ramp to ±1 at ±v_c.
@@ -79,6 +90,53 @@ impl PlantParams {
             hinge_damping_nms_per_rad: c.hinge_damping_nms_per_rad,
             v0_mps: c.v0_mps,
             vc_mps: c.vc_mps,
+            rail_half_length_m: c.rail_half_length_m,
+        }
+    }
+
+    /// The mode of state `x`: viscous friction on or off, and whether the cart is held at an end
+    /// stop: it is there and moving, or (at rest) pushed, outward with force `u_n`.
+    pub fn mode(&self, x: &State, u_n: f64) -> Mode {
+        let viscous = self.viscous_engaged(x);
+        let rail = self.rail_half_length_m;
+        if rail <= 0.0 || x[0].abs() < rail {
+            return Mode { viscous, stop: 0 };
+        }
+        let side = x[0].signum();
+        let outward =
+            x[1] * side > 0.0 || (x[1] == 0.0 && self.derivative_in_mode(x, u_n, viscous).dx[1] * side >= 0.0);
+        Mode { viscous, stop: if outward { side as i8 } else { 0 } }
+    }
+
+    /// The state derivative in `mode`: the free cart-pole, or, held at a stop, the pendulum
+    /// swinging on a fixed pivot (ÿ = 0 in Eq. 9).
+    pub fn derivative_held(&self, x: &State, u_n: f64, mode: Mode) -> Derivative {
+        if mode.stop == 0 {
+            return self.derivative_in_mode(x, u_n, mode.viscous);
+        }
+        let [_, _, theta, theta_dot] = *x;
+        let (m, l, g) = (self.pole_mass_kg, self.half_length_m, self.gravity_mps2);
+        let pendulum_rhs = g * theta.sin() - self.hinge_damping_nms_per_rad * theta_dot / (m * l);
+        let theta_ddot = 3.0 * pendulum_rhs / (4.0 * l);
+        let normal_n =
+            (self.cart_mass_kg + m) * g - m * l * (theta_dot * theta_dot * theta.cos() + theta_ddot * theta.sin());
+        Derivative { dx: [0.0, 0.0, theta_dot, theta_ddot], friction: Friction { normal_n, ..Friction::default() } }
+    }
+
+    /// How far `x` lies past an end stop, m (negative inside the rail; -inf without one).
+    pub fn past_stop_m(&self, x: &State) -> f64 {
+        if self.rail_half_length_m > 0.0 { x[0].abs() - self.rail_half_length_m } else { f64::NEG_INFINITY }
+    }
+
+    /// The cart reaching an end stop: an inelastic impact. The cart is put at the stop and
+    /// stopped; the impulse acts on y alone, so the pendulum's generalized momentum
+    /// p_θ = m L cos θ ẏ + 4/3 m L² θ̇ is kept: θ̇ gains 3 cos θ ẏ / (4 L).
+    pub fn impact(&self, x: &mut State) {
+        let side = x[0].signum();
+        x[0] = side * self.rail_half_length_m;
+        if x[1] * side > 0.0 {
+            x[3] += 3.0 * x[2].cos() * x[1] / (4.0 * self.half_length_m);
+            x[1] = 0.0;
         }
     }
 

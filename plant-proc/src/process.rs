@@ -60,6 +60,8 @@ pub fn run(config: &Config, run_id: &str, pacing: Pacing) -> Result<()> {
         }
         let state = plant.state();
         states.send(|| StateMsg { seq: k, sampled_ns: woke_ns, sent_ns: now_ns(), state })?;
+        // A rig's operator stops at the fall: zero force from this sample on (run.stop_on_fall).
+        safe |= config.run.stop_on_fall && state[2].abs() > config.run.fall_angle_rad;
 
         let answer = match pacing {
             Pacing::RealTime => forces.wait(None, scheduled_ns + deadline_ns, |f| f.seq == k)?,

@@ -146,3 +146,43 @@ fn same_inputs_give_the_same_bits() {
     };
     assert_eq!(run(), run());
 }
+
+#[test]
+fn the_end_stop_stops_the_cart_and_keeps_the_pendulums_momentum() {
+    // Frictionless, no gravity: the cart coasts at 1 m/s with the pendulum upright and at rest
+    // (nothing couples them then) into the stop at 0.3 m, at t = 0.3 s. The stop's impulse acts
+    // on y alone, so p_θ = ∂T/∂θ̇ = m L cos θ ẏ + 4/3 m L² θ̇ is kept: m L before, hence
+    // θ̇ = 3 / (4 L) after; held, with no gravity, the pendulum then turns at that rate.
+    let mut config = frictionless("lagrange");
+    config.plant.gravity_mps2 = 0.0;
+    config.plant.rail_half_length_m = 0.3;
+    let mut plant = Plant::with_state(&config.plant, [0.0, 1.0, 0.0, 0.0]);
+    let rate = 3.0 / (4.0 * config.plant.half_length_m);
+    for k in 1..=10 {
+        plant.step(0.0, 0.05);
+        let (t, x) = (k as f64 * 0.05, plant.state());
+        assert!(x[0] <= 0.3 + 1e-9, "the cart passed the stop: y {} m", x[0]);
+        if t > 0.3 + 1e-9 {
+            assert_eq!((x[0], x[1]), (0.3, 0.0), "at {t} s the cart is held at the stop");
+            assert!((x[3] - rate).abs() < 1e-6 * rate, "θ̇ {} rad/s, expected {rate}", x[3]);
+            assert!((x[2] - rate * (t - 0.3)).abs() < 1e-6, "θ {} rad at {t} s", x[2]);
+        }
+    }
+}
+
+#[test]
+fn a_force_outward_holds_the_cart_at_the_stop_and_one_inward_frees_it() {
+    let mut config = Config::default();
+    config.plant.rail_half_length_m = 0.2;
+    let mut plant = Plant::with_state(&config.plant, [0.19, 0.5, 0.05, 0.0]);
+    for _ in 0..10 {
+        plant.step(50.0, 0.01);
+    }
+    let held = plant.state();
+    assert_eq!((held[0], held[1]), (0.2, 0.0), "pushed outward, the cart stays at the stop");
+    assert_eq!(plant.at_stop(50.0), 1);
+    assert!(held[2] != 0.05, "the pendulum swings on the stopped cart");
+    plant.step(-50.0, 0.05);
+    assert!(plant.state()[0] < 0.2 && plant.state()[1] < 0.0, "pulled inward, it leaves: {:?}", plant.state());
+    assert_eq!(plant.at_stop(-50.0), 0);
+}

@@ -154,6 +154,9 @@ pub struct Sample {
     pub latencies_us: Latencies,
     /// The deadline was missed: by how much, µs (None: no answer at all).
     pub missed: Option<Option<f64>>,
+    /// What happened to the pendulum at this sample, logged on `events` ("pendulum fell",
+    /// "cart at the rail end"), once each.
+    pub event: Option<&'static str>,
     /// Sample number.
     pub seq: u64,
 }
@@ -190,6 +193,9 @@ pub(crate) fn log_sample(stream: &RecordingStream, sample: &Sample, geometry: Ca
             None => format!("deadline missed: sample {} never answered", sample.seq),
         };
         stream.log("events", &rerun::TextLog::new(text).with_level(rerun::TextLogLevel::WARN))?;
+    }
+    if let Some(event) = sample.event {
+        stream.log("events", &rerun::TextLog::new(event).with_level(rerun::TextLogLevel::WARN))?;
     }
     let (cart, rod) = drawing(&sample.state, geometry);
     stream.log("cartpole/cart", &rerun::Boxes2D::from_centers_and_sizes([cart], [CART_SIZE_M]))?;

@@ -38,6 +38,7 @@ const OUT_OF_RANGE: &[(&str, &str)] = &[
     ("plant.v0_mps", "-1"),
     ("plant.vc_mps", "0"),
     ("plant.x0", "[0.0, 0.0, nan, 0.0]"),
+    ("plant.rail_half_length_m", "-1"),
     ("plant.integrator_rtol", "0"),
     ("plant.integrator_atol", "-1e-10"),
     ("mpc.np", "0"),
@@ -65,6 +66,8 @@ const OUT_OF_RANGE: &[(&str, &str)] = &[
     ("run.lock_memory", "1"),
     ("run.timer_slack_ns", "2000000000"),
     ("run.keep_cpu_awake", "\"on\""),
+    ("run.fall_angle_rad", "4.0"),
+    ("run.stop_on_fall", "1"),
     ("can.interface", "\"a-very-long-interface-name\""),
     ("can.cart_node_id", "64"),
     ("can.pendulum_node_id", "0"),
@@ -138,7 +141,7 @@ proptest! {
 
     #[test]
     fn random_values_for_real_keys_are_accepted_valid_or_refused_by_name(
-        index in 0usize..49,
+        index in 0usize..52,
         value in prop_oneof![
             any::<f64>().prop_map(|v| format!("{v:?}")),
             any::<i64>().prop_map(|v| v.to_string()),

@@ -47,6 +47,8 @@ pub struct RunReport {
     pub samples_recorded: u64,
     /// Why the run ended: "completed", "interrupted", or the process that died.
     pub outcome: String,
+    /// Whether the loop held the pendulum (the bench's own health is `outcome`).
+    pub control: crate::verdict::ControlVerdict,
     pub hops: Vec<HopSummary>,
     pub deadline: DeadlineSummary,
     pub processes: Vec<ProcessSummary>,

@@ -23,6 +23,7 @@ fn hops(s: &mut String, report: &RunReport) {
         "run ({}): {} of {} samples, {}",
         report.mode, report.samples_recorded, report.samples_planned, report.outcome
     );
+    let _ = writeln!(s, "  {}", report.control.line());
     let _ = writeln!(
         s,
         "  {:<27} {:>7} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9}   (µs)",

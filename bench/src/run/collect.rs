@@ -31,19 +31,28 @@ pub fn collect(
     faults: &[Fault],
     actions: &mut [Action],
 ) -> Collected {
-    let Supervised { mut records, end_ns, died, interrupted, broken } = supervised;
+    let Supervised { mut records, end_ns, died, interrupted, broken, fell_seq } = supervised;
     if kind.on_can() {
         complete_can_records(config, kind, &mut records);
     }
+    // A run stopped at the fall ends a fixed number of samples after it, however late hil-bench
+    // saw it (in lockstep the plant runs ahead): the same records every time.
+    if let Some(seq) = fell_seq {
+        records.plant.retain(|r| r.seq <= seq + super::supervise::SAMPLES_AFTER_FALL);
+    }
     let Records { start_ns, plant: ref got, ref bridge, ref answers } = records;
     let samples = config.samples();
-    let rows =
+    let rows: Vec<Row> =
         got.iter().map(|r| Row { t_s: r.seq as f64 * config.mpc.dt_s, state: r.state, force_n: r.force_n }).collect();
     let hops = hops(kind, got, bridge);
     let outcome = match (died, interrupted) {
         (Some(name), _) => format!("{name} died"),
         (None, _) if broken.is_some() => format!("failed: {}", broken.as_deref().unwrap_or_default()),
         (None, true) => "interrupted".into(),
+        (None, false) if fell_seq.is_some() => format!(
+            "stopped: the pendulum fell at {:.3} s (run.stop_on_fall)",
+            fell_seq.unwrap_or_default() as f64 * config.mpc.dt_s
+        ),
         (None, false) if got.len() >= samples => "completed".into(),
         _ => "incomplete".into(),
     };
@@ -60,6 +69,7 @@ pub fn collect(
         samples_planned: samples as u64,
         samples_recorded: got.len() as u64,
         outcome,
+        control: crate::verdict::ControlVerdict::of(&rows, config),
         hops: hops.iter().map(report::summarize).collect(),
         deadline: report::deadline_summary(got, answers, config.run.deadline_us),
         processes: Vec::new(),
@@ -72,7 +82,7 @@ pub fn collect(
         config: config.clone(),
     };
     Collected {
-        ended_early: interrupted || broken.is_some() || (died.is_none() && got.len() < samples),
+        ended_early: interrupted || broken.is_some() || (died.is_none() && fell_seq.is_none() && got.len() < samples),
         report,
         rows,
         hops,

@@ -70,7 +70,13 @@ pub struct Supervised {
     pub interrupted: bool,
     /// A tap that failed, in words.
     pub broken: Option<String>,
+    /// With run.stop_on_fall: the sample at which the pendulum fell (the run ended
+    /// [`SAMPLES_AFTER_FALL`] samples later).
+    pub fell_seq: Option<u64>,
 }
+
+/// Samples recorded after a fall with run.stop_on_fall, the safe state's first moments.
+pub const SAMPLES_AFTER_FALL: u64 = 3;
 
 /// Time allowed for the processes to open the services and connect (generous: an emulated
 /// CPU, as in the CAN test bed, takes seconds).
@@ -103,6 +109,9 @@ pub fn supervise(run: &Run, procs: &mut [Proc], actions: &mut [Action]) -> Resul
         if watch.recorded(run.kind, &records) >= samples {
             break;
         }
+        if watch.fall_recorded() {
+            break;
+        }
         send_due_signals(actions, procs, start_ns);
         watch.notice_death(run, procs, start_ns);
         if watch.safe_state_recorded() {
@@ -125,7 +134,7 @@ pub fn supervise(run: &Run, procs: &mut [Proc], actions: &mut [Action]) -> Resul
     {
         broken.get_or_insert(why);
     }
-    Ok(Supervised { records, end_ns, died: watch.died, interrupted, broken })
+    Ok(Supervised { records, end_ns, died: watch.died, interrupted, broken, fell_seq: watch.fell_seq })
 }
 
 /// Waits until every subscriber is connected: iceoryx2 drops what is sent before.
@@ -190,6 +199,13 @@ struct Watch<'a> {
     safe_since: Option<Instant>,
     /// How long to record the safe state after a death.
     safe_for: Duration,
+    /// With run.stop_on_fall, the first sample whose |theta| passed the fall angle.
+    fell_seq: Option<u64>,
+    /// The newest sample recorded.
+    last_seq: u64,
+    /// The pendulum has fallen, the cart has stood at a stop (each an event, once).
+    seen_fall: bool,
+    seen_rail_end: bool,
 }
 
 impl<'a> Watch<'a> {
@@ -212,15 +228,36 @@ impl<'a> Watch<'a> {
             died: None,
             safe_since: None,
             safe_for: Duration::from_nanos(3 * period_ns).max(Duration::from_millis(20)) + after_death,
+            fell_seq: None,
+            last_seq: 0,
+            seen_fall: false,
+            seen_rail_end: false,
         }
     }
 
     /// Takes what every tap holds.
     fn drain(&mut self, run: &Run, records: &mut Records) -> Result<(), String> {
+        let stop_on_fall = run.config.run.stop_on_fall;
         drain(&run.taps.records, "plant record", |r| {
             records.plant.push(*r);
+            self.last_seq = self.last_seq.max(r.seq);
+            if stop_on_fall && self.fell_seq.is_none() && r.state[2].abs() > run.config.run.fall_angle_rad {
+                self.fell_seq = Some(r.seq);
+                // The plant of the shared-memory loop is safe already; on CAN the bridge is told.
+                let _ = run.commands.send_copy(Command { kind: Command::SAFE, start_ns: 0 });
+                eprintln!("hil-bench: the pendulum fell at sample {}; safe state (run.stop_on_fall)", r.seq);
+            }
             if let Some(live) = self.live {
-                live.offer(&crate::traces::live_sample(r, run.config, self.epoch_offset_ns), self.geometry);
+                let mut sample = crate::traces::live_sample(r, run.config, self.epoch_offset_ns);
+                let rail_m = run.config.plant.rail_half_length_m;
+                if !self.seen_fall && r.state[2].abs() > run.config.run.fall_angle_rad {
+                    self.seen_fall = true;
+                    sample.event = Some("pendulum fell: |theta| beyond run.fall_angle_rad");
+                } else if !self.seen_rail_end && rail_m > 0.0 && r.state[0].abs() >= rail_m {
+                    self.seen_rail_end = true;
+                    sample.event = Some("cart at the rail end (plant.rail_half_length_m)");
+                }
+                live.offer(&sample, self.geometry);
             }
         })?;
         drain(&run.taps.forces, "force", |f| {
@@ -253,6 +290,11 @@ impl<'a> Watch<'a> {
                 self.safe_since = Some(Instant::now());
             }
         }
+    }
+
+    /// After a fall (run.stop_on_fall), a few samples of the safe state have been recorded.
+    fn fall_recorded(&self) -> bool {
+        self.fell_seq.is_some_and(|seq| self.last_seq >= seq + SAMPLES_AFTER_FALL)
     }
 
     /// After a death, a few periods of the safe state have been recorded.

@@ -1,0 +1,80 @@
+//! Whether the loop held the pendulum, from the trajectory: when it first fell (|theta| beyond
+//! `run.fall_angle_rad`), when the cart first stood at an end stop (|y| at
+//! `plant.rail_half_length_m`), the largest |theta| and |y|, and the verdict in one line.
+
+use crate::csv::Row;
+use hil_core::Config;
+use serde::Serialize;
+
+/// What the loop did to the pendulum; the same in every report (`sim`, `run`, `soak`).
+#[derive(Serialize, Debug, Clone, PartialEq)]
+pub struct ControlVerdict {
+    /// No sample's |theta| went beyond the fall angle.
+    pub held: bool,
+    /// The first sample past the fall angle, s (null: it never fell).
+    pub fell_at_s: Option<f64>,
+    /// The first sample with the cart at an end stop, s (null: never, or no rail).
+    pub rail_end_at_s: Option<f64>,
+    /// Largest |theta| over the run, rad, and largest |y|, m.
+    pub max_abs_theta_rad: f64,
+    pub max_abs_y_m: f64,
+    /// "pendulum held", or "pendulum fell at 2.35 s; cart at the rail end from 2.80 s".
+    pub summary: String,
+}
+
+impl ControlVerdict {
+    pub fn of(rows: &[Row], config: &Config) -> ControlVerdict {
+        let fall_angle_rad = config.run.fall_angle_rad;
+        let rail_m = config.plant.rail_half_length_m;
+        let fell_at_s = rows.iter().find(|r| r.state[2].abs() > fall_angle_rad).map(|r| r.t_s);
+        // The plant puts a cart that reaches a stop exactly on it.
+        let rail_end_at_s =
+            (rail_m > 0.0).then(|| rows.iter().find(|r| r.state[0].abs() >= rail_m)).flatten().map(|r| r.t_s);
+        let max_abs = |i: usize| rows.iter().map(|r| r.state[i].abs()).fold(0.0, f64::max);
+        let mut summary = match fell_at_s {
+            Some(t) => format!("pendulum fell at {t:.2} s"),
+            None => "pendulum held".to_string(),
+        };
+        if let Some(t) = rail_end_at_s {
+            summary.push_str(&format!("; cart at the rail end from {t:.2} s"));
+        }
+        ControlVerdict {
+            held: fell_at_s.is_none(),
+            fell_at_s,
+            rail_end_at_s,
+            max_abs_theta_rad: max_abs(2),
+            max_abs_y_m: max_abs(0),
+            summary,
+        }
+    }
+
+    /// The verdict line of a printed report.
+    pub fn line(&self) -> String {
+        format!("{} (max |theta| {:.3} rad, max |y| {:.3} m)", self.summary, self.max_abs_theta_rad, self.max_abs_y_m)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rows(states: &[[f64; 4]]) -> Vec<Row> {
+        states.iter().enumerate().map(|(k, s)| Row { t_s: k as f64 * 0.05, state: *s, force_n: 0.0 }).collect()
+    }
+
+    #[test]
+    fn the_first_sample_past_the_angle_and_at_the_stop_are_the_events() {
+        let mut config = Config::default();
+        config.plant.rail_half_length_m = 1.0;
+        let held = ControlVerdict::of(&rows(&[[0.0, 0.0, 0.8, 0.0], [0.5, 0.0, -0.3, 0.0]]), &config);
+        assert!(held.held && held.fell_at_s.is_none() && held.rail_end_at_s.is_none());
+        assert_eq!((held.max_abs_theta_rad, held.max_abs_y_m, held.summary.as_str()), (0.8, 0.5, "pendulum held"));
+        let fell = ControlVerdict::of(
+            &rows(&[[0.0, 0.0, 1.2, 0.0], [0.9, 0.0, 1.6, 0.0], [1.0, 0.0, 2.5, 0.0], [-1.0, 0.0, -3.0, 0.0]]),
+            &config,
+        );
+        assert_eq!((fell.fell_at_s, fell.rail_end_at_s), (Some(0.05), Some(0.1)));
+        assert_eq!(fell.summary, "pendulum fell at 0.05 s; cart at the rail end from 0.10 s");
+        assert!(!fell.held && fell.max_abs_theta_rad == 3.0);
+    }
+}
