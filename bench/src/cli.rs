@@ -154,9 +154,6 @@ pub struct SimArgs {
     pub config: ConfigArgs,
     #[command(flatten)]
     pub run: LoopArgs,
-    /// The controller: the paper's MPC, or none (u = 0 N, for open-loop checks).
-    #[arg(long, value_enum, default_value_t = ControllerArg::Mpc)]
-    pub controller: ControllerArg,
     /// Write the trajectory here: t s, y m, y_dot m/s, theta rad, theta_dot rad/s, u N, one row
     /// per control sample.
     #[arg(long, value_name = "FILE")]
@@ -186,6 +183,10 @@ pub struct LoopArgs {
     /// run.duration_s, 10].
     #[arg(long, value_name = "SECONDS", allow_hyphen_values = true)]
     pub duration: Option<f64>,
+    /// The controller (sets controller.kind): the paper's MPC, or none (u = 0 N, for open-loop
+    /// checks) [default: controller.kind, mpc].
+    #[arg(long, value_enum)]
+    pub controller: Option<ControllerArg>,
 }
 
 impl LoopArgs {
@@ -197,6 +198,13 @@ impl LoopArgs {
         }
         if let Some(d) = self.duration {
             sets.push(format!("run.duration_s={d:?}"));
+        }
+        if let Some(controller) = self.controller {
+            let kind = match controller {
+                ControllerArg::Mpc => "mpc",
+                ControllerArg::None => "none",
+            };
+            sets.push(format!("controller.kind={kind}"));
         }
         sets
     }
@@ -219,6 +227,9 @@ pub enum UsageError {
 
 /// Refuses, before anything runs, a horizon the MPC cannot be built for (exit 2, as a bad key).
 fn check_horizon(config: &Config) -> Result<(), UsageError> {
+    if config.controller.kind != hil_core::ControllerKind::Mpc {
+        return Ok(());
+    }
     controller_proc::horizon::check(&config.plant, &config.mpc).map_err(|e| UsageError::Message(e.to_string()))
 }
 
@@ -259,18 +270,16 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
 
 /// What the one-process closed loop reads: the plant, the controller and the duration.
 fn sim_reads(table: &str, key: &str) -> bool {
-    matches!(table, "plant" | "mpc") || matches!((table, key), ("run", "duration_s" | "fall_angle_rad"))
+    matches!(table, "plant" | "mpc" | "controller") || matches!((table, key), ("run", "duration_s" | "fall_angle_rad"))
 }
 
 fn sim_command(args: &SimArgs) -> anyhow::Result<()> {
     let config = args.config.load(&args.run.sets())?;
-    args.config.warn_unread(sim_reads, "sim reads [plant], [mpc], run.duration_s and run.fall_angle_rad");
-    if args.controller == ControllerArg::Mpc {
-        check_horizon(&config)?;
-    }
-    let controller = match args.controller {
-        ControllerArg::Mpc => Controller::Mpc,
-        ControllerArg::None => Controller::None,
+    args.config.warn_unread(sim_reads, "sim reads [plant], [mpc], [controller], run.duration_s and run.fall_angle_rad");
+    check_horizon(&config)?;
+    let controller = match config.controller.kind {
+        hil_core::ControllerKind::Mpc => Controller::Mpc,
+        hil_core::ControllerKind::None => Controller::None,
     };
     let outcome = sim::simulate(&config, controller)?;
     if let Some(path) = &args.csv {

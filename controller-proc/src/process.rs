@@ -2,12 +2,12 @@
 
 use crate::{Mpc, SolvePath};
 use anyhow::Result;
-use hil_core::Config;
 use hil_core::fault::Fault;
 use hil_core::inbox::{Inbox, Outbox};
 use hil_core::ipc::{Access, Commands, RunServices, parent_is_gone};
 use hil_core::messages::{Command, ForceMsg, StateMsg};
 use hil_core::rt::{now_ns, sleep_until_ns};
+use hil_core::{Config, ControllerKind};
 
 /// Answers states until told to stop. `lockstep`: states come as fast as the plant can send
 /// them, so there is no due time to sleep towards. `faults`: the injected misbehaviour (answers
@@ -19,7 +19,10 @@ pub fn run(config: &Config, run_id: &str, lockstep: bool, faults: &[Fault]) -> R
     let states = Inbox::<StateMsg>::new(&services.state, &services.state_wakeup, &config.run)?;
     let mut forces = Outbox::<ForceMsg>::new(&services.force, &services.force_wakeup)?;
     let commands = Commands::new(&services)?;
-    let mut mpc = Mpc::new(&config.plant, &config.mpc)?;
+    let mut mpc = match config.controller.kind {
+        ControllerKind::Mpc => Some(Mpc::new(&config.plant, &config.mpc)?),
+        ControllerKind::None => None,
+    };
     let period_ns = (config.mpc.dt_s * 1e9).round() as u64;
     let Some(start_ns) = commands.wait_for_start()? else { return Ok(()) };
 
@@ -32,10 +35,11 @@ pub fn run(config: &Config, run_id: &str, lockstep: bool, faults: &[Fault]) -> R
         let wait_until = due_ns.map_or(now_ns(), |d| d.max(now_ns())) + 20_000_000;
         if let Some(state) = states.wait(due_ns, wait_until, |s| s.seq >= next_seq)? {
             let received_ns = now_ns();
-            let (force_n, path, iterations) = match mpc.step(&state.state) {
-                Ok(step) => (step.force_n, path_code(step.path), step.iterations),
+            let (force_n, path, iterations) = match mpc.as_mut().map(|mpc| mpc.step(&state.state)) {
+                Some(Ok(step)) => (step.force_n, path_code(step.path), step.iterations),
                 // A non-finite measurement: hold the force (the plant checks again).
-                Err(_) => (last_force_n, ForceMsg::PATH_FAILED, 0),
+                Some(Err(_)) => (last_force_n, ForceMsg::PATH_FAILED, 0),
+                None => (0.0, ForceMsg::PATH_NONE, 0),
             };
             let solve_ns = now_ns() - received_ns;
             last_force_n = force_n;

@@ -97,6 +97,24 @@ pub struct MpcConfig {
     pub slack_weight: f64,
 }
 
+/// Which controller closes the loop.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ControllerKind {
+    /// The paper's linear MPC.
+    Mpc,
+    /// No controller: zero force on every sample (open loop, for checks).
+    None,
+}
+
+/// `[controller]`: what answers the plant.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ControllerConfig {
+    /// The controller: "mpc" or "none".
+    pub kind: ControllerKind,
+}
+
 /// How a process waits for its next message.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -197,6 +215,7 @@ impl CanConfig {
 pub struct Config {
     pub plant: PlantConfig,
     pub mpc: MpcConfig,
+    pub controller: ControllerConfig,
     pub run: RunConfig,
     pub can: CanConfig,
 }
@@ -223,6 +242,7 @@ const ENUM_KEYS: &[(&str, &str, &[&str])] = &[
     ("plant", "model", &["lagrange", "paper"]),
     ("mpc", "output_constraints", &["drop", "soft", "off"]),
     ("run", "wait", &["block", "spin", "predictive"]),
+    ("controller", "kind", &["mpc", "none"]),
 ];
 
 impl Default for Config {

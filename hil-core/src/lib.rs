@@ -9,4 +9,7 @@ pub mod messages;
 pub mod rt;
 pub mod safety;
 
-pub use config::{Config, ConfigError, MpcConfig, OutputConstraints, PlantConfig, PlantModel, RunConfig, WaitStrategy};
+pub use config::{
+    Config, ConfigError, ControllerConfig, ControllerKind, MpcConfig, OutputConstraints, PlantConfig, PlantModel,
+    RunConfig, WaitStrategy,
+};

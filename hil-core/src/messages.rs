@@ -180,4 +180,6 @@ impl ForceMsg {
     pub const PATH_FAST: u32 = 0;
     pub const PATH_CLARABEL: u32 = 1;
     pub const PATH_FAILED: u32 = 2;
+    /// No controller (`controller.kind = "none"`): zero force, nothing solved.
+    pub const PATH_NONE: u32 = 3;
 }

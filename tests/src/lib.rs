@@ -71,6 +71,11 @@ pub fn hil_bench(args: &[&str]) -> Output {
     out
 }
 
+/// A trajectory CSV's rows.
+pub fn csv_rows(path: &std::path::Path) -> Vec<bench::csv::Row> {
+    bench::csv::read_rows(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
 /// A JSON file, parsed.
 pub fn json(path: &std::path::Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()

@@ -53,6 +53,7 @@ const OUT_OF_RANGE: &[(&str, &str)] = &[
     ("mpc.w_du", "0"),
     ("mpc.output_constraints", "\"hard\""),
     ("mpc.slack_weight", "0"),
+    ("controller.kind", "\"pid\""),
     ("run.duration_s", "0"),
     ("run.deadline_us", "60000"),
     ("run.force_timeout_s", "0.01"),
@@ -141,7 +142,7 @@ proptest! {
 
     #[test]
     fn random_values_for_real_keys_are_accepted_valid_or_refused_by_name(
-        index in 0usize..52,
+        index in 0usize..53,
         value in prop_oneof![
             any::<f64>().prop_map(|v| format!("{v:?}")),
             any::<i64>().prop_map(|v| v.to_string()),

@@ -4,22 +4,18 @@
 //! host with vcan0 up, `cargo test -p hil-tests --test can -- --ignored` runs them directly).
 //! No timing is asserted beyond the safety timeouts the configuration promises.
 
-use bench::csv::{Row, read_rows};
+use bench::csv::Row;
 use can_bridge::assembler::Assembler;
 use can_bridge::bus::{Bus, Received};
 use can_bridge::codec::{self, Message};
 use can_bridge::mapping::Mapping;
-use hil_tests::{Reaped, bin, hil_bench, json, scratch, wait_for_start};
+use hil_tests::{Reaped, bin, csv_rows, hil_bench, json, scratch, wait_for_start};
 use plant_proc::drive::Drive;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 #[global_allocator]
 static GLOBAL: hil_tests::Counting = hil_tests::Counting;
-
-fn rows(path: &std::path::Path) -> Vec<Row> {
-    read_rows(&std::fs::read_to_string(path).unwrap()).unwrap()
-}
 
 /// Largest |theta| and |y| over the last second.
 fn settled(rows: &[Row]) -> (f64, f64) {
@@ -52,7 +48,7 @@ fn the_can_loop_stabilizes_from_0_2_rad_as_the_shared_memory_loop_does() {
             report.to_str().unwrap(),
         ]);
         assert!(out.status.success(), "{mode}");
-        let rows = rows(&csv);
+        let rows = csv_rows(&csv);
         assert_eq!(rows.len(), 120, "{mode}");
         let (theta, y) = settled(&rows);
         assert!(theta < 0.05 && y < 0.3, "{mode}: last second max |theta| {theta} rad, |y| {y} m");
@@ -98,7 +94,7 @@ fn in_lockstep_the_can_loop_equals_sim_up_to_the_f32_frames() {
     assert!(hil_bench(&["sim", "--csv", sim_csv.to_str().unwrap()]).status.success());
     let quantized = hil_bench(&["run", "--mode", "can", "--lockstep", "--csv", quantized_csv.to_str().unwrap()]);
     assert!(quantized.status.success());
-    let (can, sim, can_8192) = (rows(&run_csv), rows(&sim_csv), rows(&quantized_csv));
+    let (can, sim, can_8192) = (csv_rows(&run_csv), csv_rows(&sim_csv), csv_rows(&quantized_csv));
     assert_eq!(can.len(), sim.len());
     let max_diff =
         |a: &[Row], f: fn(&Row) -> f64| a.iter().zip(&sim).map(|(x, s)| (f(x) - f(s)).abs()).fold(0.0, f64::max);
@@ -152,7 +148,7 @@ fn killing_the_bridge_makes_the_drive_stop_within_its_watchdog() {
         watchdog_at_s <= died_at_s + watchdog_s + 2.0 * dt_s,
         "watchdog at {watchdog_at_s} s, bridge died at {died_at_s} s"
     );
-    let rows = rows(&csv);
+    let rows = csv_rows(&csv);
     let first_zero = rows.iter().position(|r| r.t_s >= watchdog_at_s).expect("rows after the watchdog");
     assert!(rows[first_zero..].iter().all(|r| r.force_n == 0.0), "force after the watchdog: {:?}", &rows[first_zero..]);
     assert!(rows.len() > first_zero + 2, "recorded past the watchdog");
@@ -205,7 +201,7 @@ fn a_burst_of_garbage_frames_is_counted_and_ignored() {
     assert_eq!(can["frames_unknown_id"], rounds);
     assert_eq!(can["frames_wrong_format"], 2 * rounds);
     assert_eq!(can["states_published"], 200);
-    let (theta, y) = settled(&rows(&csv));
+    let (theta, y) = settled(&csv_rows(&csv));
     assert!(theta < 0.05 && y < 0.3, "last second max |theta| {theta} rad, |y| {y} m");
 }
 
@@ -283,7 +279,7 @@ fn a_silent_controller_makes_the_bridge_zero_the_torque_within_its_timeout() {
     let timeout = events.iter().find(|e| e[1].as_str().unwrap().starts_with("no force")).expect("a force timeout");
     let timeout_at_s = timeout[0].as_f64().unwrap();
     assert!(can["drive_watchdog_at_s"].is_null(), "the bridge acted first");
-    let rows = rows(&csv);
+    let rows = csv_rows(&csv);
     // The bridge's last force came before the stop; it zeroes the torque `force_timeout_s` after
     // it (checked every dt/4), given four periods of slack for a slow machine's late wake-ups.
     let stopped_s = r["faults"][0]["signals"][0][0].as_f64().unwrap();
@@ -309,7 +305,7 @@ fn can_run_with(name: &str, duration_s: &str, faults: &[&str]) -> (bool, serde_j
         args.extend(["--fault", f]);
     }
     let out = hil_bench(&args);
-    (out.status.success(), json(&report), rows(&csv))
+    (out.status.success(), json(&report), csv_rows(&csv))
 }
 
 /// What every CAN run promises: nothing beyond u_max_n and nothing non-finite reached the drive.
@@ -423,7 +419,7 @@ fn with_an_external_drive_the_bridge_and_controller_run_unchanged() {
         hops.contains(&"can_force_to_frame".to_string()) && !hops.contains(&"can_frame_to_drive".to_string()),
         "{hops:?}"
     );
-    let rows = rows(&csv);
+    let rows = csv_rows(&csv);
     assert_eq!(rows.len(), 100);
     let (theta, y) = settled(&rows);
     assert!(theta < 0.05 && y < 0.3, "measured by the bridge, last second: |theta| {theta} rad, |y| {y} m");

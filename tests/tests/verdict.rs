@@ -2,12 +2,8 @@
 //! with times that agree with the trajectory; the end stops hold the cart on the rail; with
 //! run.stop_on_fall the plant goes to zero force at the fall and the run ends.
 
-use bench::csv::{Row, read_rows};
-use hil_tests::{hil_bench, json, scratch};
-
-fn rows(path: &std::path::Path) -> Vec<Row> {
-    read_rows(&std::fs::read_to_string(path).unwrap()).unwrap()
-}
+use bench::csv::Row;
+use hil_tests::{csv_rows, hil_bench, json, scratch};
 
 const DT_S: f64 = 0.05;
 
@@ -29,7 +25,7 @@ fn a_run_beyond_the_region_of_attraction_reports_the_fall_where_the_csv_shows_it
     // The bench worked: exit 0, whatever the pendulum did.
     assert!(out.status.success());
     let control = &json(&report)["control"];
-    let rows = rows(&csv);
+    let rows = csv_rows(&csv);
     let crossing = rows.iter().find(|r| r.state[2].abs() > std::f64::consts::FRAC_PI_2).expect("the CSV shows a fall");
     let fell_at_s = control["fell_at_s"].as_f64().expect("a fall event");
     assert!((fell_at_s - crossing.t_s).abs() <= DT_S + 1e-9, "fell at {fell_at_s} s, CSV at {} s", crossing.t_s);
@@ -37,6 +33,32 @@ fn a_run_beyond_the_region_of_attraction_reports_the_fall_where_the_csv_shows_it
     let stdout = String::from_utf8_lossy(&out.stdout);
     let outcome_line = stdout.lines().position(|l| l.starts_with("run (")).unwrap();
     assert!(stdout.lines().nth(outcome_line + 1).unwrap().contains("pendulum fell at"), "{stdout}");
+}
+
+#[test]
+fn a_run_without_controller_reports_the_fall_where_the_csv_shows_it() {
+    let dir = scratch("verdict-none");
+    let (report, csv) = (dir.join("report.json"), dir.join("run.csv"));
+    let out = hil_bench(&[
+        "run",
+        "--controller",
+        "none",
+        "--duration",
+        "3",
+        "--report",
+        report.to_str().unwrap(),
+        "--csv",
+        csv.to_str().unwrap(),
+    ]);
+    assert!(out.status.success());
+    let r = json(&report);
+    let rows = csv_rows(&csv);
+    assert!(rows.iter().all(|r| r.force_n == 0.0), "no controller, no force");
+    assert_eq!(r["mpc_paths"], serde_json::json!([0, 0, 0]), "nothing was solved");
+    let crossing = rows.iter().find(|r| r.state[2].abs() > std::f64::consts::FRAC_PI_2).expect("it falls");
+    let fell_at_s = r["control"]["fell_at_s"].as_f64().expect("a fall event");
+    assert!((fell_at_s - crossing.t_s).abs() <= DT_S + 1e-9, "fell at {fell_at_s} s, CSV at {} s", crossing.t_s);
+    assert!(String::from_utf8_lossy(&out.stdout).contains("pendulum fell at"));
 }
 
 #[test]
@@ -55,7 +77,7 @@ fn the_end_stop_holds_the_cart_on_the_rail() {
     let out = hil_bench(&["sim", "--set", "plant.rail_half_length_m=1.0", "--csv", csv.to_str().unwrap()]);
     assert!(out.status.success());
     assert!(String::from_utf8_lossy(&out.stdout).contains("cart at the rail end from"));
-    let rows = rows(&csv);
+    let rows = csv_rows(&csv);
     assert!(rows.iter().all(|r| r.state[0].abs() <= 1.0 + 1e-9), "a row beyond the stop");
     let held: Vec<&Row> = rows.iter().filter(|r| r.state[0].abs() == 1.0 && r.force_n * r.state[0] > 0.0).collect();
     assert!(!held.is_empty(), "the cart was never held at the stop");
@@ -88,7 +110,7 @@ fn stop_on_fall_makes_the_force_zero_at_the_fall_and_ends_the_run() {
         let r = json(&report);
         assert!(r["outcome"].as_str().unwrap().starts_with("stopped: the pendulum fell"), "{mode}: {}", r["outcome"]);
         let fell_at_s = r["control"]["fell_at_s"].as_f64().unwrap();
-        let rows = rows(&csv);
+        let rows = csv_rows(&csv);
         let fall = rows.iter().position(|r| r.t_s >= fell_at_s - 1e-9).unwrap();
         // Zero force from the fall sample on (so from the next at the latest), a few samples, the end.
         assert!(rows[fall + 1..].iter().all(|r| r.force_n == 0.0), "{mode}: force after the fall");

@@ -128,7 +128,7 @@ fn hops(kind: LoopKind, got: &[PlantRecord], bridge: &[BridgeRecord]) -> Vec<rep
 /// MPC steps by path (fast, clarabel, failed) of the answers applied in time.
 fn mpc_paths(got: &[PlantRecord]) -> [u64; 3] {
     let mut paths = [0u64; 3];
-    for r in got.iter().filter(|r| r.missed == 0) {
+    for r in got.iter().filter(|r| r.missed == 0 && r.force.path != ForceMsg::PATH_NONE) {
         paths[(r.force.path as usize).min(2)] += 1;
     }
     paths
