@@ -112,6 +112,7 @@ pub fn supervise(run: &Run, procs: &mut [Proc], actions: &mut [Action]) -> Resul
         if watch.fall_recorded() {
             break;
         }
+        resend_start_until_recorded(run, &mut watch, &records, start_ns);
         send_due_signals(actions, procs, start_ns);
         watch.notice_death(run, procs, start_ns);
         if watch.safe_state_recorded() {
@@ -171,6 +172,18 @@ fn send_start(run: &Run, procs: &[Proc]) -> Result<u64> {
     Ok(start_ns)
 }
 
+/// START again (same sample 0) every 100 ms until the first sample is recorded: on a slow
+/// machine a subscriber counted as connected can still miss a message sent at that moment (a
+/// plant that never heard START was seen in the 1-vCPU CAN guest), and every process ignores a
+/// START once started.
+fn resend_start_until_recorded(run: &Run, watch: &mut Watch, records: &Records, start_ns: u64) {
+    let now = now_ns();
+    if watch.recorded(run.kind, records) == 0 && now >= watch.next_start_ns {
+        let _ = run.commands.send_copy(Command { kind: Command::START, start_ns });
+        watch.next_start_ns = now + 100_000_000;
+    }
+}
+
 /// The injected faults' signals that are due, sent to their processes (a process already gone
 /// gets none: its action is marked u64::MAX).
 fn send_due_signals(actions: &mut [Action], procs: &[Proc], start_ns: u64) {
@@ -203,6 +216,8 @@ struct Watch<'a> {
     fell_seq: Option<u64>,
     /// The newest sample recorded.
     last_seq: u64,
+    /// When START is to be sent again if nothing has been recorded by then, ns.
+    next_start_ns: u64,
     /// The pendulum has fallen, the cart has stood at a stop (each an event, once).
     seen_fall: bool,
     seen_rail_end: bool,
@@ -230,6 +245,7 @@ impl<'a> Watch<'a> {
             safe_for: Duration::from_nanos(3 * period_ns).max(Duration::from_millis(20)) + after_death,
             fell_seq: None,
             last_seq: 0,
+            next_start_ns: now_ns() + 100_000_000,
             seen_fall: false,
             seen_rail_end: false,
         }
