@@ -78,11 +78,22 @@ fn the_can_loop_stabilizes_from_0_2_rad_as_the_shared_memory_loop_does() {
             for refused in ["frames_unknown_id", "frames_wrong_length", "frames_non_finite", "frames_wrong_format"] {
                 assert_eq!(can[refused], 0, "{refused}: {can}");
             }
+            // Every torque frame is measured on the bridge's hop; every sample answered in time on
+            // the bus's and the drive's (a slow machine's misses are not measured, so the counts
+            // are exact relations, not a number of samples).
             let hops = r["hops"].as_array().unwrap();
-            for name in ["can_encoder_to_bridge", "can_force_to_frame", "can_frame_to_drive", "can_drive_read"] {
+            let count = |name: &str| {
                 let hop = hops.iter().find(|h| h["name"] == name).unwrap_or_else(|| panic!("no hop {name}"));
-                assert!(hop["count"].as_u64().unwrap() > 100, "{hop}");
+                hop["count"].as_u64().unwrap()
+            };
+            let in_time = 120 - r["deadline"]["misses"].as_u64().unwrap();
+            assert_eq!(count("can_force_to_frame"), can["torque_frames"].as_u64().unwrap(), "{can}");
+            for name in ["can_frame_to_drive", "can_drive_read"] {
+                assert_eq!(count(name), in_time, "{name}: {}", r["deadline"]);
             }
+            // Only where the state's first encoder frame came after the sample (a pair can be
+            // assembled from an older frame when one was late).
+            assert!(count("can_encoder_to_bridge") <= in_time, "{}", r["deadline"]);
             assert_eq!(r["processes"].as_array().unwrap().len(), 3);
         }
     }
