@@ -24,6 +24,7 @@ pub fn run(config: &Config, run_id: &str, lockstep: bool, faults: &[Fault]) -> R
         ControllerKind::None => None,
     };
     let period_ns = (config.mpc.dt_s * 1e9).round() as u64;
+    warm_up(config, &mut forces)?;
     let Some(start_ns) = commands.wait_for_start()? else { return Ok(()) };
 
     // Per cycle.
@@ -74,6 +75,20 @@ pub fn run(config: &Config, run_id: &str, lockstep: bool, faults: &[Fault]) -> R
             anyhow::bail!("hil-bench went away");
         }
     }
+}
+
+/// Runs the step's code once before START, on a controller of its own (so the run's keeps no
+/// trace of it), and loans the first force sample: the first answer is then not a cold one.
+/// On an emulated CPU the first pass through the MPC's code costs hundreds of ms (its code is
+/// translated as it first runs); can-bridge, which idles the drive after can.force_timeout_s
+/// without a force, timed out on it.
+fn warm_up(config: &Config, forces: &mut Outbox<ForceMsg>) -> Result<()> {
+    if config.controller.kind == ControllerKind::Mpc {
+        let mut mpc = Mpc::new(&config.plant, &config.mpc)?;
+        let _ = mpc.step(&config.plant.x0);
+        let _ = mpc.step(&config.plant.x0);
+    }
+    forces.prepare()
 }
 
 fn path_code(path: SolvePath) -> u32 {
