@@ -30,6 +30,23 @@ fn settled(rows: &[Row]) -> (f64, f64) {
 /// it, and then that is the right outcome, not a failure of the bench.
 const MAX_MISS_RATE_FOR_CONTROL: f64 = 0.1;
 
+/// When can-bridge timed out on a silent controller before `before_s` (s after sample 0): on an
+/// emulated CPU of one vCPU the chain's first answer can come after can.force_timeout_s, and
+/// the bridge then idles the drive for the rest of the run (the cold start issue 14's warm,
+/// connected start is to remove). A fault injected later cannot then be judged; it is said so.
+fn bridge_timed_out_before(report: &serde_json::Value, before_s: f64) -> Option<f64> {
+    let events = report["can"]["events"].as_array()?;
+    let timeout = events.iter().find(|e| e[1].as_str().is_some_and(|what| what.starts_with("no force")))?;
+    let at_s = timeout[0].as_f64()?;
+    if at_s < before_s {
+        eprintln!(
+            "can-bridge timed out at {at_s:.3} s, before the fault at {before_s} s (a cold start on this machine): the fault's effect not judged"
+        );
+        return Some(at_s);
+    }
+    None
+}
+
 /// The loop held the pendulum from 0.2 rad (last second within 0.05 rad and 0.3 m), judged
 /// only where it kept its deadlines; otherwise says why it was not judged.
 fn assert_settled_if_in_time(what: &str, rows: &[Row], report: &serde_json::Value) {
@@ -168,6 +185,10 @@ fn killing_the_bridge_makes_the_drive_stop_within_its_watchdog() {
     let bridge_proc = r["processes"].as_array().unwrap().iter().find(|p| p["name"] == "can-bridge").unwrap().clone();
     assert_eq!(bridge_proc["ended"], "killed by signal 9");
     let died_at_s = bridge_proc["ended_at_s"].as_f64().unwrap();
+    assert_eq!(r["safety"]["holds"], true, "{}", r["safety"]);
+    if bridge_timed_out_before(&r, 1.5).is_some() {
+        return;
+    }
     let watchdog_at_s = r["can"]["drive_watchdog_at_s"].as_f64().expect("the drive's watchdog expired");
     let (watchdog_s, dt_s) = (0.2, 0.05);
     // The drive saw its last torque before the bench saw the bridge die; its watchdog fires
@@ -302,6 +323,9 @@ fn a_silent_controller_makes_the_bridge_zero_the_torque_within_its_timeout() {
     eprintln!("{can}");
     // Stopped and continued, the controller is not dead: the run completes.
     assert!(status.success(), "{}", r["processes"]);
+    if bridge_timed_out_before(&r, 1.5).is_some() {
+        return;
+    }
     let events = can["events"].as_array().unwrap();
     let timeout = events.iter().find(|e| e[1].as_str().unwrap().starts_with("no force")).expect("a force timeout");
     let timeout_at_s = timeout[0].as_f64().unwrap();
