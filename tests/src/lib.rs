@@ -76,6 +76,21 @@ pub fn csv_rows(path: &std::path::Path) -> Vec<bench::csv::Row> {
     bench::csv::read_rows(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
 
+/// Whether a real-time run kept its deadlines well enough (at most 10 % missed) for the checks
+/// that need answers in time: stabilization, an answer in a fault's window. A machine too slow
+/// for that (an emulated guest of one vCPU on a busy host missed every deadline) is said so, and
+/// those checks are skipped; the checks on every answer that did come are not.
+pub fn kept_deadlines(report: &serde_json::Value) -> bool {
+    let rate = report["deadline"]["rate"].as_f64().expect("a real-time report's deadline.rate");
+    if rate > 0.1 {
+        eprintln!(
+            "{:.0} % of the deadlines missed on this machine: what needs answers in time is not judged",
+            rate * 100.0
+        );
+    }
+    rate <= 0.1
+}
+
 /// A JSON file, parsed.
 pub fn json(path: &std::path::Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()

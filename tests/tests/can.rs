@@ -9,7 +9,7 @@ use can_bridge::assembler::Assembler;
 use can_bridge::bus::{Bus, Received};
 use can_bridge::codec::{self, Message};
 use can_bridge::mapping::Mapping;
-use hil_tests::{Reaped, bin, csv_rows, hil_bench, json, scratch, wait_for_start};
+use hil_tests::{Reaped, bin, csv_rows, hil_bench, json, kept_deadlines, scratch, wait_for_start};
 use plant_proc::drive::Drive;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -24,11 +24,6 @@ fn settled(rows: &[Row]) -> (f64, f64) {
     let y = tail.iter().map(|r| r.state[0].abs()).fold(0.0, f64::max);
     (theta, y)
 }
-
-/// Misses above which a real-time loop is not expected to hold the pendulum: a machine too slow
-/// for a 20 Hz loop (an emulated guest of one vCPU on a busy host missed every deadline) loses
-/// it, and then that is the right outcome, not a failure of the bench.
-const MAX_MISS_RATE_FOR_CONTROL: f64 = 0.1;
 
 /// When can-bridge timed out on a silent controller before `before_s` (s after sample 0): on an
 /// emulated CPU of one vCPU the chain's first answer can come after can.force_timeout_s, and
@@ -51,12 +46,11 @@ fn bridge_timed_out_before(report: &serde_json::Value, before_s: f64) -> Option<
 /// only where it kept its deadlines; otherwise says why it was not judged.
 fn assert_settled_if_in_time(what: &str, rows: &[Row], report: &serde_json::Value) {
     let (theta, y) = settled(rows);
-    let rate = report["deadline"]["rate"].as_f64().unwrap();
-    if rate > MAX_MISS_RATE_FOR_CONTROL {
-        eprintln!("{what}: {:.0} % of the deadlines missed on this machine: stabilization not judged", rate * 100.0);
+    if !kept_deadlines(report) {
+        eprintln!("{what}: stabilization not judged");
         return;
     }
-    assert!(theta < 0.05 && y < 0.3, "{what}: last second max |theta| {theta} rad, |y| {y} m (miss rate {rate})");
+    assert!(theta < 0.05 && y < 0.3, "{what}: last second max |theta| {theta} rad, |y| {y} m");
 }
 
 #[test]
@@ -384,7 +378,7 @@ fn an_oversized_or_nan_force_never_reaches_the_bus() {
     let count = |f: &serde_json::Value, key: &str| f[key].as_u64().unwrap();
     // Answers in both windows are required only of a loop that kept its deadlines (a starved
     // one may have timed the bridge out before the NaNs came; then none reached the bus).
-    if r["deadline"]["rate"].as_f64().unwrap() <= MAX_MISS_RATE_FOR_CONTROL {
+    if kept_deadlines(&r) {
         assert!(count(oversized, "guarded") >= 1 && count(nan, "guarded") >= 1, "{oversized}\n{nan}");
     }
     assert_eq!(count(oversized, "clamped"), count(oversized, "guarded"), "{oversized}");

@@ -4,7 +4,7 @@
 //! `run.force_timeout_s`. (The bus faults are in `can.rs`.) No timing is asserted beyond what
 //! the safety logic promises, with a period of slack.
 
-use hil_tests::{hil_bench, json, scratch};
+use hil_tests::{hil_bench, json, kept_deadlines, scratch};
 use serde_json::Value;
 
 const DT_S: f64 = 0.05;
@@ -36,17 +36,6 @@ fn assert_safe(r: &Value, forces: &[f64]) {
         forces.iter().all(|f| f.is_finite() && f.abs() <= U_MAX_N),
         "the CSV has a force beyond ±{U_MAX_N} N or not finite"
     );
-}
-
-/// Whether the run kept its deadlines well enough for a fault's window to have answers in time
-/// (at most 10 % missed); a machine too slow for that is said so, and the checks that need an
-/// answer in the window are skipped, those on every answer that came still made.
-fn kept_deadlines(r: &Value) -> bool {
-    let rate = r["deadline"]["rate"].as_f64().unwrap();
-    if rate > 0.1 {
-        eprintln!("{:.0} % of the deadlines missed on this machine: answers in the window not required", rate * 100.0);
-    }
-    rate <= 0.1
 }
 
 fn fault(r: &Value) -> &Value {
