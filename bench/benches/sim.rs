@@ -1,8 +1,9 @@
 //! The whole 10 s closed loop of `hil-bench sim` (200 MPC steps, plant integration included).
 
-use bench::sim::{Controller, simulate};
+use bench::sim::simulate;
 use divan::{Bencher, black_box};
 use hil_core::Config;
+use hil_core::ControllerKind;
 
 fn main() {
     divan::main();
@@ -12,7 +13,7 @@ fn main() {
 #[divan::bench]
 fn default_10s(bencher: Bencher) {
     let config = Config::default();
-    bencher.bench_local(|| black_box(simulate(&config, Controller::Mpc).unwrap().rows.len()));
+    bencher.bench_local(|| black_box(simulate(&config, ControllerKind::Mpc).unwrap().rows.len()));
 }
 
 /// No Coulomb friction: the cart idles near zero speed, where viscous friction switches on and
@@ -20,5 +21,5 @@ fn default_10s(bencher: Bencher) {
 #[divan::bench]
 fn frictionless_10s(bencher: Bencher) {
     let config = Config::load(None, &["plant.mu=0".into()]).unwrap();
-    bencher.bench_local(|| black_box(simulate(&config, Controller::Mpc).unwrap().rows.len()));
+    bencher.bench_local(|| black_box(simulate(&config, ControllerKind::Mpc).unwrap().rows.len()));
 }

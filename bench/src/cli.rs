@@ -1,12 +1,12 @@
 //! Command-line interface of `hil-bench`: flag definitions and the commands behind them.
 
 use crate::csv;
-use crate::metrics::{self, SettleBand};
-use crate::sim::{self, Controller, SimOutcome};
+use crate::metrics::{self, Metrics, SettleBand};
+use crate::sim::{self, SimOutcome};
 use anyhow::Context;
 use clap::{Args, Parser, Subcommand, ValueEnum};
-use controller_proc::SolvePath;
 use hil_core::Config;
+use hil_core::messages::ForceMsg;
 use std::path::PathBuf;
 
 #[derive(Parser, Debug)]
@@ -39,6 +39,44 @@ pub enum Command {
     Soak(SoakArgs),
     /// Prints the effective configuration (embedded default, --config, --set) as TOML.
     Config(ConfigArgs),
+    /// Runs a test plan (TOML: cases of sim, run or soak with their expectations): one folder per
+    /// case, summary.md and summary.json, JUnit XML; exit 1 when a case failed, 2 for a bad plan.
+    Test(TestArgs),
+    /// Two reports (or two `test` folders, case by case) side by side: per hop p50/p99/p99.9/max,
+    /// misses, CPU per process, metrics; exit 1 when a figure got worse beyond the threshold.
+    Compare(CompareArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct TestArgs {
+    /// The plan (TOML; see plans/acceptance.toml).
+    #[arg(value_name = "PLAN.toml")]
+    pub plan: PathBuf,
+    /// Folder for the results (replaced as a whole when the plan ends).
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// Also write a JUnit XML file (one testcase per case).
+    #[arg(long, value_name = "FILE.xml")]
+    pub junit: Option<PathBuf>,
+    /// Run only this case (its name or its folder's name; repeatable).
+    #[arg(long, value_name = "NAME")]
+    pub only: Vec<String>,
+}
+
+#[derive(Args, Debug)]
+pub struct CompareArgs {
+    /// The reference: a report JSON or a `hil-bench test` folder.
+    #[arg(value_name = "BASE")]
+    pub base: PathBuf,
+    /// The one to judge, of the same kind.
+    #[arg(value_name = "NEW")]
+    pub new: PathBuf,
+    /// A figure is worse when it grew by more than this, % (times also by at least 1 µs).
+    #[arg(long, value_name = "PCT", default_value_t = 10.0)]
+    pub threshold: f64,
+    /// Print the rows as JSON instead of a table.
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Args, Debug)]
@@ -59,6 +97,14 @@ pub struct SoakArgs {
     /// Write the trajectory here (as `run --csv`).
     #[arg(long, value_name = "FILE")]
     pub csv: Option<PathBuf>,
+    /// Soak your controller instead of controller-proc (as `run --controller-cmd`).
+    #[arg(long, value_name = "CMD")]
+    pub controller_cmd: Option<String>,
+    /// Check the report after it is written (repeatable): PATH OP VALUE, e.g. 'deadline.rate <=
+    /// 1e-4', 'metrics.settling_s <= 5', 'safety.holds == true' (docs/report.md lists the
+    /// paths). A violated one prints its value and bound and the exit status is 1.
+    #[arg(long = "expect", value_name = "EXPR")]
+    pub expect: Vec<crate::expect::Expectation>,
 }
 
 #[derive(Args, Debug)]
@@ -123,6 +169,16 @@ pub struct RunArgs {
     /// force:controller=1e6@2s..2.1s, can-drop:5%, can-corrupt:1%. Times from sample 0.
     #[arg(long = "fault", value_name = "SPEC")]
     pub faults: Vec<hil_core::fault::Fault>,
+    /// Your controller in the loop, in controller-proc's place: CMD runs through `/bin/sh -c` in
+    /// this folder, finds the run in its environment (HIL_RUN_ID, HIL_CONFIG, HIL_IOX2_CONFIG,
+    /// ...) and speaks docs/protocol.md, e.g. 'python3 python/examples/lqr.py'.
+    #[arg(long, value_name = "CMD", conflicts_with = "controller")]
+    pub controller_cmd: Option<String>,
+    /// Check the report after it is written (repeatable): PATH OP VALUE, e.g. 'deadline.rate <=
+    /// 1e-4', 'metrics.settling_s <= 5', 'safety.holds == true' (docs/report.md lists the
+    /// paths). A violated one prints its value and bound and the exit status is 1.
+    #[arg(long = "expect", value_name = "EXPR")]
+    pub expect: Vec<crate::expect::Expectation>,
 }
 
 #[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -160,6 +216,15 @@ pub struct SimArgs {
     pub csv: Option<PathBuf>,
     #[command(flatten)]
     pub rerun: RerunArgs,
+    /// Write the JSON report here: metrics, solve times per path, controller, configuration
+    /// (the run report's shape where they overlap).
+    #[arg(long, value_name = "FILE.json")]
+    pub report: Option<PathBuf>,
+    /// Check the report after it is written (repeatable): PATH OP VALUE, e.g. 'deadline.rate <=
+    /// 1e-4', 'metrics.settling_s <= 5', 'safety.holds == true' (docs/report.md lists the
+    /// paths). A violated one prints its value and bound and the exit status is 1.
+    #[arg(long = "expect", value_name = "EXPR")]
+    pub expect: Vec<crate::expect::Expectation>,
 }
 
 /// Where the traces go (`sim`, `run`, `reproduce`). Without the flag no Rerun work is done.
@@ -183,8 +248,8 @@ pub struct LoopArgs {
     /// run.duration_s, 10].
     #[arg(long, value_name = "SECONDS", allow_hyphen_values = true)]
     pub duration: Option<f64>,
-    /// The controller (sets controller.kind): the paper's MPC, or none (u = 0 N, for open-loop
-    /// checks) [default: controller.kind, mpc].
+    /// The controller (sets controller.kind): the paper's MPC, the LQR of [controller], or none
+    /// (u = 0 N, for open-loop checks) [default: controller.kind, mpc].
     #[arg(long, value_enum)]
     pub controller: Option<ControllerArg>,
 }
@@ -202,6 +267,7 @@ impl LoopArgs {
         if let Some(controller) = self.controller {
             let kind = match controller {
                 ControllerArg::Mpc => "mpc",
+                ControllerArg::Lqr => "lqr",
                 ControllerArg::None => "none",
             };
             sets.push(format!("controller.kind={kind}"));
@@ -213,6 +279,7 @@ impl LoopArgs {
 #[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ControllerArg {
     Mpc,
+    Lqr,
     None,
 }
 
@@ -225,12 +292,18 @@ pub enum UsageError {
     Message(String),
 }
 
-/// Refuses, before anything runs, a horizon the MPC cannot be built for (exit 2, as a bad key).
-fn check_horizon(config: &Config) -> Result<(), UsageError> {
-    if config.controller.kind != hil_core::ControllerKind::Mpc {
-        return Ok(());
+/// Refuses, before anything runs, a controller that cannot be built: an MPC horizon that cannot
+/// be solved in floating point, LQR weights that do not stabilize (exit 2, as a bad key).
+fn check_controller(config: &Config) -> Result<(), UsageError> {
+    let c = config;
+    let failed = |e: &dyn std::fmt::Display| UsageError::Message(e.to_string());
+    match config.controller.kind {
+        hil_core::ControllerKind::Mpc => controller_proc::horizon::check(&c.plant, &c.mpc).map_err(|e| failed(&e)),
+        hil_core::ControllerKind::Lqr => controller_proc::Lqr::new(&c.plant, &c.controller, c.mpc.dt_s, c.mpc.u_max_n)
+            .map(|_| ())
+            .map_err(|e| failed(&e)),
+        hil_core::ControllerKind::None => Ok(()),
     }
-    controller_proc::horizon::check(&config.plant, &config.mpc).map_err(|e| UsageError::Message(e.to_string()))
 }
 
 impl ConfigArgs {
@@ -265,7 +338,60 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             print!("{}", args.load(&[])?.to_toml_string());
             Ok(())
         }
+        Command::Test(args) => test_command(&args),
+        Command::Compare(args) => compare_command(&args),
     }
+}
+
+/// What `sim`, `run` and `soak` check before they run anything (the configuration, the
+/// controller, the faults, the expectations against their kind of report), without running:
+/// the effective configuration. Other commands check nothing here.
+pub fn check(cli: &Cli) -> Result<Option<Config>, UsageError> {
+    Ok(match &cli.command {
+        Command::Sim(args) => Some(prepare_sim(args)?),
+        Command::Run(args) => Some(prepare_run(args)?.config),
+        Command::Soak(args) => Some(prepare_soak(args)?.0),
+        _ => None,
+    })
+}
+
+/// Refuses expectations whose paths are not in `skeleton`, a report of the kind the command
+/// will write with nothing measured.
+fn check_expectations(
+    expect: &[crate::expect::Expectation],
+    skeleton: &impl serde::Serialize,
+    what: &str,
+) -> Result<(), UsageError> {
+    if expect.is_empty() {
+        return Ok(());
+    }
+    let skeleton = serde_json::to_value(skeleton).map_err(|e| UsageError::Message(e.to_string()))?;
+    expect.iter().try_for_each(|e| e.validate(&skeleton, what)).map_err(UsageError::Message)
+}
+
+/// Some expectations did not hold (the report is written): exit status 1.
+#[derive(Debug, thiserror::Error)]
+#[error("{violated} of {total} expectations violated")]
+pub struct ExpectationsFailed {
+    pub violated: usize,
+    pub total: usize,
+}
+
+/// Checks the expectations against the written report, one line each on stdout.
+fn judge_expectations(expect: &[crate::expect::Expectation], report: &impl serde::Serialize) -> anyhow::Result<()> {
+    if expect.is_empty() {
+        return Ok(());
+    }
+    let report = serde_json::to_value(report)?;
+    let checked: Vec<_> = expect.iter().map(|e| e.check(&report)).collect();
+    for c in &checked {
+        println!("expect {c}");
+    }
+    let violated = checked.iter().filter(|c| !c.holds).count();
+    if violated > 0 {
+        return Err(ExpectationsFailed { violated, total: checked.len() }.into());
+    }
+    Ok(())
 }
 
 /// What the one-process closed loop reads: the plant, the controller and the duration.
@@ -273,17 +399,23 @@ fn sim_reads(table: &str, key: &str) -> bool {
     matches!(table, "plant" | "mpc" | "controller") || matches!((table, key), ("run", "duration_s" | "fall_angle_rad"))
 }
 
-fn sim_command(args: &SimArgs) -> anyhow::Result<()> {
+fn prepare_sim(args: &SimArgs) -> Result<Config, UsageError> {
     let config = args.config.load(&args.run.sets())?;
+    check_controller(&config)?;
+    check_expectations(&args.expect, &sim::report(&config, &SimOutcome::empty()), "sim's report")?;
+    Ok(config)
+}
+
+fn sim_command(args: &SimArgs) -> anyhow::Result<()> {
+    let config = prepare_sim(args)?;
     args.config.warn_unread(sim_reads, "sim reads [plant], [mpc], [controller], run.duration_s and run.fall_angle_rad");
-    check_horizon(&config)?;
-    let controller = match config.controller.kind {
-        hil_core::ControllerKind::Mpc => Controller::Mpc,
-        hil_core::ControllerKind::None => Controller::None,
-    };
-    let outcome = sim::simulate(&config, controller)?;
+    let outcome = sim::simulate(&config, config.controller.kind)?;
     if let Some(path) = &args.csv {
         csv::write_file(path, &outcome.rows).with_context(|| format!("writing {}", path.display()))?;
+    }
+    let report = sim::report(&config, &outcome);
+    if let Some(path) = &args.report {
+        crate::report::write_json(path, &report)?;
     }
     if !args.rerun.sinks.is_empty() {
         let rec = recorder::Recorder::open("sim", &args.rerun.sinks)?;
@@ -291,8 +423,8 @@ fn sim_command(args: &SimArgs) -> anyhow::Result<()> {
         rec.trace("", crate::traces::trace_of_sim(&outcome), crate::traces::geometry(&config));
         crate::traces::finish_batch(rec)?;
     }
-    print!("{}", summary(&config, controller, &outcome));
-    Ok(())
+    print!("{}", summary(&config, &outcome));
+    judge_expectations(&args.expect, &report)
 }
 
 /// The run did not complete: its outputs are written, the exit status is non-zero.
@@ -300,7 +432,14 @@ fn sim_command(args: &SimArgs) -> anyhow::Result<()> {
 #[error("the run did not complete: {0}")]
 pub struct RunFailed(pub String);
 
-fn run_command(args: &RunArgs) -> anyhow::Result<()> {
+/// A run, checked and ready to start.
+struct PreparedRun {
+    config: Config,
+    mode: crate::loops::Mode,
+    kind: crate::loops::LoopKind,
+}
+
+fn prepare_run(args: &RunArgs) -> Result<PreparedRun, UsageError> {
     let mut sets = args.run.sets();
     if let Some(interface) = &args.can_if {
         sets.push(format!("can.interface={interface:?}"));
@@ -311,23 +450,49 @@ fn run_command(args: &RunArgs) -> anyhow::Result<()> {
         (LoopArg::Sil, DriveArg::Emulator) => crate::loops::LoopKind::Sil,
         (LoopArg::Can, DriveArg::Emulator) => crate::loops::LoopKind::Can,
         (LoopArg::Can, DriveArg::External) if args.lockstep => {
-            return Err(UsageError::Message("--lockstep needs the emulator: a real drive does not wait".into()).into());
+            return Err(UsageError::Message("--lockstep needs the emulator: a real drive does not wait".into()));
         }
         (LoopArg::Can, DriveArg::External) => crate::loops::LoopKind::CanExternal,
         (LoopArg::Sil, DriveArg::External) => {
-            return Err(UsageError::Message("--drive external needs --mode can".into()).into());
+            return Err(UsageError::Message("--drive external needs --mode can".into()));
         }
     };
     crate::faults::check(&args.faults, kind, mode, &config).map_err(UsageError::Message)?;
-    check_horizon(&config)?;
+    let external = args.controller_cmd.as_deref();
+    match external {
+        Some(command) => crate::faults::check_external(&args.faults, command).map_err(UsageError::Message)?,
+        None => check_controller(&config)?,
+    }
+    let mut skeleton = crate::run::skeleton(&config, mode, kind, &args.faults, external);
+    skeleton.rerun = args
+        .rerun
+        .sinks
+        .iter()
+        .map(|sink| recorder::SinkSummary {
+            sink: sink.to_string(),
+            logged: 0,
+            dropped: 0,
+            unsent: 0,
+            complete: false,
+            error: None,
+        })
+        .collect();
+    check_expectations(&args.expect, &skeleton, &format!("a {} run's report", skeleton.mode))?;
+    Ok(PreparedRun { config, mode, kind })
+}
+
+fn run_command(args: &RunArgs) -> anyhow::Result<()> {
+    let PreparedRun { config, mode, kind } = prepare_run(args)?;
     warn_unread_by_run(args, kind, mode);
-    let outcome = crate::run::run(&config, mode, kind, &args.rerun.sinks, &args.faults)?;
+    let external = args.controller_cmd.as_deref();
+    let outcome = crate::run::run(&config, mode, kind, &args.rerun.sinks, &args.faults, external)?;
     // Everything measured is written, whether or not the run completed.
     write_outputs(&outcome, args.csv.as_deref(), args.report.as_deref())?;
+    let judged = judge_expectations(&args.expect, &outcome.report);
     if outcome.failed {
         return Err(RunFailed(outcome.report.outcome.clone()).into());
     }
-    Ok(())
+    judged
 }
 
 /// The keys and flags a run of this loop and mode ignores: the bus in the shared-memory loop; the
@@ -366,7 +531,8 @@ fn write_outputs(
     Ok(())
 }
 
-fn soak_command(args: &SoakArgs) -> anyhow::Result<()> {
+/// A soak's configuration (the 1 kHz preset unless --config) and duration, checked.
+fn prepare_soak(args: &SoakArgs) -> Result<(Config, f64), UsageError> {
     let duration_s = hil_core::fault::duration_s(&args.duration)
         .map_err(|why| UsageError::Message(format!("--duration {}: {why} (e.g. 10m, 60s)", args.duration)))?;
     let mut sets = args.config.sets.clone();
@@ -375,8 +541,19 @@ fn soak_command(args: &SoakArgs) -> anyhow::Result<()> {
         Some(file) => Config::load(Some(file), &sets)?,
         None => Config::from_toml_str(crate::soak::PRESET).and_then(|preset| preset.with_sets(&sets))?,
     };
+    if args.controller_cmd.is_none() {
+        check_controller(&config)?;
+    }
+    let (mode, kind) = (crate::loops::Mode::RealTime, crate::loops::LoopKind::Sil);
+    let mut skeleton = crate::run::skeleton(&config, mode, kind, &[], args.controller_cmd.as_deref());
+    skeleton.soak = Some(crate::soak::SoakSummary { load_threads: 0, load_mips_per_thread: 0.0, duration_s });
+    check_expectations(&args.expect, &skeleton, "a soak's report")?;
+    Ok((config, duration_s))
+}
+
+fn soak_command(args: &SoakArgs) -> anyhow::Result<()> {
+    let (config, duration_s) = prepare_soak(args)?;
     args.config.warn_unread(|table, _| table != "can", "a soak runs the shared-memory loop, which reads no [can] key");
-    check_horizon(&config)?;
     args.config.warn_unread(|table, key| (table, key) != ("run", "duration_s"), "a soak lasts --duration");
     let load_threads = args.load.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     eprintln!(
@@ -384,7 +561,8 @@ fn soak_command(args: &SoakArgs) -> anyhow::Result<()> {
         1.0 / config.mpc.dt_s
     );
     let load = crate::soak::Load::start(load_threads).context("starting the load threads")?;
-    let outcome = crate::run::run(&config, crate::loops::Mode::RealTime, crate::loops::LoopKind::Sil, &[], &[]);
+    let (mode, kind) = (crate::loops::Mode::RealTime, crate::loops::LoopKind::Sil);
+    let outcome = crate::run::run(&config, mode, kind, &[], &[], args.controller_cmd.as_deref());
     let mips = load.stop();
     let mut outcome = outcome?;
     outcome.report.soak = Some(crate::soak::SoakSummary { load_threads, load_mips_per_thread: mips, duration_s });
@@ -404,11 +582,69 @@ fn soak_command(args: &SoakArgs) -> anyhow::Result<()> {
         wake.map_or(0.0, |h| h.max_us),
         if r.safety.holds { "held" } else { "VIOLATED" }
     );
+    let judged = judge_expectations(&args.expect, r);
     if outcome.failed || !r.safety.holds {
         return Err(RunFailed(r.outcome.clone()).into());
     }
+    judged
+}
+
+fn test_command(args: &TestArgs) -> anyhow::Result<()> {
+    let plan = crate::plan::load(&args.plan, &args.only)?;
+    let progress = indicatif::ProgressBar::new(plan.cases.len() as u64);
+    progress.set_style(
+        indicatif::ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} cases, {elapsed}")
+            .expect("a valid template")
+            .progress_chars("=> "),
+    );
+    let result = crate::plan::run(&plan, &args.out, args.junit.as_deref(), &progress)?;
+    progress.finish_and_clear();
+    println!(
+        "{} cases: {} passed, {} failed, {} skipped{} in {:.1} s; wrote {}{}",
+        plan.cases.len(),
+        result.passed,
+        result.failed,
+        result.skipped,
+        if result.interrupted { ", interrupted" } else { "" },
+        result.time_s,
+        args.out.join("summary.md").display(),
+        args.junit.as_ref().map_or_else(String::new, |j| format!(" and {}", j.display()))
+    );
+    if result.exit_code() != 0 {
+        return Err(PlanFailed { failed: result.failed, interrupted: result.interrupted }.into());
+    }
     Ok(())
 }
+
+/// A plan with a failed case, or interrupted: exit status 1.
+#[derive(Debug, thiserror::Error)]
+#[error("{failed} cases failed{}", if *interrupted { " (interrupted)" } else { "" })]
+pub struct PlanFailed {
+    pub failed: usize,
+    pub interrupted: bool,
+}
+
+fn compare_command(args: &CompareArgs) -> anyhow::Result<()> {
+    if !(args.threshold.is_finite() && args.threshold >= 0.0) {
+        return Err(UsageError::Message(format!("--threshold {}: a percentage >= 0", args.threshold)).into());
+    }
+    let rows = crate::compare::compare(&args.base, &args.new, args.threshold)?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&rows)?);
+    } else {
+        print!("{}", crate::compare::render(&rows, args.threshold));
+    }
+    let worse = rows.iter().filter(|r| r.worse).count();
+    if worse > 0 {
+        return Err(Worse(worse).into());
+    }
+    Ok(())
+}
+
+/// Figures that got worse: exit status 1.
+#[derive(Debug, thiserror::Error)]
+#[error("{0} figures got worse")]
+pub struct Worse(pub usize);
 
 fn reproduce_command(args: &ReproduceArgs) -> anyhow::Result<()> {
     use hil_core::PlantModel;
@@ -438,43 +674,48 @@ fn reproduce_command(args: &ReproduceArgs) -> anyhow::Result<()> {
 }
 
 /// The summary `sim` prints.
-pub fn summary(config: &Config, controller: Controller, outcome: &SimOutcome) -> String {
+pub fn summary(config: &Config, outcome: &SimOutcome) -> String {
     use std::fmt::Write;
     let rows = &outcome.rows;
     let (p, m) = (&config.plant, &config.mpc);
     let duration_s = rows.len() as f64 * m.dt_s;
-    let tail_from_s = 0.6 * duration_s;
-    let band = SettleBand::default();
+    let tail_from_s = metrics::TAIL_FROM * duration_s;
     let mut s = String::new();
     let _ = writeln!(
         s,
         "sim: model {:?}, mu {}, Np {}, Nc {}, dt {} s, u_max {} N, outputs {:?}, x0 {:?}, {} s ({} samples), controller {:?}",
-        p.model, p.mu, m.np, m.nc, m.dt_s, m.u_max_n, m.output_constraints, p.x0, duration_s, rows.len(), controller
+        p.model, p.mu, m.np, m.nc, m.dt_s, m.u_max_n, m.output_constraints, p.x0, duration_s, rows.len(),
+        config.controller.kind
     )
     .map(|_| ());
+    if let Some(k) = outcome.lqr_gain {
+        let _ = writeln!(
+            s,
+            "  LQR gain K           [{:.6}, {:.6}, {:.6}, {:.6}] (u = -K x; lqr_q {:?}, lqr_r {})",
+            k[0], k[1], k[2], k[3], config.controller.lqr_q, config.controller.lqr_r
+        );
+    }
     let _ = writeln!(s, "  {}", crate::verdict::ControlVerdict::of(rows, config).line());
-    let settling = match metrics::settling_time_s(rows, band) {
+    let metrics = Metrics::of(rows, m.dt_s, config.run.fall_angle_rad);
+    let settling = match metrics.settling_s {
         Some(t) => format!("{t:.2} s"),
         None => "not settled".into(),
     };
-    let _ = writeln!(s, "  settling time        {settling}  ({band})");
+    let _ = writeln!(s, "  settling time        {settling}  ({})", SettleBand::default());
     let _ = writeln!(
         s,
         "  max |y|, |theta|, |u| {:.4} m, {:.4} rad, {:.2} N",
-        metrics::max_abs(rows, |r| r.state[0]),
-        metrics::max_abs(rows, |r| r.state[2]),
-        metrics::max_abs(rows, |r| r.force_n)
+        metrics.max_abs_y_m, metrics.max_abs_theta_rad, metrics.max_abs_u_n
     );
     let _ = writeln!(
         s,
         "  fluctuation, peak-to-peak over {tail_from_s:.1}-{duration_s:.1} s: y {:.3e} m, theta {:.3e} rad, u {:.3e} N",
-        metrics::peak_to_peak(rows, tail_from_s, |r| r.state[0]),
-        metrics::peak_to_peak(rows, tail_from_s, |r| r.state[2]),
-        metrics::peak_to_peak(rows, tail_from_s, |r| r.force_n)
+        metrics.ptp_y_m, metrics.ptp_theta_rad, metrics.ptp_u_n
     );
-    if controller == Controller::Mpc {
+    if config.controller.kind == hil_core::ControllerKind::Mpc {
         qp_summary(&mut s, outcome);
     }
+    solve_times(&mut s, outcome);
     let _ = writeln!(s, "  wall time            {:.2} ms", outcome.wall.as_secs_f64() * 1e3);
     s
 }
@@ -496,7 +737,7 @@ fn qp_summary(s: &mut String, outcome: &SimOutcome) {
         );
     }
     let mut iterations: Vec<f64> =
-        outcome.samples.iter().filter(|i| i.path == Some(SolvePath::Clarabel)).map(|i| i.iterations as f64).collect();
+        outcome.samples.iter().filter(|i| i.path == ForceMsg::PATH_CLARABEL).map(|i| i.iterations as f64).collect();
     if !iterations.is_empty() {
         iterations.sort_by(f64::total_cmp);
         let _ = writeln!(
@@ -506,17 +747,22 @@ fn qp_summary(s: &mut String, outcome: &SimOutcome) {
             iterations[iterations.len() - 1]
         );
     }
-    for path in [SolvePath::Unconstrained, SolvePath::Clarabel] {
+}
+
+/// One line of solve times per path the controller took, named.
+fn solve_times(s: &mut String, outcome: &SimOutcome) {
+    use std::fmt::Write;
+    let mut paths: Vec<u32> = outcome.samples.iter().filter(|i| sim::computed(i)).map(|i| i.path).collect();
+    paths.sort_unstable();
+    paths.dedup();
+    for path in paths {
         let mut us: Vec<f64> =
-            outcome.samples.iter().filter(|i| i.path == Some(path)).map(|i| i.solve_ns as f64 / 1e3).collect();
-        if us.is_empty() {
-            continue;
-        }
+            outcome.samples.iter().filter(|i| i.path == path).map(|i| i.solve_ns as f64 / 1e3).collect();
         us.sort_by(f64::total_cmp);
         let _ = writeln!(
             s,
             "  solve µs, {:<8}     p50 {:.2}  p90 {:.2}  p99 {:.2}  max {:.2}  (n {})",
-            path.name(),
+            ForceMsg::path_name(path),
             metrics::quantile(&us, 0.5),
             metrics::quantile(&us, 0.9),
             metrics::quantile(&us, 0.99),

@@ -40,6 +40,18 @@ pub fn check(faults: &[Fault], kind: LoopKind, mode: Mode, config: &Config) -> R
     Ok(())
 }
 
+/// Refuses the faults controller-proc injects itself (delay, nan, force) when an external
+/// controller stands in its place: nothing would inject them. Kill and stall are signals, sent to
+/// the external controller's process group.
+pub fn check_external(faults: &[Fault], command: &str) -> Result<(), String> {
+    match faults.iter().find(|f| f.target() == Target::Controller && f.injected_by_target()) {
+        Some(fault) => Err(format!(
+            "--fault {fault}: controller-proc injects this fault into its own answers, and the controller is              `{command}` (--controller-cmd); kill:controller and stall:controller act on it"
+        )),
+        None => Ok(()),
+    }
+}
+
 /// A signal hil-bench sends during the run.
 #[derive(Clone, Copy, Debug)]
 pub struct Action {

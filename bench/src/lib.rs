@@ -1,11 +1,15 @@
 //! The `hil-bench` command's library: the one-process closed loop, the multi-process run and its
-//! report, the reproduction of the paper's experiments, trajectory metrics, CSV and plots.
+//! report, the reproduction of the paper's experiments, trajectory metrics, CSV and plots, test
+//! plans and their expectations, comparisons of reports.
 
 pub mod cli;
+pub mod compare;
 pub mod csv;
+pub mod expect;
 pub mod faults;
 pub mod loops;
 pub mod metrics;
+pub mod plan;
 pub mod plot;
 pub mod report;
 pub mod reproduce;

@@ -1,6 +1,46 @@
 //! Figures of merit of a closed-loop trajectory, computed from its rows alone.
 
 use crate::csv::Row;
+use serde::Serialize;
+
+/// The closed-loop figures of a trajectory, as `sim` prints them and every report holds them.
+#[derive(Serialize, Debug, Clone, PartialEq)]
+pub struct Metrics {
+    /// When the trajectory entered [`SettleBand::default`] for good, s (null: it never did).
+    pub settling_s: Option<f64>,
+    /// Largest |y|, m; |theta|, rad; |u|, N.
+    pub max_abs_y_m: f64,
+    pub max_abs_theta_rad: f64,
+    pub max_abs_u_n: f64,
+    /// Peak-to-peak over the last 40 % of the run (from 0.6 of its duration): y m, theta rad, u N.
+    pub ptp_y_m: f64,
+    pub ptp_theta_rad: f64,
+    pub ptp_u_n: f64,
+    /// Some sample's |theta| was beyond `run.fall_angle_rad` (π/2 by default).
+    pub fell: bool,
+}
+
+impl Metrics {
+    /// The figures of `rows` (one per control sample of `dt_s`): the run lasts until the last
+    /// row's sample ends.
+    pub fn of(rows: &[Row], dt_s: f64, fall_angle_rad: f64) -> Metrics {
+        let duration_s = rows.last().map_or(0.0, |r| r.t_s + dt_s);
+        let tail_from_s = TAIL_FROM * duration_s;
+        Metrics {
+            settling_s: settling_time_s(rows, SettleBand::default()),
+            max_abs_y_m: max_abs(rows, |r| r.state[0]),
+            max_abs_theta_rad: max_abs(rows, |r| r.state[2]),
+            max_abs_u_n: max_abs(rows, |r| r.force_n),
+            ptp_y_m: peak_to_peak(rows, tail_from_s, |r| r.state[0]),
+            ptp_theta_rad: peak_to_peak(rows, tail_from_s, |r| r.state[2]),
+            ptp_u_n: peak_to_peak(rows, tail_from_s, |r| r.force_n),
+            fell: rows.iter().any(|r| r.state[2].abs() > fall_angle_rad),
+        }
+    }
+}
+
+/// Where the fluctuation's window starts, as a share of the run's duration.
+pub const TAIL_FROM: f64 = 0.6;
 
 /// The band a trajectory must enter and stay in to count as settled.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -94,6 +134,23 @@ mod tests {
     fn peak_to_peak_counts_only_the_window() {
         let r = rows(&[5.0, -5.0, 0.1, -0.2, 0.3]);
         assert!((peak_to_peak(&r, 1.0, |r| r.state[2]) - 0.5).abs() < 1e-15);
+    }
+
+    #[test]
+    fn the_metrics_of_a_known_trajectory() {
+        // 10 samples of 0.5 s: the tail is t >= 3 s.
+        let theta = [0.5, -0.3, 0.1, 0.05, 0.0, 0.01, -0.01, 0.02, 0.0, 0.0];
+        let mut r = rows(&theta);
+        r[9].force_n = -7.0;
+        r[7].force_n = 2.0;
+        let m = Metrics::of(&r, 0.5, 0.4);
+        assert_eq!(m.settling_s, Some(2.0));
+        assert_eq!((m.max_abs_theta_rad, m.max_abs_u_n, m.max_abs_y_m), (0.5, 7.0, 0.0));
+        assert!((m.ptp_theta_rad - 0.03).abs() < 1e-15 && m.ptp_u_n == 9.0 && m.ptp_y_m == 0.0);
+        assert!(m.fell);
+        assert!(!Metrics::of(&r, 0.5, 0.6).fell);
+        let never = Metrics::of(&rows(&[0.5, 0.5]), 0.5, 1.0);
+        assert_eq!(never.settling_s, None);
     }
 
     #[test]

@@ -2,26 +2,19 @@
 //! period while the plant integrates. Deterministic: the same configuration gives the same bits.
 
 use crate::csv::Row;
-use controller_proc::{Mpc, MpcError, PathCounts, SolvePath};
-use hil_core::Config;
+use controller_proc::{BuiltIn, Controller, PathCounts};
+use hil_core::messages::ForceMsg;
+use hil_core::{Config, ControllerKind};
 use plant_proc::{Friction, Plant};
 use std::time::{Duration, Instant};
-
-/// What computes the force.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Controller {
-    /// The paper's MPC.
-    Mpc,
-    /// u = 0 (open loop).
-    None,
-}
 
 /// Per-sample facts beside the CSV row.
 #[derive(Clone, Copy, Debug)]
 pub struct SampleInfo {
-    pub path: Option<SolvePath>,
+    /// How the force was computed (`ForceMsg::PATH_*`).
+    pub path: u32,
     pub iterations: u32,
-    /// Controller computation time, ns (0 without a controller).
+    /// Controller computation time, ns.
     pub solve_ns: u64,
     /// Friction forces at the sample, with the new force applied.
     pub friction: Friction,
@@ -31,50 +24,105 @@ pub struct SampleInfo {
 pub struct SimOutcome {
     pub rows: Vec<Row>,
     pub samples: Vec<SampleInfo>,
+    /// The MPC's steps by path (zero for the other controllers).
     pub counts: PathCounts,
+    /// The LQR's gain K, when the LQR closed the loop.
+    pub lqr_gain: Option<[f64; 4]>,
     /// Wall time of the whole loop.
     pub wall: Duration,
 }
 
-pub fn simulate(config: &Config, controller: Controller) -> Result<SimOutcome, MpcError> {
-    simulate_with(config, controller, true)
+pub fn simulate(config: &Config, kind: ControllerKind) -> anyhow::Result<SimOutcome> {
+    simulate_with(config, kind, true)
 }
 
-/// As [`simulate`]; `fast_path: false` makes Clarabel solve every step's QP (for timing the
-/// solver itself; the trajectory is the same to solver precision).
-pub fn simulate_with(config: &Config, controller: Controller, fast_path: bool) -> Result<SimOutcome, MpcError> {
+/// As [`simulate`]; `fast_path: false` makes the MPC's Clarabel solve every step's QP (for
+/// timing the solver itself; the trajectory is the same to solver precision).
+pub fn simulate_with(config: &Config, kind: ControllerKind, fast_path: bool) -> anyhow::Result<SimOutcome> {
     let started = Instant::now();
     let n = config.samples();
     let dt_s = config.mpc.dt_s;
     let mut plant = Plant::new(&config.plant);
-    let mut mpc = match controller {
-        Controller::Mpc => {
-            let mut mpc = Mpc::new(&config.plant, &config.mpc)?;
-            mpc.set_fast_path(fast_path);
-            Some(mpc)
-        }
-        Controller::None => None,
-    };
+    let mut controller = BuiltIn::new(config, kind)?;
+    if let Some(mpc) = controller.mpc() {
+        mpc.set_fast_path(fast_path);
+    }
     let mut rows = Vec::with_capacity(n);
     let mut samples = Vec::with_capacity(n);
     for k in 0..n {
         let state = plant.state();
-        let mut info = SampleInfo { path: None, iterations: 0, solve_ns: 0, friction: Friction::default() };
-        let force_n = match mpc.as_mut() {
-            Some(mpc) => {
-                let t0 = Instant::now();
-                let step = mpc.step(&state)?;
-                info.solve_ns = t0.elapsed().as_nanos() as u64;
-                info.path = Some(step.path);
-                info.iterations = step.iterations;
-                step.force_n
-            }
-            None => 0.0,
-        };
-        info.friction = plant.friction(force_n);
+        let t0 = Instant::now();
+        let answer = controller.answer(&state)?;
+        let solve_ns = if kind == ControllerKind::None { 0 } else { t0.elapsed().as_nanos() as u64 };
+        let force_n = answer.force_n;
+        let friction = plant.friction(force_n);
         rows.push(Row { t_s: k as f64 * dt_s, state, force_n });
-        samples.push(info);
+        samples.push(SampleInfo { path: answer.path, iterations: answer.iterations, solve_ns, friction });
         plant.step(force_n, dt_s);
     }
-    Ok(SimOutcome { rows, samples, counts: mpc.map(|m| m.counts()).unwrap_or_default(), wall: started.elapsed() })
+    let lqr_gain = match &controller {
+        BuiltIn::Lqr(lqr) => Some(lqr.gain()),
+        _ => None,
+    };
+    let counts = controller.mpc().map(|m| m.counts()).unwrap_or_default();
+    Ok(SimOutcome { rows, samples, counts, lqr_gain, wall: started.elapsed() })
+}
+
+/// True when the sample's force was computed by a controller (not `none`).
+pub fn computed(info: &SampleInfo) -> bool {
+    info.path != ForceMsg::PATH_NONE
+}
+
+/// `sim`'s report of a finished simulation (or, of an empty one, the skeleton that `--expect`
+/// paths are checked against).
+pub fn report(config: &Config, outcome: &SimOutcome) -> crate::report::SimReport {
+    use crate::metrics::quantile;
+    let controller = crate::report::ControllerSummary::new(config, None, outcome.samples.iter().map(|i| i.path));
+    let solve = controller
+        .paths
+        .keys()
+        .map(|name| {
+            let mut us: Vec<f64> = outcome
+                .samples
+                .iter()
+                .filter(|i| ForceMsg::path_name(i.path) == name.as_str())
+                .map(|i| i.solve_ns as f64 / 1e3)
+                .collect();
+            us.sort_by(f64::total_cmp);
+            let q = |q: f64| (!us.is_empty()).then(|| quantile(&us, q));
+            crate::report::SolveSummary {
+                name: name.clone(),
+                count: us.len() as u64,
+                p50_us: q(0.5),
+                p90_us: q(0.9),
+                p99_us: q(0.99),
+                max_us: us.last().copied(),
+            }
+        })
+        .collect();
+    crate::report::SimReport {
+        mode: "sim".into(),
+        samples_planned: config.samples() as u64,
+        samples_recorded: outcome.rows.len() as u64,
+        outcome: "completed".into(),
+        control: crate::verdict::ControlVerdict::of(&outcome.rows, config),
+        metrics: crate::metrics::Metrics::of(&outcome.rows, config.mpc.dt_s, config.run.fall_angle_rad),
+        controller,
+        solve,
+        wall_s: outcome.wall.as_secs_f64(),
+        config: config.clone(),
+    }
+}
+
+impl SimOutcome {
+    /// A simulation of no samples.
+    pub fn empty() -> SimOutcome {
+        SimOutcome {
+            rows: Vec::new(),
+            samples: Vec::new(),
+            counts: PathCounts::default(),
+            lqr_gain: None,
+            wall: Duration::ZERO,
+        }
+    }
 }

@@ -2,7 +2,6 @@
 //! their live samples, and the geometry to draw.
 
 use crate::sim::SimOutcome;
-use controller_proc::SolvePath;
 use hil_core::Config;
 use hil_core::messages::PlantRecord;
 use recorder::{CartPole, Sample, Trace};
@@ -21,17 +20,13 @@ pub fn trace_of_sim(outcome: &SimOutcome) -> Trace {
         trace.u_n.push(row.force_n);
         trace.u_applied_n.push(row.force_n);
         trace.friction_n.push([info.friction.coulomb_n, info.friction.viscous_n, info.friction.normal_n]);
-        if let Some(path) = info.path {
+        if crate::sim::computed(info) {
             trace.solve_us.push(info.solve_ns as f64 / 1e3);
-            trace.path.push(match path {
-                SolvePath::Unconstrained => 0.0,
-                SolvePath::Clarabel => 1.0,
-                SolvePath::Failed => 2.0,
-            });
+            trace.path.push(f64::from(info.path));
             trace.iterations.push(f64::from(info.iterations));
         }
     }
-    // Without a controller there are no MPC columns at all (not a column of zeros).
+    // Without a controller there are no solve columns at all (not a column of zeros).
     if trace.solve_us.len() != trace.t_s.len() {
         trace.solve_us.clear();
         trace.path.clear();
@@ -59,7 +54,7 @@ pub fn live_sample(record: &PlantRecord, config: &Config, epoch_offset_ns: i64) 
         u_n: answered.then_some(f.force_n),
         u_applied_n: record.force_n,
         friction_n: record.friction_n,
-        solve_us: answered.then_some(f.solve_ns as f64 / 1e3),
+        solve_us: answered.then_some(f.step_ns() as f64 / 1e3),
         path: answered.then_some(f.path),
         iterations: answered.then_some(f.iterations),
         latencies_us: crate::report::sample_latencies_us(record),

@@ -81,6 +81,8 @@ fn receive_loop(config: &Config, run_id: &str, bus: &Bus, shared: &Shared) -> Re
         std::thread::sleep(std::time::Duration::from_micros(100));
         start_ns = shared.start_ns.load(Ordering::Acquire);
     }
+    // START means every process is connected: make the connections now, not on sample 0.
+    states.connect()?;
 
     // Per frame.
     while !shared.stop.load(Ordering::Relaxed) {
@@ -157,6 +159,7 @@ fn send_loop(config: &Config, run_id: &str, bus: &Bus, shared: &Shared, lockstep
     let timeout_ns = (config.can.force_timeout_s * 1e9) as u64;
     let poll_ns = ((config.mpc.dt_s * 1e9) as u64 / 4).clamp(100_000, 5_000_000);
     let Some(start_ns) = commands.wait_for_start()? else { return Ok(()) };
+    forces.connect()?;
     shared.start_ns.store(start_ns, Ordering::Release);
 
     // Start the drive: clear its errors, then closed-loop control.

@@ -1,13 +1,18 @@
-//! The paper's linear MPC (Section 3): the linearized cart-pole, its exact discretization, the
-//! augmented incremental model and a constrained QP per step, solved exactly by an unconstrained
-//! fast path when no constraint binds and by Clarabel otherwise.
+//! The controllers of the loop behind one interface: the paper's linear MPC (Section 3: the
+//! linearized cart-pole, its exact discretization, the augmented incremental model and a
+//! constrained QP per step, solved exactly by an unconstrained fast path when no constraint binds
+//! and by Clarabel otherwise), an LQR, and none.
 
+pub mod controller;
 pub mod horizon;
+mod lqr;
 pub mod model;
 mod mpc;
 pub mod process;
 mod qp;
 
+pub use controller::{Answer, BuildError, BuiltIn, Controller};
 pub use horizon::HorizonError;
+pub use lqr::{Lqr, LqrError};
 pub use mpc::{Mpc, MpcError, MpcStep, PathCounts, QpView, SolvePath};
 pub use qp::QpLayout;

@@ -19,6 +19,24 @@ pub fn linearize(plant: &PlantConfig) -> (Matrix4<f64>, Vector4<f64>) {
     (a, b)
 }
 
+/// The linearization at the upright equilibrium with the viscous cart friction c_M and the hinge
+/// damping c_m kept (Coulomb friction, not differentiable at rest, left out): the model the LQR
+/// is designed on. With c_M = c_m = 0 it is [`linearize`]'s.
+pub fn linearize_damped(plant: &PlantConfig) -> (Matrix4<f64>, Vector4<f64>) {
+    let (big_m, m, l, g) = (plant.cart_mass_kg, plant.pole_mass_kg, plant.half_length_m, plant.gravity_mps2);
+    let (c_cart, c_hinge) = (plant.cart_viscous_ns_per_m, plant.hinge_damping_nms_per_rad);
+    let d = 4.0 * big_m + m;
+    #[rustfmt::skip]
+    let a = Matrix4::new(
+        0.0, 1.0, 0.0, 0.0,
+        0.0, -4.0 * c_cart / d, -3.0 * m * g / d, 3.0 * c_hinge / (l * d),
+        0.0, 0.0, 0.0, 1.0,
+        0.0, 3.0 * c_cart / (l * d), 3.0 * (big_m + m) * g / (l * d), -3.0 * (big_m + m) * c_hinge / (m * l * l * d),
+    );
+    let b = Vector4::new(0.0, 4.0 / d, 0.0, -3.0 / (d * l));
+    (a, b)
+}
+
 /// Exact zero-order-hold discretization, Eqs. (16)-(17): the exponential of the block matrix
 /// [[A, B], [0, 0]] dt holds A_d = e^{A dt} and B_d = ∫_0^dt e^{A t} dt B.
 pub fn discretize(a: &Matrix4<f64>, b: &Vector4<f64>, dt_s: f64) -> (Matrix4<f64>, Vector4<f64>) {

@@ -1,13 +1,13 @@
-//! The controller as a process: wait for a state, run the MPC, publish the force.
+//! The controller as a process: wait for a state, run the built-in controller, publish the force.
 
-use crate::{Mpc, SolvePath};
+use crate::{BuiltIn, Controller};
 use anyhow::Result;
+use hil_core::Config;
 use hil_core::fault::Fault;
 use hil_core::inbox::{Inbox, Outbox};
 use hil_core::ipc::{Access, Commands, RunServices, parent_is_gone};
 use hil_core::messages::{Command, ForceMsg, StateMsg};
 use hil_core::rt::{now_ns, sleep_until_ns};
-use hil_core::{Config, ControllerKind};
 
 /// Answers states until told to stop. `lockstep`: states come as fast as the plant can send
 /// them, so there is no due time to sleep towards. `faults`: the injected misbehaviour (answers
@@ -19,13 +19,13 @@ pub fn run(config: &Config, run_id: &str, lockstep: bool, faults: &[Fault]) -> R
     let states = Inbox::<StateMsg>::new(&services.state, &services.state_wakeup, &config.run)?;
     let mut forces = Outbox::<ForceMsg>::new(&services.force, &services.force_wakeup)?;
     let commands = Commands::new(&services)?;
-    let mut mpc = match config.controller.kind {
-        ControllerKind::Mpc => Some(Mpc::new(&config.plant, &config.mpc)?),
-        ControllerKind::None => None,
-    };
+    let mut controller = BuiltIn::new(config, config.controller.kind)?;
     let period_ns = (config.mpc.dt_s * 1e9).round() as u64;
     warm_up(config, &mut forces)?;
     let Some(start_ns) = commands.wait_for_start()? else { return Ok(()) };
+    // START means every process is connected: make the connections now, not on sample 0.
+    states.connect()?;
+    forces.connect()?;
 
     // Per cycle.
     let mut next_seq = 0u64;
@@ -36,11 +36,10 @@ pub fn run(config: &Config, run_id: &str, lockstep: bool, faults: &[Fault]) -> R
         let wait_until = due_ns.map_or(now_ns(), |d| d.max(now_ns())) + 20_000_000;
         if let Some(state) = states.wait(due_ns, wait_until, |s| s.seq >= next_seq)? {
             let received_ns = now_ns();
-            let (force_n, path, iterations) = match mpc.as_mut().map(|mpc| mpc.step(&state.state)) {
-                Some(Ok(step)) => (step.force_n, path_code(step.path), step.iterations),
+            let (force_n, path, iterations) = match controller.answer(&state.state) {
+                Ok(a) => (a.force_n, a.path, a.iterations),
                 // A non-finite measurement: hold the force (the plant checks again).
-                Some(Err(_)) => (last_force_n, ForceMsg::PATH_FAILED, 0),
-                None => (0.0, ForceMsg::PATH_NONE, 0),
+                Err(_) => (last_force_n, ForceMsg::PATH_FAILED, 0),
             };
             let solve_ns = now_ns() - received_ns;
             last_force_n = force_n;
@@ -77,24 +76,14 @@ pub fn run(config: &Config, run_id: &str, lockstep: bool, faults: &[Fault]) -> R
     }
 }
 
-/// Runs the step's code once before START, on a controller of its own (so the run's keeps no
-/// trace of it), and loans the first force sample: the first answer is then not a cold one.
-/// On an emulated CPU the first pass through the MPC's code costs hundreds of ms (its code is
+/// Runs the step's code before START, on a controller of its own (so the run's keeps no trace
+/// of it), and loans the first force sample: the first answer is then not a cold one. On an
+/// emulated CPU the first pass through the MPC's code costs hundreds of ms (its code is
 /// translated as it first runs); can-bridge, which idles the drive after can.force_timeout_s
 /// without a force, timed out on it.
 fn warm_up(config: &Config, forces: &mut Outbox<ForceMsg>) -> Result<()> {
-    if config.controller.kind == ControllerKind::Mpc {
-        let mut mpc = Mpc::new(&config.plant, &config.mpc)?;
-        let _ = mpc.step(&config.plant.x0);
-        let _ = mpc.step(&config.plant.x0);
-    }
+    let mut controller = BuiltIn::new(config, config.controller.kind)?;
+    let _ = controller.answer(&config.plant.x0);
+    let _ = controller.answer(&config.plant.x0);
     forces.prepare()
-}
-
-fn path_code(path: SolvePath) -> u32 {
-    match path {
-        SolvePath::Unconstrained => ForceMsg::PATH_FAST,
-        SolvePath::Clarabel => ForceMsg::PATH_CLARABEL,
-        SolvePath::Failed => ForceMsg::PATH_FAILED,
-    }
 }

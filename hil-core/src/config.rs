@@ -103,6 +103,8 @@ pub struct MpcConfig {
 pub enum ControllerKind {
     /// The paper's linear MPC.
     Mpc,
+    /// A linear-quadratic regulator on the plant linearized with its viscous friction.
+    Lqr,
     /// No controller: zero force on every sample (open loop, for checks).
     None,
 }
@@ -111,8 +113,12 @@ pub enum ControllerKind {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ControllerConfig {
-    /// The controller: "mpc" or "none".
+    /// The controller: "mpc", "lqr" or "none".
     pub kind: ControllerKind,
+    /// LQR state weights on y (1/m^2), y_dot (s^2/m^2), theta (1/rad^2), theta_dot (s^2/rad^2).
+    pub lqr_q: [f64; 4],
+    /// LQR weight on the force, 1/N^2.
+    pub lqr_r: f64,
 }
 
 /// How a process waits for its next message.
@@ -166,6 +172,8 @@ pub struct RunConfig {
     /// At the fall the plant applies zero force (the safe state) and the run ends a few samples
     /// later, as a rig's operator would stop it.
     pub stop_on_fall: bool,
+    /// How long hil-bench waits for every process (an external controller too) to connect, s.
+    pub connect_timeout_s: f64,
 }
 
 /// `[can]`: the CAN loop (ODrive CAN Simple): the bus, the nodes, the mechanical mapping between
@@ -242,7 +250,7 @@ const ENUM_KEYS: &[(&str, &str, &[&str])] = &[
     ("plant", "model", &["lagrange", "paper"]),
     ("mpc", "output_constraints", &["drop", "soft", "off"]),
     ("run", "wait", &["block", "spin", "predictive"]),
-    ("controller", "kind", &["mpc", "none"]),
+    ("controller", "kind", &["mpc", "lqr", "none"]),
 ];
 
 impl Default for Config {
@@ -363,7 +371,24 @@ impl Config {
         positive("mpc.w_du", m.w_du)?;
         positive("mpc.slack_weight", m.slack_weight)?;
 
+        let k = &self.controller;
+        for (i, name) in ["y", "y_dot", "theta", "theta_dot"].iter().enumerate() {
+            check(
+                &format!("controller.lqr_q[{i}] ({name})"),
+                k.lqr_q[i],
+                k.lqr_q[i] >= 0.0 && k.lqr_q[i] <= 1e12,
+                "0 <= weight <= 1e12",
+            )?;
+        }
+        check("controller.lqr_r", k.lqr_r, k.lqr_r >= 1e-12 && k.lqr_r <= 1e12, "1e-12 <= lqr_r <= 1e12")?;
+
         let r = &self.run;
+        check(
+            "run.connect_timeout_s",
+            r.connect_timeout_s,
+            r.connect_timeout_s >= 0.1 && r.connect_timeout_s <= 3600.0,
+            "0.1 <= connect_timeout_s <= 3600",
+        )?;
         check("run.duration_s", r.duration_s, r.duration_s > 0.0 && r.duration_s <= 1e6, "0 < duration_s <= 1e6")?;
         check(
             "run.fall_angle_rad",

@@ -8,6 +8,7 @@ use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 
 /// Longest single block, so a waiting process still looks at its commands, ns.
@@ -72,6 +73,13 @@ impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Inbox<T> {
         }
     }
 
+    /// Connects to every publisher there is now (iceoryx2 does it on the first receive otherwise:
+    /// the first sample then pays for mapping their memory). Once every process is connected,
+    /// before sample 0.
+    pub fn connect(&self) -> Result<()> {
+        self.subscriber.update_connections().map_err(|e| anyhow::anyhow!("connecting the subscriber: {e:?}"))
+    }
+
     /// The newest buffered message that `accept`s, without waiting.
     pub fn newest(&self, accept: &impl Fn(&T) -> bool) -> Result<Option<T>> {
         let mut found = None;
@@ -104,6 +112,14 @@ impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Outbox<T> {
             notifier: wakeup.notifier_builder().create().map_err(|e| anyhow::anyhow!("creating notifier: {e:?}"))?,
             loaned: None,
         })
+    }
+
+    /// Connects to every subscriber and listener there is now (iceoryx2 does it on the first send
+    /// otherwise: the first answer then pays for mapping their memory). Once every process is
+    /// connected, before sample 0.
+    pub fn connect(&self) -> Result<()> {
+        self.publisher.update_connections().map_err(|e| anyhow::anyhow!("connecting the publisher: {e:?}"))?;
+        self.notifier.update_connections().map_err(|e| anyhow::anyhow!("connecting the notifier: {e:?}"))
     }
 
     /// Loans the next sample now, off the time-critical path.

@@ -29,19 +29,32 @@ pub struct RunServices {
 }
 
 impl RunServices {
-    /// True when the loop's processes are all connected: `command_subscribers` of them read
-    /// the commands, the controller reads the state, the plant (or can-bridge) the force (beside
-    /// `force_taps` other subscribers), and each channel has its publisher: the plant's records
-    /// with `plant`, can-bridge's with `bridge`. iceoryx2 drops what is sent before a subscriber
-    /// exists.
-    pub fn loop_connected(&self, command_subscribers: usize, force_taps: usize, plant: bool, bridge: bool) -> bool {
-        self.command.dynamic_config().number_of_subscribers() >= command_subscribers
-            && self.state.dynamic_config().number_of_subscribers() >= 1
-            && self.force.dynamic_config().number_of_subscribers() > force_taps
-            && self.state.dynamic_config().number_of_publishers() >= 1
-            && self.force.dynamic_config().number_of_publishers() >= 1
-            && (!plant || self.record.dynamic_config().number_of_publishers() >= 1)
-            && (!bridge || self.bridge_record.dynamic_config().number_of_publishers() >= 1)
+    /// The ports of the loop not open yet, in words; none when its processes are all connected:
+    /// `command_subscribers` of them read the commands, the controller reads the state, the plant
+    /// (or can-bridge) the force (beside `force_taps` other subscribers), and each channel has its
+    /// publisher: the plant's records with `plant`, can-bridge's with `bridge`. iceoryx2 drops
+    /// what is sent before a subscriber exists.
+    pub fn missing_ports(
+        &self,
+        command_subscribers: usize,
+        force_taps: usize,
+        plant: bool,
+        bridge: bool,
+    ) -> Vec<&'static str> {
+        let (state, force) = (self.state.dynamic_config(), self.force.dynamic_config());
+        let checks = [
+            (state.number_of_subscribers() >= 1, "the controller's state subscriber"),
+            (force.number_of_publishers() >= 1, "the controller's force publisher"),
+            (state.number_of_publishers() >= 1, "the state publisher (plant or bridge)"),
+            (force.number_of_subscribers() > force_taps, "the force subscriber (plant or bridge)"),
+            (self.command.dynamic_config().number_of_subscribers() >= command_subscribers, "a command subscriber"),
+            (!plant || self.record.dynamic_config().number_of_publishers() >= 1, "the plant's record publisher"),
+            (
+                !bridge || self.bridge_record.dynamic_config().number_of_publishers() >= 1,
+                "the bridge's record publisher",
+            ),
+        ];
+        checks.iter().filter(|(ok, _)| !ok).map(|(_, what)| *what).collect()
     }
 }
 
@@ -149,16 +162,28 @@ fn node_with(name: &str, signals: SignalHandlingMode) -> Result<Node<ipc::Servic
 /// users' benches on one host neither meet nor block each other. iceoryx2 makes every file in
 /// it readable and writable by the owner only.
 fn user_config() -> Result<iceoryx2::config::Config> {
-    // SAFETY: getuid cannot fail.
-    let uid = unsafe { libc::getuid() };
+    let (root, prefix) = namespace();
     let mut config = iceoryx2::config::Config::global_config().clone();
-    let root = format!("/tmp/iceoryx2-uid{uid}/");
     config
         .global
         .set_root_path(&Path::new(root.as_bytes()).map_err(|e| anyhow::anyhow!("iceoryx2 root {root}: {e:?}"))?);
-    config.global.prefix =
-        FileName::new(prefix(uid).as_bytes()).map_err(|e| anyhow::anyhow!("iceoryx2 prefix: {e:?}"))?;
+    config.global.prefix = FileName::new(prefix.as_bytes()).map_err(|e| anyhow::anyhow!("iceoryx2 prefix: {e:?}"))?;
     Ok(config)
+}
+
+/// Writes this user's iceoryx2 configuration (every setting, its root folder and prefix among
+/// them) as TOML to `path`: a program built against stock iceoryx2 that loads it
+/// (`Config::from_file`, Python's `iceoryx2.config.from_file`) opens the run's services.
+pub fn write_iceoryx2_config(path: &std::path::Path) -> Result<()> {
+    let text = toml::to_string(&user_config()?).context("the iceoryx2 configuration as TOML")?;
+    std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
+}
+
+/// This user's iceoryx2 root folder and shared-memory prefix.
+pub fn namespace() -> (String, String) {
+    // SAFETY: getuid cannot fail.
+    let uid = unsafe { libc::getuid() };
+    (format!("/tmp/iceoryx2-uid{uid}/"), prefix(uid))
 }
 
 fn prefix(uid: u32) -> String {

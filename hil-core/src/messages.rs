@@ -13,7 +13,7 @@ use iceoryx2::prelude::ZeroCopySend;
 pub struct StateMsg {
     /// Control sample k.
     pub seq: u64,
-    /// When the state was sampled (the sample's scheduled time in lockstep), ns.
+    /// When the state was sampled, ns.
     pub sampled_ns: u64,
     /// When the message was sent, ns.
     pub sent_ns: u64,
@@ -38,11 +38,11 @@ pub struct ForceMsg {
     pub sent_ns: u64,
     /// Force to apply, N.
     pub force_n: f64,
-    /// Time spent in the MPC step, ns.
+    /// The controller's step, ns (0: the bench counts from received_ns to sent_ns).
     pub solve_ns: u64,
-    /// 0 fast path, 1 Clarabel, 2 failed (force held).
+    /// How the force was computed: a `ForceMsg::PATH_*` code (5 external; 100 and up a user's own).
     pub path: u32,
-    /// Clarabel iterations of this step.
+    /// Solver iterations of this step (0 where nothing iterates).
     pub iterations: u32,
 }
 
@@ -161,7 +161,7 @@ impl BridgeRecord {
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
 #[type_name("pendulum_hil::Command/v1")]
 pub struct Command {
-    /// [`Command::START`], [`Command::SAFE`] or [`Command::STOP`].
+    /// 1 START, 2 SAFE or 3 STOP ([`Command::START`], [`Command::SAFE`], [`Command::STOP`]).
     pub kind: u32,
     /// For START: the time of sample 0, ns.
     pub start_ns: u64,
@@ -177,9 +177,42 @@ impl Command {
 }
 
 impl ForceMsg {
+    /// MPC: the unconstrained minimizer met every constraint.
     pub const PATH_FAST: u32 = 0;
+    /// MPC: Clarabel solved the constrained QP.
     pub const PATH_CLARABEL: u32 = 1;
+    /// No answer could be computed (a solver failed, a non-finite state): the force is held.
     pub const PATH_FAILED: u32 = 2;
     /// No controller (`controller.kind = "none"`): zero force, nothing solved.
     pub const PATH_NONE: u32 = 3;
+    /// The built-in LQR.
+    pub const PATH_LQR: u32 = 4;
+    /// An external controller (`--controller-cmd`) that says nothing of how it computed.
+    pub const PATH_EXTERNAL: u32 = 5;
+    /// Codes from this one up are an external controller's own (reported as "user").
+    pub const PATH_USER: u32 = 100;
+
+    /// The controller's step, ns: as it stamped it in `solve_ns`, or from receipt to send when it
+    /// stamped none (an external controller may leave `solve_ns` 0).
+    pub fn step_ns(&self) -> u64 {
+        if self.solve_ns == 0 && self.received_ns != 0 {
+            self.sent_ns.saturating_sub(self.received_ns)
+        } else {
+            self.solve_ns
+        }
+    }
+
+    /// The report's name of a path code.
+    pub fn path_name(code: u32) -> &'static str {
+        match code {
+            Self::PATH_FAST => "fast",
+            Self::PATH_CLARABEL => "clarabel",
+            Self::PATH_FAILED => "failed",
+            Self::PATH_NONE => "none",
+            Self::PATH_LQR => "lqr",
+            Self::PATH_EXTERNAL => "external",
+            c if c >= Self::PATH_USER => "user",
+            _ => "unknown",
+        }
+    }
 }

@@ -83,6 +83,51 @@ pub fn apply(request: &RtRequest) -> Vec<String> {
     refused
 }
 
+/// Applies the knobs a program inherits across `exec` (timer slack, CPU affinity, SCHED_FIFO)
+/// to the calling process: for a child between `fork` and `exec` (an external controller), so
+/// it does only async-signal-safe syscalls, and reports nothing (the parent checks the result
+/// with [`inherited_knobs_of`]).
+pub fn apply_inheritable(request: &RtRequest) {
+    // SAFETY: plain syscalls with valid arguments; no allocation.
+    unsafe {
+        libc::prctl(libc::PR_SET_TIMERSLACK, request.timer_slack_ns.max(1) as libc::c_ulong, 0, 0, 0);
+        if let Some(cpu) = request.cpu {
+            pin_calling_thread(cpu);
+        }
+        if let Some(priority) = request.fifo_priority {
+            let param = libc::sched_param { sched_priority: priority };
+            libc::sched_setscheduler(0, libc::SCHED_FIFO, &param);
+        }
+    }
+}
+
+/// Of the inheritable knobs `request` asks for, those process `pid` does not have, in words.
+pub fn inherited_knobs_of(pid: i32, request: &RtRequest) -> Vec<String> {
+    let mut missing = Vec::new();
+    // SAFETY: plain syscalls reading another process's settings into valid buffers.
+    unsafe {
+        if let Some(cpu) = request.cpu {
+            let mut set: libc::cpu_set_t = std::mem::zeroed();
+            let read = libc::sched_getaffinity(pid, std::mem::size_of::<libc::cpu_set_t>(), &mut set) == 0;
+            if read && (!libc::CPU_ISSET(cpu, &set) || libc::CPU_COUNT(&set) != 1) {
+                missing.push(format!("CPU affinity {cpu}"));
+            }
+        }
+        if let Some(priority) = request.fifo_priority
+            && libc::sched_getscheduler(pid) != libc::SCHED_FIFO
+        {
+            missing.push(format!("SCHED_FIFO priority {priority}"));
+        }
+    }
+    missing
+}
+
+/// Keeps `cpu` from halting for the rest of this process's life: a SCHED_IDLE spinner thread
+/// pinned to it (for an external controller's CPU, from hil-bench).
+pub fn keep_cpu_awake(cpu: Option<usize>) -> std::io::Result<()> {
+    spawn_spinner(cpu)
+}
+
 /// Pins the calling thread (and the threads it starts later) to `cpu`; false if refused.
 fn pin_calling_thread(cpu: usize) -> bool {
     // SAFETY: a zeroed cpu_set_t is the empty set; the call reads it only.

@@ -37,6 +37,9 @@ pub fn run(config: &Config, run_id: &str, pacing: Pacing) -> Result<()> {
     let force_timeout_ns = (config.run.force_timeout_s * 1e9).round() as u64;
     let u_max_n = config.mpc.u_max_n;
     let Some(start_ns) = commands.wait_for_start()? else { return Ok(()) };
+    // START means every process is connected: make the connections now, not on sample 0.
+    states.connect()?;
+    forces.connect()?;
 
     // Per cycle. In real time the plant evolves in wall time: the force that acts until the
     // answer arrives is integrated up to that moment, the new one from then on.

@@ -4,7 +4,8 @@
 //! The only crate that links Rerun: the plant and the controller never do, and `sim`,
 //! `reproduce` and `run` hand it plain columns and samples. Each sink is fed by a thread of its
 //! own through a bounded queue, so a viewer that stalls costs the caller nothing: what does not
-//! fit is dropped and counted, and the file beside it is still written whole.
+//! fit is dropped and counted. A file's queue is waited for instead, so the file beside it is
+//! written whole however slow the machine.
 
 use std::path::PathBuf;
 use std::time::Duration;

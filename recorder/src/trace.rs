@@ -37,11 +37,11 @@ pub struct Trace {
     pub u_applied_n: Vec<f64>,
     /// Friction at each sample [Coulomb, viscous, normal], N.
     pub friction_n: Vec<[f64; 3]>,
-    /// MPC step time, µs.
+    /// The controller's step time, µs.
     pub solve_us: Vec<f64>,
-    /// MPC path: 0 fast, 1 Clarabel, 2 failed.
+    /// How each force was computed: its path code (0 fast, 1 clarabel, 2 failed, 4 lqr, 5 external).
     pub path: Vec<f64>,
-    /// Clarabel iterations.
+    /// Solver iterations (Clarabel's for the MPC).
     pub iterations: Vec<f64>,
 }
 

@@ -107,7 +107,9 @@ impl Recorder {
         self.batch(move |stream| trace::log_static(stream, "", geometry));
     }
 
-    /// Hands one live sample to every sink without waiting; a full queue drops and counts it.
+    /// Hands one live sample to every sink: a viewer's full queue drops and counts it (the caller
+    /// never waits for a viewer); a file's is waited for (a disk always progresses, and a
+    /// recording on disk loses nothing).
     pub fn offer(&self, sample: &Sample, geometry: CartPole) {
         for lane in &self.lanes {
             lane.offer(Job::Sample(*sample, geometry));
@@ -163,7 +165,12 @@ impl Lane {
     }
 
     fn offer(&self, job: Job) {
-        match self.jobs.try_send(job) {
+        let sent = if matches!(self.sink, Sink::Save(_)) {
+            self.jobs.send(job).map_err(|e| TrySendError::Disconnected(e.0))
+        } else {
+            self.jobs.try_send(job)
+        };
+        match sent {
             Ok(()) => {
                 self.queued.fetch_add(1, Ordering::Relaxed);
             }

@@ -280,3 +280,75 @@ pub fn allocations_in<R>(f: impl FnOnce() -> R) -> (R, usize) {
     let n = THREAD_COUNT.with(|c| c.replace(None)).unwrap_or(0);
     (r, n)
 }
+
+/// The workspace's root folder.
+pub fn workspace() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..").canonicalize().expect("the workspace")
+}
+
+/// A Python with the pendulum_hil package installed: `$HIL_PYTHON`, or the venv `python/setup-venv`
+/// makes in `target/python-venv` (.ci/run makes it first). A package older than python/src is
+/// refused rather than tested.
+pub fn python() -> PathBuf {
+    static CHECKED: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
+    CHECKED
+        .get_or_init(|| {
+            let path = std::env::var_os("HIL_PYTHON")
+                .map(PathBuf::from)
+                .unwrap_or_else(|| workspace().join("target/python-venv/bin/python"));
+            let setup = "run python/setup-venv (it installs python/ and its pinned test dependencies into \
+                         target/python-venv), or point $HIL_PYTHON at a Python that has them";
+            assert!(path.exists(), "{} does not exist: {setup}", path.display());
+            let out = Command::new(&path)
+                .args(["-c", "import os, pendulum_hil; print(os.path.dirname(pendulum_hil.__file__))"])
+                .output()
+                .expect("python runs");
+            assert!(out.status.success(), "{} has no pendulum_hil: {setup}", path.display());
+            let installed = PathBuf::from(String::from_utf8_lossy(&out.stdout).trim());
+            let sources = workspace().join("python/src/pendulum_hil");
+            for entry in std::fs::read_dir(&sources).unwrap().flatten() {
+                let name = entry.file_name();
+                if name.to_string_lossy().ends_with(".py") {
+                    let same = std::fs::read(entry.path()).ok() == std::fs::read(installed.join(&name)).ok();
+                    assert!(same, "{} is not python/src's: {setup}", installed.join(&name).display());
+                }
+            }
+            path
+        })
+        .clone()
+}
+
+/// `hil-bench run` with the controller `script` (a file of the workspace, run by [`python`]) and
+/// `args`, from the workspace's folder.
+pub fn run_with_python(script: &str, args: &[&str]) -> Output {
+    let command = format!("{} {}", python().display(), workspace().join(script).display());
+    let mut all = vec!["run", "--controller-cmd", &command];
+    all.extend_from_slice(args);
+    hil_bench(&all)
+}
+
+/// Every file and folder of this user's iceoryx2 namespace now.
+pub fn namespace_files() -> Vec<PathBuf> {
+    // SAFETY: getuid cannot fail.
+    let uid = unsafe { libc::getuid() };
+    let prefix = format!("iox2u{uid}_");
+    let mut found: Vec<_> = std::fs::read_dir("/dev/shm")
+        .unwrap()
+        .flatten()
+        .filter(|e| e.file_name().to_string_lossy().starts_with(&prefix))
+        .map(|e| e.path())
+        .collect();
+    let mut folders = vec![PathBuf::from(format!("/tmp/iceoryx2-uid{uid}"))];
+    while let Some(folder) = folders.pop() {
+        found.push(folder.clone());
+        for entry in std::fs::read_dir(&folder).into_iter().flatten().flatten() {
+            if entry.file_type().unwrap().is_dir() {
+                folders.push(entry.path());
+            } else {
+                found.push(entry.path());
+            }
+        }
+    }
+    found.sort();
+    found
+}

@@ -64,7 +64,7 @@ fn process_loops_allocate_nothing_after_start() {
         let [(_, controller_thread), (_, plant_thread)] = [threads[0], threads[1]];
         // Connecting (iceoryx2 allocates then) may take long on a busy machine.
         let until = Instant::now() + Duration::from_secs(60);
-        while !services.loop_connected(2, 1, true, false) {
+        while !services.missing_ports(2, 1, true, false).is_empty() {
             assert!(Instant::now() < until, "the loops did not connect within 60 s");
             std::thread::sleep(Duration::from_millis(1));
         }

@@ -1,7 +1,7 @@
 //! The hot loop allocates nothing after warm-up: a counting global allocator watches the plant
-//! step and the MPC step, on the fast path and on the Clarabel path.
+//! step and the MPC step, on the fast path and on the Clarabel path, and the LQR's answer.
 
-use controller_proc::{Mpc, SolvePath};
+use controller_proc::{BuiltIn, Controller, Mpc, SolvePath};
 use hil_core::Config;
 use hil_tests::allocations_in;
 use plant_proc::Plant;
@@ -47,4 +47,17 @@ fn plant_and_mpc_steps_do_not_allocate() {
         assert_eq!(paths[1], 100);
         assert_eq!((plant, mpc), (0, 0), "allocations on the Clarabel path, policy {policy} (plant, mpc)");
     }
+
+    // The LQR through the controller interface, as the process calls it.
+    let config = Config::load(None, &["controller.kind=lqr".to_string()]).unwrap();
+    let mut lqr = BuiltIn::new(&config, config.controller.kind).unwrap();
+    let mut plant = Plant::with_state(&config.plant, [0.0, 0.0, 0.3, 0.0]);
+    let mut answers = 0;
+    for _ in 0..100 {
+        let state = plant.state();
+        let (answer, n) = allocations_in(|| lqr.answer(&state).unwrap());
+        answers += n;
+        plant.step(answer.force_n, config.mpc.dt_s);
+    }
+    assert_eq!(answers, 0, "allocations in the LQR's answers");
 }

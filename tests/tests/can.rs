@@ -473,3 +473,32 @@ fn with_an_external_drive_the_bridge_and_controller_run_unchanged() {
     assert_eq!(rows.len(), 100);
     assert_settled_if_in_time("measured by the bridge", &rows, &r);
 }
+
+#[test]
+#[ignore = "needs vcan0: run tests/vcan-vm/run"]
+fn the_python_lqr_stabilizes_the_can_loop_as_the_built_in_lqr_does() {
+    let dir = scratch("can-python");
+    let python_lqr = format!(
+        "{} {}",
+        hil_tests::python().display(),
+        hil_tests::workspace().join("python/examples/lqr.py").display()
+    );
+    for (name, controller) in
+        [("built-in", ["--controller", "lqr"]), ("python", ["--controller-cmd", python_lqr.as_str()])]
+    {
+        let (csv, report) = (dir.join(format!("{name}.csv")), dir.join(format!("{name}.json")));
+        // Python's start-up (iceoryx2, numpy, mlockall) takes over 30 s on an emulated CPU.
+        let mut args = vec!["run", "--mode", "can", "--can-if", "vcan0", "--duration", "6", "--x0", "0,0,0.2,0"];
+        args.extend(["--set", "run.connect_timeout_s=600"]);
+        args.extend(controller);
+        args.extend(["--csv", csv.to_str().unwrap(), "--report", report.to_str().unwrap()]);
+        let out = hil_bench(&args);
+        assert!(out.status.success(), "{name}");
+        let rows = csv_rows(&csv);
+        assert_eq!(rows.len(), 120, "{name}");
+        let r = json(&report);
+        assert_eq!(r["controller"]["kind"], if name == "python" { "external" } else { "lqr" });
+        assert!(r["safety"]["holds"].as_bool().unwrap(), "{name}");
+        assert_settled_if_in_time(name, &rows, &r);
+    }
+}

@@ -3,15 +3,16 @@
 
 use bench::csv::Row;
 use bench::metrics::peak_to_peak;
-use bench::sim::{Controller, simulate};
+use bench::sim::simulate;
 use hil_core::Config;
+use hil_core::ControllerKind;
 use hil_tests::config_with;
 
 /// 10 s of closed loop from 0.2 rad, with overrides after that start.
 fn run(sets: &[&str]) -> Vec<Row> {
     let mut all = vec!["plant.x0=[0.0, 0.0, 0.2, 0.0]"];
     all.extend_from_slice(sets);
-    simulate(&config_with(&all), Controller::Mpc).unwrap().rows
+    simulate(&config_with(&all), ControllerKind::Mpc).unwrap().rows
 }
 
 #[test]
@@ -48,7 +49,7 @@ fn the_force_limit_holds_while_it_binds() {
 fn the_default_case_is_caught() {
     // The embedded default (the paper's X0 = [0, 0, 0.8, 0]) must be a loop that works.
     let config = Config::default();
-    let rows = simulate(&config, Controller::Mpc).unwrap().rows;
+    let rows = simulate(&config, ControllerKind::Mpc).unwrap().rows;
     let last = rows.last().unwrap();
     assert!(last.state[2].abs() < 0.05 && last.state[0].abs() < 0.1, "{last:?}");
 }
@@ -56,7 +57,7 @@ fn the_default_case_is_caught() {
 #[test]
 fn without_a_controller_the_pendulum_falls() {
     let config = Config::default();
-    let rows = simulate(&config, Controller::None).unwrap().rows;
+    let rows = simulate(&config, ControllerKind::None).unwrap().rows;
     assert!(rows.iter().all(|r| r.force_n == 0.0));
     assert!(rows.iter().any(|r| r.state[2].abs() > std::f64::consts::FRAC_PI_2));
 }

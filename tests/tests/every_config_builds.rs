@@ -1,9 +1,10 @@
 //! Every configuration that validates runs: the plant and the MPC are built and stepped, for
 //! random plants, horizons, periods, limits and weights, and either the force is finite or the
 //! configuration was refused with a named error (a horizon the MPC cannot be built for names
-//! `mpc.np`, `mpc.nc` and `mpc.dt_s`). Never a panic.
+//! `mpc.np`, `mpc.nc` and `mpc.dt_s`; LQR weights that cannot stabilize name `controller.lqr_q`
+//! and `controller.lqr_r`). Never a panic.
 
-use controller_proc::{HorizonError, Mpc, MpcError};
+use controller_proc::{HorizonError, Lqr, Mpc, MpcError};
 use hil_core::Config;
 use plant_proc::Plant;
 use proptest::prelude::*;
@@ -91,6 +92,46 @@ proptest! {
             && let Err(e) = build_and_step(&config)
         {
             prop_assert!(refusal_names_the_horizon(&e), "{sets:?}: {e}");
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
+
+    #[test]
+    fn any_valid_lqr_configuration_builds_a_stabilizing_gain_or_is_refused_by_name(
+        masses in (log_uniform(1e-2, 1e2), log_uniform(1e-3, 1e2)),
+        half_length_m in log_uniform(1e-2, 10.0),
+        damping in (0.0..100.0f64, 0.0..1.0f64),
+        dt_s in log_uniform(1e-4, 1.0),
+        q in proptest::array::uniform4(prop_oneof![Just(0.0), log_uniform(1e-6, 1e6)]),
+        r in log_uniform(1e-8, 1e8),
+        x0 in proptest::array::uniform4(-1.0..1.0f64),
+    ) {
+        let sets = vec![
+            format!("plant.cart_mass_kg={:?}", masses.0),
+            format!("plant.pole_mass_kg={:?}", masses.1),
+            format!("plant.half_length_m={half_length_m:?}"),
+            format!("plant.cart_viscous_ns_per_m={:?}", damping.0),
+            format!("plant.hinge_damping_nms_per_rad={:?}", damping.1),
+            format!("mpc.dt_s={dt_s:?}"),
+            format!("controller.lqr_q=[{:?}, {:?}, {:?}, {:?}]", q[0], q[1], q[2], q[3]),
+            format!("controller.lqr_r={r:?}"),
+            "controller.kind=lqr".to_string(),
+        ];
+        if let Ok(config) = Config::load(None, &sets) {
+            match Lqr::new(&config.plant, &config.controller, config.mpc.dt_s, config.mpc.u_max_n) {
+                Ok(lqr) => {
+                    prop_assert!(lqr.gain().iter().all(|k| k.is_finite()), "{sets:?}: K {:?}", lqr.gain());
+                    let u = lqr.force_n(&x0);
+                    prop_assert!(u.is_finite() && u.abs() <= config.mpc.u_max_n, "{sets:?}: u {u}");
+                }
+                Err(e) => {
+                    let text = e.to_string();
+                    prop_assert!(text.contains("controller.lqr_q") && text.contains("controller.lqr_r"), "{sets:?}: {text}");
+                }
+            }
         }
     }
 }

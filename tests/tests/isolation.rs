@@ -2,34 +2,9 @@
 //! iceoryx2 folder) is readable and writable by the owner only, another user can neither read
 //! nor write any of them, and another user's bench runs beside ours in a namespace of its own.
 
-use hil_tests::{bin, scratch};
+use hil_tests::{bin, namespace_files, scratch};
 use std::os::unix::fs::PermissionsExt;
 use std::process::{Command, Stdio};
-
-/// Every file and folder of this user's iceoryx2 namespace now.
-fn our_resources() -> Vec<std::path::PathBuf> {
-    // SAFETY: getuid cannot fail.
-    let uid = unsafe { libc::getuid() };
-    let prefix = format!("iox2u{uid}_");
-    let mut found: Vec<_> = std::fs::read_dir("/dev/shm")
-        .unwrap()
-        .flatten()
-        .filter(|e| e.file_name().to_string_lossy().starts_with(&prefix))
-        .map(|e| e.path())
-        .collect();
-    let mut folders = vec![std::path::PathBuf::from(format!("/tmp/iceoryx2-uid{uid}"))];
-    while let Some(folder) = folders.pop() {
-        found.push(folder.clone());
-        for entry in std::fs::read_dir(&folder).into_iter().flatten().flatten() {
-            if entry.file_type().unwrap().is_dir() {
-                folders.push(entry.path());
-            } else {
-                found.push(entry.path());
-            }
-        }
-    }
-    found
-}
 
 /// Runs `script` with `sh -c` as the user `nobody`; its output.
 fn as_nobody(script: &str, args: &[&str]) -> std::process::Output {
@@ -50,7 +25,7 @@ fn a_runs_shared_memory_is_its_users_alone_and_another_user_runs_beside_it() {
         .spawn()
         .unwrap();
     std::thread::sleep(std::time::Duration::from_millis(1500));
-    let resources = our_resources();
+    let resources = namespace_files();
     assert!(
         resources.iter().any(|p| p.to_string_lossy().ends_with(".data")),
         "no shared memory of the run found: {resources:?}"

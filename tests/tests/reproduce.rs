@@ -25,15 +25,17 @@ fn reproduce_quick_writes_every_file_and_fig5_black_is_sim() {
     let result = hil_bench(&["reproduce", "--quick", "--model", "both", "--out", out.to_str().unwrap()]);
     assert!(result.status.success());
     for model in ["lagrange", "paper"] {
-        for fig in 5..=13 {
-            let png = out.join(format!("fig{fig:02}_{model}.png"));
+        let figures = (5..=13).map(|n| format!("fig{n:02}")).chain(["fig_controllers_theta".to_string()]);
+        for fig in figures {
+            let png = out.join(format!("{fig}_{model}.png"));
             let (share, colours) = ink(&png);
             assert!(share > 0.01 && colours > 4, "{png:?} looks blank: {share} inked, {colours} colours");
         }
         for (group, cases) in [
-            ("figs05-07", ["black", "blue", "red"]),
-            ("figs08-10", ["nc2", "nc5", "nc8"]),
-            ("figs11-13", ["np10", "np15", "np20"]),
+            ("figs05-07", &["black", "blue", "red"][..]),
+            ("figs08-10", &["nc2", "nc5", "nc8"]),
+            ("figs11-13", &["np10", "np15", "np20"]),
+            ("controllers", &["mpc", "mpc-mu0", "lqr", "lqr-mu0"]),
         ] {
             for case in cases {
                 let csv = out.join(format!("{group}_{model}_{case}.csv"));
@@ -48,6 +50,7 @@ fn reproduce_quick_writes_every_file_and_fig5_black_is_sim() {
         "## Figs. 5-7",
         "## Figs. 8-10",
         "## Figs. 11-13",
+        "## The case of Figs. 5-7 under the LQR",
         "## Table 3",
         "## Region of attraction",
         "## Verdicts",
@@ -55,6 +58,7 @@ fn reproduce_quick_writes_every_file_and_fig5_black_is_sim() {
         "Conclusion (4)",
         "Conclusion (5)",
         "Conclusion (6)",
+        "under the LQR too",
     ] {
         assert!(report.contains(section), "report.md lacks {section:?}");
     }
@@ -65,5 +69,11 @@ fn reproduce_quick_writes_every_file_and_fig5_black_is_sim() {
     assert!(
         std::fs::read(&sim_csv).unwrap() == std::fs::read(out.join("figs05-07_lagrange_black.csv")).unwrap(),
         "Fig. 5's black curve differs from sim --csv"
+    );
+    let lqr_csv = dir.join("lqr.csv");
+    assert!(hil_bench(&["sim", "--controller", "lqr", "--csv", lqr_csv.to_str().unwrap()]).status.success());
+    assert!(
+        std::fs::read(&lqr_csv).unwrap() == std::fs::read(out.join("controllers_lagrange_lqr.csv")).unwrap(),
+        "the LQR curve differs from sim --controller lqr --csv"
     );
 }

@@ -54,7 +54,10 @@ fn a_run_without_controller_reports_the_fall_where_the_csv_shows_it() {
     let r = json(&report);
     let rows = csv_rows(&csv);
     assert!(rows.iter().all(|r| r.force_n == 0.0), "no controller, no force");
-    assert_eq!(r["mpc_paths"], serde_json::json!([0, 0, 0]), "nothing was solved");
+    let c = &r["controller"];
+    assert_eq!(c["kind"], "none");
+    let paths = c["paths"].as_object().expect("paths by name");
+    assert_eq!(paths.keys().collect::<Vec<_>>(), ["none"], "nothing was solved: {paths:?}");
     let crossing = rows.iter().find(|r| r.state[2].abs() > std::f64::consts::FRAC_PI_2).expect("it falls");
     let fell_at_s = r["control"]["fell_at_s"].as_f64().expect("a fall event");
     assert!((fell_at_s - crossing.t_s).abs() <= DT_S + 1e-9, "fell at {fell_at_s} s, CSV at {} s", crossing.t_s);

@@ -33,7 +33,7 @@ pub struct MissCauses {
     pub plant_woke_late: u64,
     /// The state took longest to reach the controller (its wake-up or a preemption).
     pub state_to_controller: u64,
-    /// The MPC step took longest.
+    /// The controller's step took longest.
     pub solve: u64,
     /// The controller took longest between the solve and sending the force.
     pub controller_send: u64,
@@ -89,8 +89,8 @@ pub fn deadline_summary(records: &[PlantRecord], late: &[Option<ForceMsg>], dead
                 let stages = [
                     (r.woke_ns.saturating_sub(r.scheduled_ns), &mut c.plant_woke_late),
                     (f.received_ns.saturating_sub(f.sampled_ns), &mut c.state_to_controller),
-                    (f.solve_ns, &mut c.solve),
-                    (f.sent_ns.saturating_sub(f.received_ns + f.solve_ns), &mut c.controller_send),
+                    (f.step_ns(), &mut c.solve),
+                    (f.sent_ns.saturating_sub(f.received_ns + f.step_ns()), &mut c.controller_send),
                 ];
                 if let Some((_, count)) = stages.into_iter().max_by_key(|(ns, _)| *ns) {
                     *count += 1;

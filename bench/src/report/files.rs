@@ -1,7 +1,7 @@
 //! The report's files: the JSON, one HdrHistogram interval log per hop, each written whole
 //! (through a temporary name) or not at all.
 
-use super::{Hop, RunReport};
+use super::Hop;
 use anyhow::{Context, Result};
 use hdrhistogram::serialization::V2DeflateSerializer;
 use hdrhistogram::serialization::interval_log::{IntervalLogWriterBuilder, Tag};
@@ -14,8 +14,22 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
     std::fs::rename(&tmp, path).with_context(|| format!("renaming to {}", path.display()))
 }
 
-/// The JSON report.
-pub fn write_json(path: &Path, report: &RunReport) -> Result<()> {
+/// Puts the finished folder `partial` in `out`'s place, so that `out` is never half written: the
+/// old one is moved aside first, and removed once the new one is in.
+pub fn replace_dir(partial: &Path, out: &Path) -> Result<()> {
+    if out.exists() {
+        let old = PathBuf::from(format!("{}.old-{}", out.display(), std::process::id()));
+        std::fs::rename(out, &old).with_context(|| format!("moving the old {} aside", out.display()))?;
+        std::fs::rename(partial, out).with_context(|| format!("renaming to {}", out.display()))?;
+        let _ = std::fs::remove_dir_all(&old);
+    } else {
+        std::fs::rename(partial, out).with_context(|| format!("renaming to {}", out.display()))?;
+    }
+    Ok(())
+}
+
+/// The JSON report (a run's, or `sim`'s).
+pub fn write_json(path: &Path, report: &impl serde::Serialize) -> Result<()> {
     let text = serde_json::to_string_pretty(report).context("serializing the report")?;
     write_atomically(path, text.as_bytes())
 }

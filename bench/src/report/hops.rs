@@ -68,10 +68,10 @@ const SPANS: [(&str, &str); 8] = [
     ("state_to_controller", "state sampled (plant) -> received by the controller"),
     ("state_publish", "state sampled -> sent: the plant catching up to the sample and loaning"),
     ("state_transport", "state sent (plant) -> received by the controller: iceoryx2 and the wait"),
-    ("solve", "MPC step in the controller"),
+    ("solve", "the controller's step, as it stamps it (received -> sent when it stamps none)"),
     ("force_to_applied", "force sent (controller) -> applied by the plant"),
     ("loop_sample_to_applied", "state sampled -> its force applied: the whole loop"),
-    ("loop_overhead_beyond_solve", "the whole loop minus the MPC step: what transport and waiting cost"),
+    ("loop_overhead_beyond_solve", "the whole loop minus the controller's step: what transport and waiting cost"),
     ("plant_wakeup_lateness", "plant's scheduled sample time -> its wake-up (cyclictest)"),
 ];
 
@@ -83,15 +83,16 @@ fn spans(r: &PlantRecord) -> [(u64, u64); 8] {
     if r.missed != 0 {
         return [(0, 0), (0, 0), (0, 0), (0, 0), (0, 0), (0, 0), (0, 0), lateness];
     }
+    let solve_ns = f.step_ns();
     [
         (f.sampled_ns, f.received_ns),
         (f.sampled_ns, f.state_sent_ns),
         (f.state_sent_ns, f.received_ns),
         // Solve time is a duration: counted from 1 so that a 0 ns step still counts.
-        (1, 1 + f.solve_ns),
+        (1, 1 + solve_ns),
         (f.sent_ns, r.applied_ns),
         (r.woke_ns, r.applied_ns),
-        (r.woke_ns + f.solve_ns, r.applied_ns),
+        (r.woke_ns + solve_ns, r.applied_ns),
         lateness,
     ]
 }

@@ -11,7 +11,7 @@ mod safety;
 
 pub use can::CanSummary;
 pub use deadline::{DeadlineSummary, MissCauses, deadline_summary};
-pub use files::{write_atomically, write_hlogs, write_json};
+pub use files::{replace_dir, write_atomically, write_hlogs, write_json};
 pub use hops::{Hop, HopSummary, can_hops, hops_from_records, sample_latencies_us, summarize};
 pub use render::render;
 pub use safety::{FaultReport, RunFacts, SafetySummary, fault_reports, safety_summary};
@@ -23,9 +23,15 @@ use serde::Serialize;
 #[derive(Serialize, Debug, Clone, PartialEq)]
 pub struct ProcessSummary {
     pub name: String,
+    /// An external controller's command (`--controller-cmd`).
+    pub command: Option<String>,
     pub pid: u32,
     /// "exited 0", "killed by signal 9", ...
     pub ended: String,
+    /// Its exit status when it exited (null: killed by a signal, or still running).
+    pub exit_code: Option<i32>,
+    /// The signal that ended it (null: it exited).
+    pub signal: Option<i32>,
     /// Seconds after the start of sample 0 when hil-bench saw it end (negative: before).
     pub ended_at_s: Option<f64>,
     /// True when it ended before the run was over.
@@ -39,6 +45,48 @@ pub struct ProcessSummary {
     pub cpu_percent: Option<f64>,
 }
 
+/// The controller of a run.
+#[derive(Serialize, Debug, Clone, PartialEq)]
+pub struct ControllerSummary {
+    /// "mpc", "lqr", "none" (controller-proc's `controller.kind`) or "external".
+    pub kind: String,
+    /// The external controller's command (`--controller-cmd`), as given.
+    pub command: Option<String>,
+    /// Answers applied in time by the path that computed them (`ForceMsg::path_name`). A built-in
+    /// controller's own paths are always present: fast, clarabel and failed for the MPC, lqr,
+    /// none; an external controller's are those it stamped (external, user, ...).
+    pub paths: std::collections::BTreeMap<String, u64>,
+}
+
+impl ControllerSummary {
+    /// The controller of a run of `config` (`command`: an external one's), with the paths of
+    /// the answers it counts.
+    pub fn new(config: &Config, command: Option<&str>, paths: impl Iterator<Item = u32>) -> ControllerSummary {
+        use hil_core::ControllerKind;
+        use hil_core::messages::ForceMsg;
+        let own: &[u32] = match (command, config.controller.kind) {
+            (Some(_), _) => &[],
+            (None, ControllerKind::Mpc) => &[ForceMsg::PATH_FAST, ForceMsg::PATH_CLARABEL, ForceMsg::PATH_FAILED],
+            (None, ControllerKind::Lqr) => &[ForceMsg::PATH_LQR],
+            (None, ControllerKind::None) => &[ForceMsg::PATH_NONE],
+        };
+        let mut counts: std::collections::BTreeMap<String, u64> =
+            own.iter().map(|&code| (ForceMsg::path_name(code).to_string(), 0)).collect();
+        for path in paths {
+            *counts.entry(ForceMsg::path_name(path).to_string()).or_insert(0) += 1;
+        }
+        let kind = match command {
+            Some(_) => "external",
+            None => match config.controller.kind {
+                ControllerKind::Mpc => "mpc",
+                ControllerKind::Lqr => "lqr",
+                ControllerKind::None => "none",
+            },
+        };
+        ControllerSummary { kind: kind.into(), command: command.map(str::to_string), paths: counts }
+    }
+}
+
 /// The whole report.
 #[derive(Serialize, Debug, Clone)]
 pub struct RunReport {
@@ -49,11 +97,13 @@ pub struct RunReport {
     pub outcome: String,
     /// Whether the loop held the pendulum (the bench's own health is `outcome`).
     pub control: crate::verdict::ControlVerdict,
+    /// The closed loop's figures from the trajectory, as `sim` computes them.
+    pub metrics: crate::metrics::Metrics,
     pub hops: Vec<HopSummary>,
     pub deadline: DeadlineSummary,
     pub processes: Vec<ProcessSummary>,
-    /// MPC steps by path: fast, clarabel, failed.
-    pub mpc_paths: [u64; 3],
+    /// What closed the loop, and how its answers applied in time were computed.
+    pub controller: ControllerSummary,
     /// The CAN loop's bus and safety figures (absent in the shared-memory loop).
     pub can: Option<CanSummary>,
     /// What each Rerun sink received (empty without `--rerun`).
@@ -64,5 +114,38 @@ pub struct RunReport {
     pub safety: SafetySummary,
     /// The load a soak ran under (absent for `run`).
     pub soak: Option<crate::soak::SoakSummary>,
+    pub config: Config,
+}
+
+/// Solve times of the answers one path computed, µs (`sim`'s report).
+#[derive(Serialize, Debug, Clone, PartialEq)]
+pub struct SolveSummary {
+    /// The path (`ForceMsg::path_name`).
+    pub name: String,
+    pub count: u64,
+    /// Nearest-rank percentiles and the largest, µs (null when the path computed nothing).
+    pub p50_us: Option<f64>,
+    pub p90_us: Option<f64>,
+    pub p99_us: Option<f64>,
+    pub max_us: Option<f64>,
+}
+
+/// `sim`'s report: the run report's shape where they overlap (no processes, hops or deadline in
+/// one process), with the solve times per path.
+#[derive(Serialize, Debug, Clone)]
+pub struct SimReport {
+    /// "sim".
+    pub mode: String,
+    pub samples_planned: u64,
+    pub samples_recorded: u64,
+    /// "completed".
+    pub outcome: String,
+    pub control: crate::verdict::ControlVerdict,
+    pub metrics: crate::metrics::Metrics,
+    pub controller: ControllerSummary,
+    /// One entry per path the controller can take (the MPC: fast, clarabel, failed).
+    pub solve: Vec<SolveSummary>,
+    /// Wall time of the whole loop, s.
+    pub wall_s: f64,
     pub config: Config,
 }

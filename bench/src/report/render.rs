@@ -64,8 +64,10 @@ fn deadline(s: &mut String, report: &RunReport) {
 }
 
 fn safety_and_faults(s: &mut String, report: &RunReport) {
-    let [fast, clarabel, failed] = report.mpc_paths;
-    let _ = writeln!(s, "  MPC steps: fast {fast}, clarabel {clarabel}, failed {failed}");
+    let c = &report.controller;
+    let paths: Vec<String> = c.paths.iter().map(|(name, n)| format!("{name} {n}")).collect();
+    let command = c.command.as_ref().map_or(String::new(), |cmd| format!(" `{cmd}`"));
+    let _ = writeln!(s, "  controller {}{command}: answers in time by path: {}", c.kind, paths.join(", "));
     let g = &report.safety;
     let at = |t: Option<f64>| t.map_or("-".to_string(), |t| format!("{t:.3} s"));
     let _ = writeln!(

@@ -3,7 +3,7 @@
 
 use crate::csv::Row;
 use crate::metrics::{self, SettleBand};
-use crate::sim::{self, Controller, SimOutcome};
+use crate::sim::{self, SimOutcome};
 use anyhow::Result;
 use hil_core::{Config, OutputConstraints, PlantModel};
 
@@ -21,8 +21,8 @@ pub struct Group {
     pub slug: &'static str,
     /// "Figs. 5-7".
     pub title: &'static str,
-    /// Figure numbers for y, theta and u.
-    pub numbers: [u32; 3],
+    /// Its figures: file stem, title and the quantity drawn (0 y, 1 theta, 2 u).
+    pub figures: &'static [(&'static str, &'static str, usize)],
     pub cases: &'static [Case],
 }
 
@@ -35,7 +35,7 @@ pub const GROUPS: &[Group] = &[
     Group {
         slug: "figs05-07",
         title: "Figs. 5-7",
-        numbers: [5, 6, 7],
+        figures: &[("fig05", "Fig. 5", 0), ("fig06", "Fig. 6", 1), ("fig07", "Fig. 7", 2)],
         cases: &[
             Case { slug: "black", label: "mu 0.05, u_max 500 N", color: BLACK, sets: &[] },
             Case { slug: "blue", label: "mu 0 (no Coulomb friction)", color: BLUE, sets: &["plant.mu=0"] },
@@ -45,7 +45,7 @@ pub const GROUPS: &[Group] = &[
     Group {
         slug: "figs08-10",
         title: "Figs. 8-10",
-        numbers: [8, 9, 10],
+        figures: &[("fig08", "Fig. 8", 0), ("fig09", "Fig. 9", 1), ("fig10", "Fig. 10", 2)],
         cases: &[
             Case { slug: "nc2", label: "Np 15, Nc 2", color: RED, sets: &["mpc.np=15", "mpc.nc=2"] },
             Case { slug: "nc5", label: "Np 15, Nc 5", color: BLUE, sets: &["mpc.np=15", "mpc.nc=5"] },
@@ -55,11 +55,23 @@ pub const GROUPS: &[Group] = &[
     Group {
         slug: "figs11-13",
         title: "Figs. 11-13",
-        numbers: [11, 12, 13],
+        figures: &[("fig11", "Fig. 11", 0), ("fig12", "Fig. 12", 1), ("fig13", "Fig. 13", 2)],
         cases: &[
             Case { slug: "np10", label: "Np 10, Nc 5", color: RED, sets: &["mpc.np=10", "mpc.nc=5"] },
             Case { slug: "np15", label: "Np 15, Nc 5", color: BLUE, sets: &["mpc.np=15", "mpc.nc=5"] },
             Case { slug: "np20", label: "Np 20, Nc 5", color: GREEN, sets: &["mpc.np=20", "mpc.nc=5"] },
+        ],
+    },
+    // Not the paper's: does the fluctuation of Figs. 5-7 depend on the controller?
+    Group {
+        slug: "controllers",
+        title: "The case of Figs. 5-7 under the LQR",
+        figures: &[("fig_controllers_theta", "MPC and LQR", 1)],
+        cases: &[
+            Case { slug: "mpc", label: "MPC, mu 0.05", color: BLACK, sets: &[] },
+            Case { slug: "mpc-mu0", label: "MPC, mu 0", color: BLUE, sets: &["plant.mu=0"] },
+            Case { slug: "lqr", label: "LQR, mu 0.05", color: RED, sets: &["controller.kind=lqr"] },
+            Case { slug: "lqr-mu0", label: "LQR, mu 0", color: GREEN, sets: &["controller.kind=lqr", "plant.mu=0"] },
         ],
     },
 ];
@@ -68,8 +80,8 @@ pub const GROUPS: &[Group] = &[
 pub const TABLE3: [(usize, usize, f64); 5] =
     [(15, 2, 1.29), (15, 5, 1.35), (15, 8, 1.52), (10, 5, 1.21), (20, 5, 1.55)];
 
-/// The paper's initial state and duration for every experiment.
-pub const PAPER_SETS: &[&str] = &["plant.x0=[0.0, 0.0, 0.8, 0.0]", "run.duration_s=10.0"];
+/// The paper's initial state, duration and controller for every experiment.
+pub const PAPER_SETS: &[&str] = &["plant.x0=[0.0, 0.0, 0.8, 0.0]", "run.duration_s=10.0", "controller.kind=mpc"];
 
 /// Settled: the first time after which |y| and |theta| stay in the band, before the run ends.
 pub fn settling(rows: &[Row]) -> Option<f64> {
@@ -103,5 +115,5 @@ pub fn policy_name(policy: OutputConstraints) -> &'static str {
 }
 
 pub fn simulate(config: &Config) -> Result<SimOutcome> {
-    Ok(sim::simulate(config, Controller::Mpc)?)
+    sim::simulate(config, config.controller.kind)
 }

@@ -112,8 +112,9 @@ const QUANTITIES: [Quantity; 3] = [
 
 /// The group's three figures (y, theta, u) for `model`, linked from the report.
 fn draw(report: &mut String, group: &Group, model: PlantModel, curves: &[CurveRun], dir: &Path) -> Result<()> {
-    for (number, (axis, short, value)) in group.numbers.iter().zip(QUANTITIES) {
-        let file = format!("fig{number:02}_{}.png", model_name(model));
+    for &(stem, figure, quantity) in group.figures {
+        let (axis, short, value) = QUANTITIES[quantity];
+        let file = format!("{stem}_{}.png", model_name(model));
         let plotted: Vec<Curve> = curves
             .iter()
             .map(|c| Curve {
@@ -123,9 +124,9 @@ fn draw(report: &mut String, group: &Group, model: PlantModel, curves: &[CurveRu
                 fit_zoom: settling(&c.rows).is_some(),
             })
             .collect();
-        let title = format!("Fig. {number}: {short}, model {}", model_name(model));
+        let title = format!("{figure}: {short}, model {}", model_name(model));
         plot::figure(&dir.join(&file), &title, axis, &plotted, value).with_context(|| format!("drawing {file}"))?;
-        let _ = writeln!(report, "![Fig. {number}, {}]({file})", model_name(model));
+        let _ = writeln!(report, "![{figure}, {}]({file})", model_name(model));
     }
     let _ = writeln!(report);
     Ok(())

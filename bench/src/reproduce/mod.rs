@@ -41,14 +41,7 @@ pub fn reproduce(options: &Options, out: &Path, progress: &indicatif::ProgressBa
         let _ = std::fs::remove_dir_all(&partial);
         return Err(e);
     }
-    if out.exists() {
-        let old = PathBuf::from(format!("{}.old-{}", out.display(), std::process::id()));
-        std::fs::rename(out, &old).with_context(|| format!("moving the old {} aside", out.display()))?;
-        std::fs::rename(&partial, out)?;
-        let _ = std::fs::remove_dir_all(&old);
-    } else {
-        std::fs::rename(&partial, out).with_context(|| format!("renaming to {}", out.display()))?;
-    }
+    crate::report::replace_dir(&partial, out)?;
     Ok(out.join("report.md"))
 }
 

@@ -3,7 +3,7 @@
 
 use super::Options;
 use super::cases::{TABLE3, config_for, model_name};
-use crate::sim::{self, Controller};
+use crate::sim;
 use anyhow::Result;
 use std::fmt::Write as _;
 
@@ -52,7 +52,7 @@ pub fn measure(options: &Options, progress: &indicatif::ProgressBar) -> Result<V
         let mut timings = [(Vec::new(), Vec::new()), (Vec::new(), Vec::new())];
         for _ in 0..repetitions {
             for (fast_path, (run_ms, step_us)) in [true, false].into_iter().zip(timings.iter_mut()) {
-                let outcome = sim::simulate_with(&config, Controller::Mpc, fast_path)?;
+                let outcome = sim::simulate_with(&config, hil_core::ControllerKind::Mpc, fast_path)?;
                 run_ms.push(outcome.wall.as_secs_f64() * 1e3);
                 let solve_ns: u64 = outcome.samples.iter().map(|s| s.solve_ns).sum();
                 step_us.push(solve_ns as f64 / 1e3 / outcome.samples.len().max(1) as f64);

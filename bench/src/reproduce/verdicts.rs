@@ -125,6 +125,14 @@ pub fn write(options: &Options, runs: &[GroupRun], table: &[TimingRow], report: 
             v.word(),
             v.evidence
         );
+        let v = fluctuation_verdict(find("controllers", "lqr"), find("controllers", "lqr-mu0"));
+        let _ = writeln!(
+            report,
+            "- Not the paper's: the fluctuation comes with Coulomb friction under the LQR too (it is the plant's, \
+             not the MPC's): {}. {}.",
+            v.word(),
+            v.evidence
+        );
         let _ = writeln!(report);
     }
     let v = computation_verdict(table);

@@ -30,6 +30,7 @@ pub fn collect(
     supervised: Supervised,
     faults: &[Fault],
     actions: &mut [Action],
+    controller_cmd: Option<&str>,
 ) -> Collected {
     let Supervised { mut records, end_ns, died, interrupted, broken, fell_seq } = supervised;
     if kind.on_can() {
@@ -46,6 +47,9 @@ pub fn collect(
         got.iter().map(|r| Row { t_s: r.seq as f64 * config.mpc.dt_s, state: r.state, force_n: r.force_n }).collect();
     let hops = hops(kind, got, bridge);
     let outcome = match (died, interrupted) {
+        (Some("controller-proc"), _) if controller_cmd.is_some() => {
+            format!("the controller `{}` died", controller_cmd.unwrap_or_default())
+        }
         (Some(name), _) => format!("{name} died"),
         (None, _) if broken.is_some() => format!("failed: {}", broken.as_deref().unwrap_or_default()),
         (None, true) => "interrupted".into(),
@@ -70,10 +74,15 @@ pub fn collect(
         samples_recorded: got.len() as u64,
         outcome,
         control: crate::verdict::ControlVerdict::of(&rows, config),
+        metrics: crate::metrics::Metrics::of(&rows, config.mpc.dt_s, config.run.fall_angle_rad),
         hops: hops.iter().map(report::summarize).collect(),
         deadline: report::deadline_summary(got, answers, config.run.deadline_us),
         processes: Vec::new(),
-        mpc_paths: mpc_paths(got),
+        controller: report::ControllerSummary::new(
+            config,
+            controller_cmd,
+            got.iter().filter(|r| r.missed == 0 && r.force.sent_ns != 0).map(|r| r.force.path),
+        ),
         rerun: Vec::new(),
         faults: fault_reports,
         safety,
@@ -125,15 +134,7 @@ fn hops(kind: LoopKind, got: &[PlantRecord], bridge: &[BridgeRecord]) -> Vec<rep
     hops
 }
 
-/// MPC steps by path (fast, clarabel, failed) of the answers applied in time.
-fn mpc_paths(got: &[PlantRecord]) -> [u64; 3] {
-    let mut paths = [0u64; 3];
-    for r in got.iter().filter(|r| r.missed == 0 && r.force.path != ForceMsg::PATH_NONE) {
-        paths[(r.force.path as usize).min(2)] += 1;
-    }
-    paths
-}
-
+/// The controller, and its answers applied in time by path.
 fn mode_name(mode: Mode, kind: LoopKind, config: &Config) -> String {
     match (mode, kind) {
         (Mode::RealTime, LoopKind::Sil) => "real-time".into(),

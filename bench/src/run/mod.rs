@@ -37,13 +37,15 @@ pub struct RunOutcome {
 /// How long processes get to exit after STOP before they are killed.
 const EXIT_TIMEOUT: Duration = Duration::from_secs(3);
 
-/// Runs the loop for `config.run.duration_s` (in lockstep: for that many samples).
+/// Runs the loop for `config.run.duration_s` (in lockstep: for that many samples), with the
+/// user's program `controller_cmd` as the controller when given.
 pub fn run(
     config: &Config,
     mode: Mode,
     kind: LoopKind,
     rerun: &[recorder::Sink],
     faults: &[Fault],
+    controller_cmd: Option<&str>,
 ) -> Result<RunOutcome> {
     // Set-up. The CAN loop needs its interface: say so before starting anything.
     if kind.on_can() {
@@ -64,7 +66,8 @@ pub fn run(
     let commands = services.command.publisher_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
     let run_dir = std::env::temp_dir().join(format!("hil-bench-{run_id}"));
     let config_path = write_run_config(config, &run_dir)?;
-    let mut procs = match spawn_processes(kind, mode, faults, &run_id, &config_path) {
+    let started = Started { config, kind, mode, faults, run_id: &run_id, config_path: &config_path, controller_cmd };
+    let mut procs = match spawn_processes(&started) {
         Ok(procs) => procs,
         Err(e) => {
             let _ = std::fs::remove_dir_all(&run_dir);
@@ -81,7 +84,9 @@ pub fn run(
     // After the run, whatever happened: stop everyone, reap, remove the run folder.
     stop_processes(&mut procs, &commands);
     let _ = std::fs::remove_dir_all(&run_dir);
-    let mut collected = collect::collect(config, mode, kind, supervised?, faults, &mut actions);
+    // A process killed (by a fault, or for not stopping) leaves its ports behind.
+    let _ = node.try_cleanup_dead_nodes();
+    let mut collected = collect::collect(config, mode, kind, supervised?, faults, &mut actions, controller_cmd);
     if let Some(rec) = taps.live {
         rec.histograms(crate::traces::percentile_curves(&collected.hops));
         collected.report.rerun = rec.finish();
@@ -131,28 +136,48 @@ fn write_run_config(config: &Config, run_dir: &Path) -> Result<PathBuf> {
     Ok(config_path)
 }
 
-/// Starts the loop's processes, each handed the faults it injects itself (answers held or
-/// replaced, a lossy bus); if one cannot start, those started are killed.
-fn spawn_processes(
+/// What the loop's processes are started with.
+struct Started<'a> {
+    config: &'a Config,
     kind: LoopKind,
     mode: Mode,
-    faults: &[Fault],
-    run_id: &str,
-    config_path: &Path,
-) -> Result<Vec<Proc>> {
+    faults: &'a [Fault],
+    run_id: &'a str,
+    config_path: &'a Path,
+    controller_cmd: Option<&'a str>,
+}
+
+/// Starts the loop's processes, each handed the faults it injects itself (answers held or
+/// replaced, a lossy bus), an external controller in controller-proc's place; if one cannot
+/// start, those started are killed.
+fn spawn_processes(started: &Started) -> Result<Vec<Proc>> {
+    let Started { kind, mode, faults, run_id, config_path, controller_cmd, config } = *started;
     let bins = process::bin_dir()?;
-    let processes: &[(&'static str, &[&str])] = match kind {
-        LoopKind::Sil => &[("plant-proc", &[]), ("controller-proc", &[])],
-        LoopKind::Can => &[("plant-proc", &["--io", "can"]), ("can-bridge", &[]), ("controller-proc", &[])],
-        LoopKind::CanExternal => &[("can-bridge", &[]), ("controller-proc", &[])],
-    };
-    let mut procs = Vec::with_capacity(processes.len());
-    for (name, extra_args) in processes {
+    // What controller-proc would set itself: an external controller gets what it inherits, and a
+    // spinner of hil-bench's on its CPU (with run.keep_cpu_awake).
+    let rt = hil_core::rt::RtRequest::from_run(&config.run, config.run.controller_cpu);
+    if controller_cmd.is_some()
+        && rt.keep_cpu_awake
+        && let Err(e) = hil_core::rt::keep_cpu_awake(rt.cpu)
+    {
+        eprintln!("hil-bench: the system refused keep_cpu_awake for the controller's CPU: {e}; going on without it");
+    }
+    let mut procs = Vec::with_capacity(processes(kind).len());
+    for (name, extra_args) in processes(kind) {
         let mut args: Vec<String> = extra_args.iter().map(|a| a.to_string()).collect();
         for fault in faults.iter().filter(|f| f.injected_by_target() && f.target().process() == *name) {
             args.extend(["--fault".to_string(), fault.to_string()]);
         }
-        match Proc::spawn(name, &bins, run_id, config_path, mode == Mode::Lockstep, &args) {
+        let lockstep = mode == Mode::Lockstep;
+        let spawned = match controller_cmd {
+            Some(command) if *name == "controller-proc" => {
+                let iceoryx2_config = config_path.with_file_name("iceoryx2.toml");
+                let env = process::external_env(run_id, config_path, &iceoryx2_config, lockstep);
+                ipc::write_iceoryx2_config(&iceoryx2_config).and_then(|()| Proc::spawn_external(command, &env, rt))
+            }
+            _ => Proc::spawn(name, &bins, run_id, config_path, lockstep, &args),
+        };
+        match spawned {
             Ok(p) => procs.push(p),
             Err(e) => {
                 procs.iter_mut().for_each(Proc::kill);
@@ -163,12 +188,53 @@ fn spawn_processes(
     Ok(procs)
 }
 
+/// The loop's processes, with their own arguments.
+fn processes(kind: LoopKind) -> &'static [(&'static str, &'static [&'static str])] {
+    match kind {
+        LoopKind::Sil => &[("plant-proc", &[]), ("controller-proc", &[])],
+        LoopKind::Can => &[("plant-proc", &["--io", "can"]), ("can-bridge", &[]), ("controller-proc", &[])],
+        LoopKind::CanExternal => &[("can-bridge", &[]), ("controller-proc", &[])],
+    }
+}
+
+/// The report a run of this loop, mode, faults and controller writes, with nothing measured:
+/// what `--expect` paths are checked against before the run.
+pub fn skeleton(
+    config: &Config,
+    mode: Mode,
+    kind: LoopKind,
+    faults: &[Fault],
+    controller_cmd: Option<&str>,
+) -> RunReport {
+    let records = crate::loops::Records { start_ns: 0, plant: Vec::new(), bridge: Vec::new(), answers: Vec::new() };
+    let supervised =
+        supervise::Supervised { records, end_ns: 0, died: None, interrupted: false, broken: None, fell_seq: None };
+    let mut actions = crate::faults::schedule(faults);
+    let mut report = collect::collect(config, mode, kind, supervised, faults, &mut actions, controller_cmd).report;
+    report.processes = processes(kind)
+        .iter()
+        .map(|&(name, _)| report::ProcessSummary {
+            name: name.into(),
+            command: controller_cmd.filter(|_| name == "controller-proc").map(str::to_string),
+            pid: 0,
+            ended: String::new(),
+            exit_code: None,
+            signal: None,
+            ended_at_s: None,
+            died: false,
+            cpu_s: None,
+            life_s: None,
+            cpu_percent: None,
+        })
+        .collect();
+    report
+}
+
 /// STOP to every process (one still stopped by a stall fault is let go first, so that it can
 /// hear it); those that do not exit within [`EXIT_TIMEOUT`] are killed. All are reaped.
 fn stop_processes(procs: &mut [Proc], commands: &Publisher<Ipc, Command, ()>) {
-    for p in procs.iter_mut().filter(|p| p.ended.is_none()) {
-        // SAFETY: a signal to our own child.
-        unsafe { libc::kill(p.child.id() as i32, libc::SIGCONT) };
+    for p in procs.iter().filter(|p| p.ended.is_none()) {
+        p.signal(libc::SIGCONT);
     }
     let _ = commands.send_copy(Command { kind: Command::STOP, start_ns: 0 });
     let deadline = Instant::now() + EXIT_TIMEOUT;

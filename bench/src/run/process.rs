@@ -3,7 +3,7 @@
 
 use crate::report::ProcessSummary;
 use anyhow::{Context, Result};
-use hil_core::rt::now_ns;
+use hil_core::rt::{RtRequest, now_ns};
 use std::os::unix::process::{CommandExt, ExitStatusExt};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Stdio};
@@ -11,7 +11,10 @@ use std::time::Duration;
 
 /// A spawned process of the run.
 pub struct Proc {
+    /// Its part in the loop (an external controller's is "controller-proc" too).
     pub name: &'static str,
+    /// An external controller's command (`--controller-cmd`), run through `/bin/sh -c`.
+    pub command: Option<String>,
     pub child: Child,
     /// When it was started, ns (CLOCK_MONOTONIC).
     pub spawned_ns: u64,
@@ -43,7 +46,44 @@ impl Proc {
                 exe.display()
             )
         })?;
-        Ok(Proc { name, child, spawned_ns, ended: None })
+        Ok(Proc { name, command: None, child, spawned_ns, ended: None })
+    }
+
+    /// The user's controller: `/bin/sh -c command` in the caller's folder, in place of
+    /// controller-proc, with what it needs to join the run in its environment ([`external_env`]),
+    /// and the knobs of `rt` a program inherits (CPU, SCHED_FIFO, timer slack) set before it
+    /// starts; those the system refused are said on stderr.
+    pub fn spawn_external(command: &str, env: &[(&'static str, String)], rt: RtRequest) -> Result<Proc> {
+        let mut shell = std::process::Command::new("/bin/sh");
+        shell.arg("-c").arg(command).envs(env.iter().map(|(k, v)| (*k, v.as_str())));
+        shell.process_group(0).stdin(Stdio::null());
+        // SAFETY: the closure makes only async-signal-safe syscalls (no allocation, no lock).
+        unsafe {
+            shell.pre_exec(move || {
+                hil_core::rt::apply_inheritable(&rt);
+                Ok(())
+            });
+        }
+        let spawned_ns = now_ns();
+        let child = shell.spawn().with_context(|| format!("starting the controller `{command}` with /bin/sh -c"))?;
+        for missing in hil_core::rt::inherited_knobs_of(child.id() as i32, &rt) {
+            eprintln!("hil-bench: the system refused {missing} for the controller `{command}`; going on without it");
+        }
+        Ok(Proc { name: "controller-proc", command: Some(command.to_string()), child, spawned_ns, ended: None })
+    }
+
+    /// How messages name it: its name, or an external controller's command.
+    pub fn label(&self) -> String {
+        match &self.command {
+            Some(command) => format!("the controller `{command}`"),
+            None => self.name.to_string(),
+        }
+    }
+
+    /// Sends `signal` to its process group: an external controller's shell and what it started.
+    pub fn signal(&self, signal: i32) {
+        // SAFETY: a signal to the group our own unreaped child leads (it was spawned as its leader).
+        unsafe { libc::kill(-(self.child.id() as i32), signal) };
     }
 
     /// Notices the process's end (reaping it with its CPU usage); true if it ended just now.
@@ -64,9 +104,11 @@ impl Proc {
         true
     }
 
-    /// Kills the process and reaps it.
+    /// Kills the process (its whole group) and reaps it.
     pub fn kill(&mut self) {
-        let _ = self.child.kill();
+        if self.ended.is_none() {
+            self.signal(libc::SIGKILL);
+        }
         while !self.poll() && self.ended.is_none() {
             std::thread::sleep(Duration::from_millis(1));
         }
@@ -89,8 +131,11 @@ impl Proc {
         };
         ProcessSummary {
             name: self.name.into(),
+            command: self.command.clone(),
             pid: self.child.id(),
             ended,
+            exit_code: self.ended.and_then(|(status, _, _)| status.code()),
+            signal: self.ended.and_then(|(status, _, _)| status.signal()),
             ended_at_s,
             died,
             cpu_s,
@@ -104,6 +149,27 @@ impl Proc {
 /// included, as its rusage counts it.
 pub fn cpu_share_percent(cpu_s: f64, life_s: f64) -> f64 {
     if life_s > 0.0 { 100.0 * cpu_s / life_s } else { 0.0 }
+}
+
+/// What an external controller finds in its environment to join run `run_id`: the run's id, its
+/// configuration file, whether the plant waits for each answer, the iceoryx2 configuration of
+/// this user's namespace (and its root folder and prefix), and hil-bench's pid.
+pub fn external_env(
+    run_id: &str,
+    config_path: &Path,
+    iceoryx2_config: &Path,
+    lockstep: bool,
+) -> Vec<(&'static str, String)> {
+    let (root, prefix) = hil_core::ipc::namespace();
+    vec![
+        ("HIL_RUN_ID", run_id.to_string()),
+        ("HIL_CONFIG", config_path.display().to_string()),
+        ("HIL_LOCKSTEP", if lockstep { "1" } else { "0" }.to_string()),
+        ("HIL_IOX2_CONFIG", iceoryx2_config.display().to_string()),
+        ("HIL_IOX2_ROOT", root),
+        ("HIL_IOX2_PREFIX", prefix),
+        ("HIL_BENCH_PID", std::process::id().to_string()),
+    ]
 }
 
 /// Where plant-proc and controller-proc are: `$HIL_BIN_DIR`, or beside this executable.

@@ -78,10 +78,6 @@ pub struct Supervised {
 /// Samples recorded after a fall with run.stop_on_fall, the safe state's first moments.
 pub const SAMPLES_AFTER_FALL: u64 = 3;
 
-/// Time allowed for the processes to open the services and connect (generous: an emulated
-/// CPU, as in the CAN test bed, takes seconds).
-const CONNECT_TIMEOUT: Duration = Duration::from_secs(30);
-
 /// Connects, starts and supervises the run until its last sample (or a death, an interrupt, a
 /// failed tap); `actions` get the times their signals were sent.
 pub fn supervise(run: &Run, procs: &mut [Proc], actions: &mut [Action]) -> Result<Supervised> {
@@ -140,21 +136,28 @@ pub fn supervise(run: &Run, procs: &mut [Proc], actions: &mut [Action]) -> Resul
 
 /// Waits until every subscriber is connected: iceoryx2 drops what is sent before.
 fn wait_until_connected(run: &Run, procs: &mut [Proc]) -> Result<()> {
-    let connected = || match run.kind {
-        LoopKind::Sil => run.services.loop_connected(2, 1, true, false),
-        LoopKind::Can => run.services.loop_connected(3, 1, true, true),
-        LoopKind::CanExternal => run.services.loop_connected(2, 1, false, true),
+    let missing = || match run.kind {
+        LoopKind::Sil => run.services.missing_ports(2, 1, true, false),
+        LoopKind::Can => run.services.missing_ports(3, 1, true, true),
+        LoopKind::CanExternal => run.services.missing_ports(2, 1, false, true),
     };
+    // Generous by default (30 s): an emulated CPU, as in the CAN test bed, takes seconds.
+    let timeout = Duration::from_secs_f64(run.config.run.connect_timeout_s);
     let waiting_since = Instant::now();
-    while !connected() {
+    while !missing().is_empty() {
         for p in procs.iter_mut() {
             if p.poll() {
-                bail!("{} ended before connecting ({})", p.name, p.summary(0, true).ended);
+                bail!("{} ended before connecting ({})", p.label(), p.summary(0, true).ended);
             }
         }
-        if waiting_since.elapsed() > CONNECT_TIMEOUT {
-            let names: Vec<&str> = procs.iter().map(|p| p.name).collect();
-            bail!("{} did not connect within {CONNECT_TIMEOUT:?}", names.join(", "));
+        if waiting_since.elapsed() > timeout {
+            let names: Vec<String> = procs.iter().map(Proc::label).collect();
+            bail!(
+                "{} did not connect within run.connect_timeout_s = {} s (missing: {})",
+                names.join(", "),
+                run.config.run.connect_timeout_s,
+                missing().join(", ")
+            );
         }
         std::thread::sleep(Duration::from_millis(1));
     }
@@ -190,8 +193,7 @@ fn send_due_signals(actions: &mut [Action], procs: &[Proc], start_ns: u64) {
     let now = now_ns();
     for action in actions.iter_mut().filter(|a| a.sent_ns == 0 && now >= start_ns + a.after_ns) {
         if let Some(p) = procs.iter().find(|p| p.name == action.process && p.ended.is_none()) {
-            // SAFETY: a signal to our own child, which has not been reaped.
-            unsafe { libc::kill(p.child.id() as i32, action.signal) };
+            p.signal(action.signal);
             action.sent_ns = now_ns();
         } else {
             action.sent_ns = u64::MAX;
@@ -301,7 +303,7 @@ impl<'a> Watch<'a> {
             if p.poll() {
                 self.died = Some(p.name);
                 let how = p.summary(start_ns, true).ended;
-                eprintln!("hil-bench: {} ended during the run ({how}); safe state", p.name);
+                eprintln!("hil-bench: {} ended during the run ({how}); safe state", p.label());
                 let _ = run.commands.send_copy(Command { kind: Command::SAFE, start_ns: 0 });
                 self.safe_since = Some(Instant::now());
             }

@@ -1,0 +1,95 @@
+//! What the loop calls once per sample: the state in, the force out, with what the report wants
+//! to know of how it was computed. The built-in controllers are one enum over it.
+
+use crate::{Lqr, LqrError, Mpc, MpcError, SolvePath};
+use hil_core::messages::ForceMsg;
+use hil_core::{Config, ControllerKind};
+
+/// One sample's answer.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Answer {
+    /// Force to apply from this sample on, N.
+    pub force_n: f64,
+    /// How it was computed: a `ForceMsg::PATH_*` code (named by `ForceMsg::path_name`).
+    pub path: u32,
+    /// Solver iterations of this sample (0 where nothing iterates).
+    pub iterations: u32,
+}
+
+/// A controller in the loop. `answer` runs on the hot path: it must not allocate, lock or log.
+pub trait Controller {
+    /// The force for the state sampled now, [y m, y_dot m/s, theta rad, theta_dot rad/s]. An
+    /// error (a non-finite measurement) makes the caller hold the previous force.
+    fn answer(&mut self, state: &[f64; 4]) -> Result<Answer, MpcError>;
+}
+
+/// The controllers `controller.kind` names.
+pub enum BuiltIn {
+    /// The paper's MPC (boxed, as the LQR: both are large beside `None`).
+    Mpc(Box<Mpc>),
+    Lqr(Box<Lqr>),
+    /// Zero force, nothing computed.
+    None,
+}
+
+/// Why a built-in controller could not be built.
+#[derive(Debug, thiserror::Error)]
+pub enum BuildError {
+    #[error(transparent)]
+    Mpc(#[from] MpcError),
+    #[error(transparent)]
+    Lqr(#[from] LqrError),
+}
+
+impl BuiltIn {
+    /// The controller `kind` with the configuration's parameters (all allocation happens here).
+    pub fn new(config: &Config, kind: ControllerKind) -> Result<BuiltIn, BuildError> {
+        Ok(match kind {
+            ControllerKind::Mpc => {
+                BuiltIn::Mpc(Box::new(Mpc::new(&config.plant, &config.mpc).map_err(MpcError::from)?))
+            }
+            ControllerKind::Lqr => BuiltIn::Lqr(Box::new(Lqr::new(
+                &config.plant,
+                &config.controller,
+                config.mpc.dt_s,
+                config.mpc.u_max_n,
+            )?)),
+            ControllerKind::None => BuiltIn::None,
+        })
+    }
+
+    /// The MPC, if this is it (for its counters and settings).
+    pub fn mpc(&mut self) -> Option<&mut Mpc> {
+        match self {
+            BuiltIn::Mpc(mpc) => Some(mpc),
+            _ => None,
+        }
+    }
+}
+
+impl Controller for BuiltIn {
+    fn answer(&mut self, state: &[f64; 4]) -> Result<Answer, MpcError> {
+        match self {
+            BuiltIn::Mpc(mpc) => {
+                let step = mpc.step(state)?;
+                Ok(Answer { force_n: step.force_n, path: path_code(step.path), iterations: step.iterations })
+            }
+            BuiltIn::Lqr(lqr) => {
+                if let Some(index) = state.iter().position(|v| !v.is_finite()) {
+                    return Err(MpcError::NonFiniteState { index, value: state[index] });
+                }
+                Ok(Answer { force_n: lqr.force_n(state), path: ForceMsg::PATH_LQR, iterations: 0 })
+            }
+            BuiltIn::None => Ok(Answer { force_n: 0.0, path: ForceMsg::PATH_NONE, iterations: 0 }),
+        }
+    }
+}
+
+/// The message's code for an MPC step's path.
+pub fn path_code(path: SolvePath) -> u32 {
+    match path {
+        SolvePath::Unconstrained => ForceMsg::PATH_FAST,
+        SolvePath::Clarabel => ForceMsg::PATH_CLARABEL,
+        SolvePath::Failed => ForceMsg::PATH_FAILED,
+    }
+}

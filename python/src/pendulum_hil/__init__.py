@@ -1,0 +1,23 @@
+"""Your controller in a pendulum-hil loop: `connect()` joins the hil-bench run that started this
+process, `states()` yields each state, `send()` answers it with a force (docs/protocol.md)."""
+
+from .link import Link, LinkError, State, connect
+from .messages import (
+    PATH_EXTERNAL,
+    PATH_USER,
+    Command,
+    ForceMsg,
+    StateMsg,
+)
+
+__all__ = [
+    "Command",
+    "ForceMsg",
+    "Link",
+    "LinkError",
+    "PATH_EXTERNAL",
+    "PATH_USER",
+    "State",
+    "StateMsg",
+    "connect",
+]

@@ -1,0 +1,208 @@
+//! Your controller in the loop: a Python program in controller-proc's place, over the protocol of
+//! docs/protocol.md, measured, supervised and faulted as controller-proc is.
+
+use hil_tests::{csv_rows, hil_bench, json, python, run_with_python, scratch, workspace};
+
+/// One column of a trajectory CSV.
+type Column = fn(&bench::csv::Row) -> f64;
+
+#[test]
+fn the_python_lqr_in_lockstep_is_the_built_in_lqr() {
+    let dir = scratch("external-lockstep");
+    let (ours, theirs) = (dir.join("python.csv"), dir.join("sim.csv"));
+    let out = run_with_python("python/examples/lqr.py", &["--lockstep", "--csv", ours.to_str().unwrap()]);
+    assert!(out.status.success());
+    assert!(hil_bench(&["sim", "--controller", "lqr", "--csv", theirs.to_str().unwrap()]).status.success());
+    let (a, b) = (csv_rows(&ours), csv_rows(&theirs));
+    assert_eq!(a.len(), b.len(), "every sample");
+    // 1e-6 of each column's scale (at least 1): the two K agree to 1e-14 relative (numpy's and
+    // nalgebra's arithmetic), and the stick-slip of Coulomb friction makes that a few µN of force.
+    let columns: [(&str, Column); 5] = [
+        ("y", |r| r.state[0]),
+        ("y_dot", |r| r.state[1]),
+        ("theta", |r| r.state[2]),
+        ("theta_dot", |r| r.state[3]),
+        ("u", |r| r.force_n),
+    ];
+    for (name, value) in columns {
+        let scale = b.iter().map(|r| value(r).abs()).fold(1.0, f64::max);
+        for (x, y) in a.iter().zip(&b) {
+            assert_eq!(x.t_s, y.t_s);
+            let (p, s) = (value(x), value(y));
+            assert!((p - s).abs() <= 1e-6 * scale, "t {} s, {name}: python {p} vs sim {s} (scale {scale})", x.t_s);
+        }
+    }
+    // A control law that does something: it is not the open loop's trajectory.
+    assert!(a.iter().any(|r| r.force_n.abs() > 10.0));
+}
+
+#[test]
+fn a_python_controller_in_real_time_is_measured_like_controller_proc() {
+    let dir = scratch("external-rt");
+    let report = dir.join("r.json");
+    let env_file = dir.join("env.txt");
+    let command = format!(
+        "{} {} {}",
+        python().display(),
+        workspace().join("tests/controllers/env.py").display(),
+        env_file.display()
+    );
+    let out =
+        hil_bench(&["run", "--controller-cmd", &command, "--duration", "3", "--report", report.to_str().unwrap()]);
+    assert!(out.status.success());
+    let r = json(&report);
+    let samples = r["samples_recorded"].as_u64().unwrap();
+    assert_eq!(samples, 60);
+    let c = &r["controller"];
+    assert_eq!(c["kind"], "external");
+    assert_eq!(c["command"], command.as_str());
+    let misses = r["deadline"]["misses"].as_u64().unwrap();
+    assert_eq!(c["paths"]["external"].as_u64().unwrap(), samples - misses, "every answer in time, path external");
+    let hop = |name: &str| r["hops"].as_array().unwrap().iter().find(|h| h["name"] == name).unwrap().clone();
+    for name in ["state_to_controller", "solve", "loop_overhead_beyond_solve"] {
+        assert_eq!(hop(name)["count"].as_u64().unwrap(), samples - misses, "{name}");
+    }
+    // The solve it did not stamp is its receipt-to-send time: positive, and less than the loop.
+    assert!(hop("solve")["p50_us"].as_f64().unwrap() > 0.0);
+    assert!(hop("solve")["p50_us"].as_f64().unwrap() < hop("loop_sample_to_applied")["p50_us"].as_f64().unwrap());
+    let controller = r["processes"].as_array().unwrap().iter().find(|p| p["name"] == "controller-proc").unwrap();
+    assert_eq!(controller["command"], command.as_str());
+    assert_eq!(controller["ended"], "exited 0", "it exits at STOP");
+    assert!(String::from_utf8_lossy(&out.stdout).contains(&format!("controller external `{command}`")));
+    eprintln!("{misses} misses of {samples} at 20 Hz");
+    // What it was handed: the run, its configuration, its namespace, the bench.
+    let env = std::fs::read_to_string(&env_file).unwrap();
+    for key in [
+        "HIL_RUN_ID=",
+        "HIL_CONFIG=",
+        "HIL_LOCKSTEP=0",
+        "HIL_IOX2_CONFIG=",
+        "HIL_IOX2_ROOT=",
+        "HIL_IOX2_PREFIX=",
+        "HIL_BENCH_PID=",
+    ] {
+        assert!(env.contains(key), "{key} missing from {env}");
+    }
+}
+
+#[test]
+fn a_python_controller_that_sleeps_on_every_tenth_sample_misses_exactly_those() {
+    let dir = scratch("external-sleepy");
+    let report = dir.join("r.json");
+    // 50 samples: the 5 slept on fit the report's list of the first 10 misses with room to spare.
+    let out =
+        run_with_python("tests/controllers/sleepy.py", &["--duration", "2.5", "--report", report.to_str().unwrap()]);
+    assert!(out.status.success());
+    let r = json(&report);
+    let d = &r["deadline"];
+    let first: Vec<u64> = d["first_missed_seqs"].as_array().unwrap().iter().map(|v| v.as_u64().unwrap()).collect();
+    // Each sleep of 40 ms is past the 25 ms deadline whatever the machine: those samples miss.
+    let slept: Vec<u64> = (0..50).filter(|k| k % 10 == 5).collect();
+    let misses = d["misses"].as_u64().unwrap();
+    assert!(misses >= slept.len() as u64, "{misses} misses, {} samples slept on", slept.len());
+    if misses <= 10 {
+        for seq in &slept {
+            assert!(first.contains(seq), "sample {seq} was slept on and did not miss: {first:?}");
+        }
+    } else {
+        eprintln!(
+            "{misses} misses on this machine: more than the report lists, the slept-on ones not judged one by one"
+        );
+    }
+    let others: Vec<&u64> = first.iter().filter(|seq| !slept.contains(seq)).collect();
+    if others.is_empty() {
+        assert_eq!(first, slept, "exactly the slept-on samples");
+        assert_eq!(d["causes"]["solve"].as_u64().unwrap(), slept.len() as u64, "blamed on its step");
+    } else {
+        eprintln!("misses besides the slept-on samples on this machine (the host's): {others:?}");
+    }
+}
+
+#[test]
+fn a_python_controller_that_exits_brings_the_safe_state_and_a_failure_naming_it() {
+    let dir = scratch("external-quits");
+    let report = dir.join("r.json");
+    let out = run_with_python("tests/controllers/quits.py", &["--duration", "3", "--report", report.to_str().unwrap()]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("the controller `") && stderr.contains("quits.py` ended during the run (exited 3)"),
+        "{stderr}"
+    );
+    let r = json(&report);
+    assert!(r["outcome"].as_str().unwrap().contains("quits.py` died"), "{}", r["outcome"]);
+    let safe_at = r["safety"]["safe_state_at_s"].as_f64().expect("the safe state");
+    assert!(safe_at >= 0.95, "safe state at {safe_at} s, after the exit at 1 s");
+    assert!(r["safety"]["holds"].as_bool().unwrap());
+}
+
+#[test]
+fn a_program_with_another_message_layout_is_refused() {
+    let out = run_with_python("tests/controllers/wrong_size.py", &["--duration", "1"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("another message type"), "{stderr}");
+    assert!(stderr.contains("ended before connecting"), "{stderr}");
+}
+
+#[test]
+fn kill_and_stall_act_on_an_external_controller_and_the_others_are_refused() {
+    let dir = scratch("external-faults");
+    let report = dir.join("r.json");
+    let out = run_with_python(
+        "python/examples/pd.py",
+        &[
+            "--duration",
+            "3",
+            "--x0",
+            "0,0,0.1,0",
+            "--fault",
+            "stall:controller@1s+500ms",
+            "--report",
+            report.to_str().unwrap(),
+        ],
+    );
+    assert!(out.status.success());
+    let r = json(&report);
+    let d = &r["deadline"];
+    // 500 ms stalled at 20 Hz: at least the ten samples of the stall went unanswered in time.
+    assert!(d["misses"].as_u64().unwrap() >= 9, "{d}");
+    assert!(d["longest_burst"].as_u64().unwrap() >= 9, "{d}");
+    let out = run_with_python(
+        "python/examples/pd.py",
+        &["--duration", "3", "--fault", "kill:controller@1s", "--report", report.to_str().unwrap()],
+    );
+    assert_eq!(out.status.code(), Some(1));
+    let r = json(&report);
+    assert!(r["outcome"].as_str().unwrap().contains("pd.py` died"), "{}", r["outcome"]);
+    let controller = r["processes"].as_array().unwrap().iter().find(|p| p["name"] == "controller-proc").unwrap();
+    assert_eq!(controller["ended"], "killed by signal 9");
+    let out = run_with_python("python/examples/pd.py", &["--fault", "delay:controller=2ms@1s..2s"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("--controller-cmd"), "{stderr}");
+}
+
+#[test]
+fn a_soak_takes_an_external_controller_too() {
+    let dir = scratch("external-soak");
+    let report = dir.join("soak.json");
+    let command = format!("{} {}", python().display(), workspace().join("python/examples/pd.py").display());
+    let out = hil_bench(&[
+        "soak",
+        "--duration",
+        "1s",
+        "--load",
+        "0",
+        "--controller-cmd",
+        &command,
+        "--report",
+        report.to_str().unwrap(),
+    ]);
+    assert!(out.status.success());
+    let r = json(&report);
+    assert_eq!(r["controller"]["kind"], "external");
+    assert_eq!(r["controller"]["command"], command.as_str());
+    assert_eq!(r["samples_recorded"], 1000);
+    assert!(r["safety"]["holds"].as_bool().unwrap());
+}

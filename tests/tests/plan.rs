@@ -1,0 +1,284 @@
+//! Verdicts for CI: `--expect` on sim and run, `hil-bench test` with its summary and JUnit XML
+//! (read back by junitparser), bad plans refused before anything runs, `hil-bench compare`.
+
+use hil_tests::{hil_bench, json, scratch};
+use std::path::Path;
+
+fn write(path: &Path, text: &str) {
+    std::fs::write(path, text).unwrap();
+}
+
+fn stdout(out: &std::process::Output) -> String {
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+fn stderr(out: &std::process::Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+#[test]
+fn expectations_on_sim_and_run_set_the_exit_status_and_the_report_is_written_anyway() {
+    let dir = scratch("plan-expect");
+    for command in ["sim", "run"] {
+        let report = dir.join(format!("{command}.json"));
+        let mut args = vec![command, "--duration", "2", "--report", report.to_str().unwrap()];
+        if command == "run" {
+            args.push("--lockstep");
+        }
+        // From 0.8 rad the MPC pushes hard at first, within its 500 N limit: one expectation
+        // true, one false.
+        let both =
+            [&args[..], &["--expect", "metrics.max_abs_u_n <= 500", "--expect", "metrics.max_abs_u_n < 10"]].concat();
+        let out = hil_bench(&both);
+        assert_eq!(out.status.code(), Some(1), "{command}: a violated expectation exits 1");
+        let written = json(&report);
+        let u = written["metrics"]["max_abs_u_n"].as_f64().expect("the report is complete");
+        assert!(u > 10.0 && u <= 500.0, "{u}");
+        let text = stdout(&out);
+        assert!(
+            text.contains(&format!("expect metrics.max_abs_u_n <= 500: holds (measured {u}, bound 500)")),
+            "{text}"
+        );
+        assert!(
+            text.contains(&format!("expect metrics.max_abs_u_n < 10: VIOLATED (measured {u}, bound 10)")),
+            "{text}"
+        );
+        assert!(stderr(&out).contains("1 of 2 expectations violated"));
+        let out = hil_bench(&[&args[..], &["--expect", "metrics.fell == false"]].concat());
+        assert_eq!(out.status.code(), Some(0), "{command}: every expectation holds");
+    }
+}
+
+#[test]
+fn sim_and_lockstep_run_reports_have_the_same_metrics() {
+    let dir = scratch("plan-metrics");
+    let (sim, run) = (dir.join("sim.json"), dir.join("run.json"));
+    let common = ["--duration", "6", "--x0", "0.1,0,0.5,0"];
+    assert!(hil_bench(&[&["sim"], &common[..], &["--report", sim.to_str().unwrap()]].concat()).status.success());
+    assert!(
+        hil_bench(&[&["run", "--lockstep"], &common[..], &["--report", run.to_str().unwrap()]].concat())
+            .status
+            .success()
+    );
+    let (sim, run) = (json(&sim), json(&run));
+    assert_eq!(sim["metrics"], run["metrics"]);
+    let m = &sim["metrics"];
+    // Independent of the code under test: the pendulum starts at 0.5 rad, so |theta| peaks there
+    // or beyond, and it settles inside the 6 s.
+    assert!(m["max_abs_theta_rad"].as_f64().unwrap() >= 0.5);
+    assert!(m["settling_s"].as_f64().is_some_and(|t| t > 0.0 && t < 6.0), "{m}");
+    assert_eq!(m["fell"], false);
+    for key in ["mode", "samples_planned", "samples_recorded", "outcome", "control", "controller", "config"] {
+        assert!(sim.get(key).is_some() && run.get(key).is_some(), "both reports have {key}");
+    }
+    assert_eq!(sim["control"], run["control"]);
+    assert_eq!(sim["controller"]["paths"], run["controller"]["paths"], "the same steps by the same QP paths");
+}
+
+/// A plan of one passing case (a lockstep run), one failing (a sim), one skipped (an interface
+/// that exists nowhere).
+const PLAN: &str = r#"
+[defaults]
+set = ["run.duration_s=1.5"]
+expect = ["metrics.fell == false"]
+
+[[case]]
+name = "held in lockstep"
+command = "run"
+lockstep = true
+x0 = [0.0, 0.0, 0.3, 0.0]
+expect = ["controller.paths.failed == 0", "processes.controller-proc.exit_code == 0"]
+
+[[case]]
+name = "too gentle"
+command = "sim"
+expect = ["metrics.max_abs_u_n <= 5"]
+
+[[case]]
+name = "on a bus"
+command = "run"
+mode = "can"
+requires = "can"
+set = ["can.interface=\"hiltest9\""]
+"#;
+
+#[test]
+fn a_plan_says_which_case_failed_and_why_in_its_summary_and_its_junit_xml() {
+    let dir = scratch("plan-run");
+    let (plan, out, junit) = (dir.join("plan.toml"), dir.join("out"), dir.join("junit.xml"));
+    write(&plan, PLAN);
+    let run = hil_bench(&[
+        "test",
+        plan.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--junit",
+        junit.to_str().unwrap(),
+    ]);
+    assert_eq!(run.status.code(), Some(1), "a failed case exits 1");
+    let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(summary.contains("3 cases: 1 passed, 1 failed, 1 skipped"), "{summary}");
+    assert!(summary.contains("| held in lockstep | passed |"), "{summary}");
+    assert!(
+        summary.contains(
+            "| too gentle | **FAILED** | ✓ `metrics.fell == false` (false)<br>✗ `metrics.max_abs_u_n <= 5` ("
+        ),
+        "{summary}"
+    );
+    assert!(summary.contains("| on a bus | skipped | needs the CAN interface hiltest9"), "{summary}");
+    let results = json(&out.join("summary.json"));
+    assert_eq!(
+        (results["passed"].as_u64(), results["failed"].as_u64(), results["skipped"].as_u64()),
+        (Some(1), Some(1), Some(1))
+    );
+    for (slug, files) in [
+        ("held-in-lockstep", &["report.json", "trajectory.csv", "output.txt", "report.solve.hlog"][..]),
+        ("too-gentle", &["report.json", "trajectory.csv", "output.txt"][..]),
+    ] {
+        for file in files {
+            assert!(out.join(slug).join(file).is_file(), "{slug}/{file}");
+        }
+    }
+
+    // The XML as a JUnit consumer reads it.
+    let read = std::process::Command::new(hil_tests::python())
+        .args(["-c", JUNIT_READER, junit.to_str().unwrap()])
+        .output()
+        .expect("python runs");
+    assert!(read.status.success(), "junitparser: {}", stderr(&read));
+    let parsed: serde_json::Value = serde_json::from_slice(&read.stdout).unwrap();
+    assert_eq!(parsed["tests"], 3);
+    assert_eq!(parsed["failures"], 1);
+    assert_eq!(parsed["skipped"], 1);
+    assert_eq!(parsed["cases"]["held in lockstep"]["result"], serde_json::json!([]));
+    let failed = &parsed["cases"]["too gentle"]["result"][0];
+    assert_eq!(failed["kind"], "Failure");
+    let message = failed["message"].as_str().unwrap();
+    let u = json(&out.join("too-gentle/report.json"))["metrics"]["max_abs_u_n"].as_f64().unwrap();
+    assert!(message.contains(&format!("metrics.max_abs_u_n <= 5 (measured {u}, bound 5)")), "{message}");
+    let skipped = &parsed["cases"]["on a bus"]["result"][0];
+    assert_eq!(skipped["kind"], "Skipped");
+    assert!(skipped["message"].as_str().unwrap().contains("hiltest9"));
+    assert!(parsed["cases"]["held in lockstep"]["time"].as_f64().unwrap() > 0.0);
+
+    // --only runs the one case, and it passes.
+    let only =
+        hil_bench(&["test", plan.to_str().unwrap(), "--out", out.to_str().unwrap(), "--only", "held in lockstep"]);
+    assert_eq!(only.status.code(), Some(0));
+    assert!(!out.join("too-gentle").exists(), "the folder was replaced as a whole");
+
+    // The same plan's folder twice: nothing got worse; a test folder against itself.
+    let same = hil_bench(&["compare", out.to_str().unwrap(), out.to_str().unwrap()]);
+    assert_eq!(same.status.code(), Some(0));
+    assert!(stdout(&same).contains("| held-in-lockstep | hops.solve.p50_us |"), "{}", stdout(&same));
+}
+
+const JUNIT_READER: &str = r#"
+import json, sys
+from junitparser import JUnitXml
+xml = JUnitXml.fromfile(sys.argv[1])
+out = {"tests": 0, "failures": 0, "skipped": 0, "cases": {}}
+for suite in xml:
+    out["tests"] += suite.tests
+    out["failures"] += suite.failures
+    out["skipped"] += suite.skipped
+    for case in suite:
+        out["cases"][case.name] = {
+            "time": case.time,
+            "result": [{"kind": type(r).__name__, "message": r.message} for r in case.result],
+        }
+print(json.dumps(out))
+"#;
+
+#[test]
+fn bad_plans_are_refused_naming_the_case_and_the_key_before_anything_runs() {
+    let dir = scratch("plan-bad");
+    let out = dir.join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    write(&out.join("kept"), "an earlier plan's results");
+    let good = "[[case]]\nname = \"first\"\ncommand = \"sim\"\n";
+    for (case, why) in [
+        (
+            "name = \"typo\"\ncommand = \"run\"\nfualt = [\"kill:controller@1s\"]\n",
+            ["case \"typo\"", "unknown field `fualt`"],
+        ),
+        (
+            "name = \"no path\"\ncommand = \"run\"\nexpect = [\"deadline.rat <= 1\"]\n",
+            ["case \"no path\"", "has no deadline.rat; nearest: deadline.rate"],
+        ),
+        (
+            "name = \"bad op\"\ncommand = \"sim\"\nexpect = [\"metrics.fell = false\"]\n",
+            ["case \"bad op\"", "metrics.fell = false"],
+        ),
+        ("name = \"bad set\"\ncommand = \"sim\"\nset = [\"mpc.np=0\"]\n", ["case \"bad set\"", "mpc.np"]),
+        ("name = \"bad fault\"\ncommand = \"run\"\nfault = [\"melt:controller@1s\"]\n", ["case \"bad fault\"", "melt"]),
+        (
+            "name = \"sim fault\"\ncommand = \"sim\"\nfault = [\"kill:controller@1s\"]\n",
+            ["case \"sim fault\"", "`fault` does not apply to `sim`"],
+        ),
+    ] {
+        let plan = dir.join("plan.toml");
+        write(&plan, &format!("{good}\n[[case]]\n{case}"));
+        let run = hil_bench(&["test", plan.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+        assert_eq!(run.status.code(), Some(2), "{case}");
+        let text = stderr(&run);
+        for part in why {
+            assert!(text.contains(part), "{case}: {text}");
+        }
+        let entries: Vec<_> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name()).collect();
+        assert_eq!(entries.len(), 2, "nothing ran, no partial folder: {entries:?}");
+        assert!(out.join("kept").is_file() && !out.join("first").exists(), "DIR untouched");
+    }
+    let plan = dir.join("plan.toml");
+    write(&plan, &format!("{good}\n[[case]]\nname = \"First\"\ncommand = \"sim\"\n"));
+    let run = hil_bench(&["test", plan.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert_eq!(run.status.code(), Some(2));
+    assert!(stderr(&run).contains("would share the folder first"));
+}
+
+/// A run report with the figures `compare` reads.
+fn fabricated(solve_p99_us: f64, transport_p99_us: f64, misses: u64) -> serde_json::Value {
+    let hop = |name: &str, p99: f64| serde_json::json!({ "name": name, "count": 1000, "p50_us": 10.0, "p99_us": p99, "p999_us": 40.0, "max_us": 50.0 });
+    serde_json::json!({
+        "hops": [hop("solve", solve_p99_us), hop("state_transport", transport_p99_us)],
+        "deadline": { "misses": misses, "rate": misses as f64 / 1000.0 },
+        "processes": [ { "name": "controller-proc", "cpu_percent": 12.0 } ],
+        "metrics": { "settling_s": 2.5, "max_abs_y_m": 0.3, "max_abs_theta_rad": 0.8, "max_abs_u_n": 50.0,
+                     "ptp_y_m": 1e-3, "ptp_theta_rad": 1e-3, "ptp_u_n": 0.5, "fell": false },
+        "config": { "mpc": { "dt_s": 0.05 } },
+    })
+}
+
+#[test]
+fn compare_marks_exactly_the_figure_that_got_worse() {
+    let dir = scratch("plan-compare");
+    let (base, new) = (dir.join("base.json"), dir.join("new.json"));
+    write(&base, &fabricated(20.0, 30.0, 2).to_string());
+    // The solve's p99 grew 50 % (10 µs), the transport's fell by half; the misses stayed.
+    write(&new, &fabricated(30.0, 15.0, 2).to_string());
+    let out = hil_bench(&["compare", base.to_str().unwrap(), new.to_str().unwrap(), "--json"]);
+    assert_eq!(out.status.code(), Some(1), "a worse figure exits 1");
+    let rows: Vec<serde_json::Value> = serde_json::from_slice(&out.stdout).unwrap();
+    let marked = |key: &str| -> Vec<String> {
+        rows.iter().filter(|r| r[key] == true).map(|r| r["path"].as_str().unwrap().to_string()).collect()
+    };
+    assert_eq!(marked("worse"), ["hops.solve.p99_us"]);
+    assert_eq!(marked("better"), ["hops.state_transport.p99_us"]);
+    let solve = rows.iter().find(|r| r["path"] == "hops.solve.p99_us").unwrap();
+    assert_eq!((solve["change"].as_f64(), solve["change_percent"].as_f64()), (Some(10.0), Some(50.0)));
+    for path in [
+        "deadline.misses",
+        "deadline.rate",
+        "processes.controller-proc.cpu_percent",
+        "metrics.settling_s",
+        "metrics.fell",
+    ] {
+        assert!(rows.iter().any(|r| r["path"] == path), "{path} compared");
+    }
+    // Within a 60 % threshold nothing is worse; a report against itself neither.
+    let lenient = hil_bench(&["compare", base.to_str().unwrap(), new.to_str().unwrap(), "--threshold", "60"]);
+    assert_eq!(lenient.status.code(), Some(0));
+    let table = stdout(&lenient);
+    assert!(table.contains("|  | hops.solve.p99_us | 20 | 30 | +10.000 (+50.0 %) |  |"), "{table}");
+    assert_eq!(hil_bench(&["compare", base.to_str().unwrap(), base.to_str().unwrap()]).status.code(), Some(0));
+}
