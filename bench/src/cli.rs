@@ -105,6 +105,9 @@ pub struct SoakArgs {
     /// paths). A violated one prints its value and bound and the exit status is 1.
     #[arg(long = "expect", value_name = "EXPR")]
     pub expect: Vec<crate::expect::Expectation>,
+    /// Print every path this command's report has (for --expect), given the other flags, and exit.
+    #[arg(long)]
+    pub list_paths: bool,
 }
 
 #[derive(Args, Debug)]
@@ -179,6 +182,9 @@ pub struct RunArgs {
     /// paths). A violated one prints its value and bound and the exit status is 1.
     #[arg(long = "expect", value_name = "EXPR")]
     pub expect: Vec<crate::expect::Expectation>,
+    /// Print every path this command's report has (for --expect), given the other flags, and exit.
+    #[arg(long)]
+    pub list_paths: bool,
 }
 
 #[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -225,6 +231,9 @@ pub struct SimArgs {
     /// paths). A violated one prints its value and bound and the exit status is 1.
     #[arg(long = "expect", value_name = "EXPR")]
     pub expect: Vec<crate::expect::Expectation>,
+    /// Print every path this command's report has (for --expect), given the other flags, and exit.
+    #[arg(long)]
+    pub list_paths: bool,
 }
 
 /// Where the traces go (`sim`, `run`, `reproduce`). Without the flag no Rerun work is done.
@@ -356,16 +365,19 @@ pub fn check(cli: &Cli) -> Result<Option<Config>, UsageError> {
 }
 
 /// Refuses expectations whose paths are not in `skeleton`, a report of the kind the command
-/// will write with nothing measured.
+/// will write with nothing measured; with `list_paths`, prints every path it has instead.
 fn check_expectations(
     expect: &[crate::expect::Expectation],
     skeleton: &impl serde::Serialize,
     what: &str,
+    list_paths: bool,
 ) -> Result<(), UsageError> {
-    if expect.is_empty() {
-        return Ok(());
-    }
     let skeleton = serde_json::to_value(skeleton).map_err(|e| UsageError::Message(e.to_string()))?;
+    if list_paths {
+        for path in crate::expect::leaf_paths(&skeleton) {
+            println!("{path}");
+        }
+    }
     expect.iter().try_for_each(|e| e.validate(&skeleton, what)).map_err(UsageError::Message)
 }
 
@@ -402,12 +414,15 @@ fn sim_reads(table: &str, key: &str) -> bool {
 fn prepare_sim(args: &SimArgs) -> Result<Config, UsageError> {
     let config = args.config.load(&args.run.sets())?;
     check_controller(&config)?;
-    check_expectations(&args.expect, &sim::report(&config, &SimOutcome::empty()), "sim's report")?;
+    check_expectations(&args.expect, &sim::report(&config, &SimOutcome::empty()), "sim's report", args.list_paths)?;
     Ok(config)
 }
 
 fn sim_command(args: &SimArgs) -> anyhow::Result<()> {
     let config = prepare_sim(args)?;
+    if args.list_paths {
+        return Ok(());
+    }
     args.config.warn_unread(sim_reads, "sim reads [plant], [mpc], [controller], run.duration_s and run.fall_angle_rad");
     let outcome = sim::simulate(&config, config.controller.kind)?;
     if let Some(path) = &args.csv {
@@ -477,12 +492,15 @@ fn prepare_run(args: &RunArgs) -> Result<PreparedRun, UsageError> {
             error: None,
         })
         .collect();
-    check_expectations(&args.expect, &skeleton, &format!("a {} run's report", skeleton.mode))?;
+    check_expectations(&args.expect, &skeleton, &format!("a {} run's report", skeleton.mode), args.list_paths)?;
     Ok(PreparedRun { config, mode, kind })
 }
 
 fn run_command(args: &RunArgs) -> anyhow::Result<()> {
     let PreparedRun { config, mode, kind } = prepare_run(args)?;
+    if args.list_paths {
+        return Ok(());
+    }
     warn_unread_by_run(args, kind, mode);
     let external = args.controller_cmd.as_deref();
     let outcome = crate::run::run(&config, mode, kind, &args.rerun.sinks, &args.faults, external)?;
@@ -547,12 +565,15 @@ fn prepare_soak(args: &SoakArgs) -> Result<(Config, f64), UsageError> {
     let (mode, kind) = (crate::loops::Mode::RealTime, crate::loops::LoopKind::Sil);
     let mut skeleton = crate::run::skeleton(&config, mode, kind, &[], args.controller_cmd.as_deref());
     skeleton.soak = Some(crate::soak::SoakSummary { load_threads: 0, load_mips_per_thread: 0.0, duration_s });
-    check_expectations(&args.expect, &skeleton, "a soak's report")?;
+    check_expectations(&args.expect, &skeleton, "a soak's report", args.list_paths)?;
     Ok((config, duration_s))
 }
 
 fn soak_command(args: &SoakArgs) -> anyhow::Result<()> {
     let (config, duration_s) = prepare_soak(args)?;
+    if args.list_paths {
+        return Ok(());
+    }
     args.config.warn_unread(|table, _| table != "can", "a soak runs the shared-memory loop, which reads no [can] key");
     args.config.warn_unread(|table, key| (table, key) != ("run", "duration_s"), "a soak lasts --duration");
     let load_threads = args.load.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));

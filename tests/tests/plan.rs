@@ -282,3 +282,31 @@ fn compare_marks_exactly_the_figure_that_got_worse() {
     assert!(table.contains("|  | hops.solve.p99_us | 20 | 30 | +10.000 (+50.0 %) |  |"), "{table}");
     assert_eq!(hil_bench(&["compare", base.to_str().unwrap(), base.to_str().unwrap()]).status.code(), Some(0));
 }
+
+#[test]
+fn every_path_docs_report_md_names_is_in_a_report() {
+    let mut known = std::collections::BTreeSet::new();
+    for args in [
+        &["run"][..],
+        &["run", "--mode", "can", "--fault", "kill:bridge@1s", "--fault", "can-drop:5%"],
+        &["run", "--controller", "lqr", "--fault", "stall:controller@1s+300ms"],
+        &["sim"],
+        &["soak"],
+    ] {
+        let out = hil_bench(&[args, &["--list-paths"]].concat());
+        assert!(out.status.success());
+        known.extend(stdout(&out).lines().map(str::to_string));
+    }
+    let doc = std::fs::read_to_string(hil_tests::workspace().join("docs/report.md")).unwrap();
+    let mut checked = 0;
+    for row in doc.lines().filter(|l| l.starts_with("| `")) {
+        let first = row.split(" | ").next().unwrap();
+        for path in first.split('`').skip(1).step_by(2) {
+            // A fault's paths are named by position in the table (faults.0.*).
+            let path = path.replacen("faults.0.", "faults.kill:bridge@1s.", 1);
+            assert!(known.contains(&path), "docs/report.md names {path}, which no report has");
+            checked += 1;
+        }
+    }
+    assert!(checked > 50, "the table was read: {checked} paths");
+}
