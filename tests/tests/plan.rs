@@ -310,3 +310,44 @@ fn every_path_docs_report_md_names_is_in_a_report() {
     }
     assert!(checked > 50, "the table was read: {checked} paths");
 }
+
+#[test]
+fn ctrl_c_stops_the_plan_after_the_current_case_and_still_writes_the_summary() {
+    let dir = scratch("plan-interrupt");
+    let (plan, out, junit) = (dir.join("plan.toml"), dir.join("out"), dir.join("junit.xml"));
+    let case = |name: &str| {
+        format!(
+            "[[case]]\nname = \"{name}\"\ncommand = \"run\"\nduration_s = 2\nexpect = [\"outcome == \\\"completed\\\"\"]\n"
+        )
+    };
+    write(&plan, &format!("{}{}", case("first"), case("second")));
+    let mut bench = hil_tests::Reaped(
+        std::process::Command::new(hil_tests::bin("hil-bench"))
+            .args(["test", plan.to_str().unwrap(), "--out", out.to_str().unwrap(), "--junit", junit.to_str().unwrap()])
+            .spawn()
+            .unwrap(),
+    );
+    // Once the first case has started, Ctrl-C (SIGINT to hil-bench test alone, as a terminal
+    // sends it to the foreground group, which the cases are not in).
+    let started = dir.join(format!("out.partial-{}", bench.0.id())).join("first/output.txt");
+    let until = std::time::Instant::now() + std::time::Duration::from_secs(60);
+    while !started.exists() && std::time::Instant::now() < until {
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    assert!(started.exists(), "the first case never started");
+    // SAFETY: a signal to our own child.
+    unsafe { libc::kill(bench.0.id() as libc::pid_t, libc::SIGINT) };
+    let status = bench.0.wait().unwrap();
+    assert_eq!(status.code(), Some(1), "an interrupted plan exits 1");
+    let results = json(&out.join("summary.json"));
+    assert_eq!(results["interrupted"], true);
+    assert_eq!(results["cases"].as_array().unwrap().len(), 1, "only the first case ran");
+    assert_eq!(results["cases"][0]["verdict"], "passed", "the current case ran to its end: {}", results["cases"][0]);
+    let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(
+        summary.contains("interrupted, 1 not run") && summary.contains("| second | not run (interrupted) |"),
+        "{summary}"
+    );
+    let xml = std::fs::read_to_string(&junit).unwrap();
+    assert!(xml.contains("<testcase name=\"second\"") && xml.contains("not run: the plan was interrupted"), "{xml}");
+}
