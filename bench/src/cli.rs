@@ -747,26 +747,26 @@ fn qp_summary(s: &mut String, outcome: &SimOutcome) {
     let c = outcome.counts;
     let _ = writeln!(
         s,
-        "  QP steps             fast {}, clarabel {} (outputs dropped {}), failed {}; robust retries {}",
-        c.unconstrained, c.clarabel, c.outputs_dropped, c.failed, c.retries
+        "  QP steps             fast {}, active-set {}, clarabel {} (outputs dropped {}), failed {}; \
+         active-set fell back to Clarabel {}, robust retries {}",
+        c.unconstrained, c.active_set, c.clarabel, c.outputs_dropped, c.failed, c.active_set_fallbacks, c.retries
     );
-    if c.clarabel > 0 {
-        let _ = writeln!(
-            s,
-            "  constraint generation solved {} of the clarabel steps; {} working sets built",
-            c.generated, c.new_row_sets
-        );
-    }
-    let mut iterations: Vec<f64> =
-        outcome.samples.iter().filter(|i| i.path == ForceMsg::PATH_CLARABEL).map(|i| i.iterations as f64).collect();
-    if !iterations.is_empty() {
-        iterations.sort_by(f64::total_cmp);
-        let _ = writeln!(
-            s,
-            "  clarabel iterations  p50 {}  max {} (summed over a step's solves)",
-            metrics::quantile(&iterations, 0.5),
-            iterations[iterations.len() - 1]
-        );
+    for (path, what) in [
+        (ForceMsg::PATH_ACTIVE_SET, "rows added and dropped"),
+        (ForceMsg::PATH_CLARABEL, "summed over a step's solves"),
+    ] {
+        let mut iterations: Vec<f64> =
+            outcome.samples.iter().filter(|i| i.path == path).map(|i| i.iterations as f64).collect();
+        if !iterations.is_empty() {
+            iterations.sort_by(f64::total_cmp);
+            let _ = writeln!(
+                s,
+                "  {:<10} iterations p50 {}  max {} ({what})",
+                ForceMsg::path_name(path),
+                metrics::quantile(&iterations, 0.5),
+                iterations[iterations.len() - 1]
+            );
+        }
     }
 }
 

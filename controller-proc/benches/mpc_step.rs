@@ -1,9 +1,10 @@
-//! MPC step cost, by path: the unconstrained fast path, and Clarabel on steps where constraints
-//! bind. States come from closed-loop runs; each iteration restores the step's memory first.
+//! MPC step cost, by path: the unconstrained fast path, and the active-set method and Clarabel
+//! side by side on the same steps where constraints bind. States come from closed-loop runs;
+//! each iteration restores the step's memory first.
 
 use controller_proc::{Mpc, SolvePath};
 use divan::{Bencher, black_box};
-use hil_core::Config;
+use hil_core::{Config, QpSolver};
 use plant_proc::Plant;
 
 fn main() {
@@ -34,10 +35,11 @@ fn steps_taking(sets: &[&str], path: SolvePath) -> (Config, Vec<Step>) {
     (config, found)
 }
 
-fn bench_steps(bencher: Bencher, sets: &[&str], path: SolvePath, fast_path: bool) {
+fn bench_steps(bencher: Bencher, sets: &[&str], path: SolvePath, fast_path: bool, solver: QpSolver) {
     let (config, steps) = steps_taking(sets, path);
     let mut mpc = Mpc::new(&config.plant, &config.mpc).unwrap();
     mpc.set_fast_path(fast_path);
+    mpc.set_qp_solver(solver);
     let mut i = 0;
     bencher.bench_local(|| {
         let (prev, prev_u, state) = steps[i % steps.len()];
@@ -50,29 +52,44 @@ fn bench_steps(bencher: Bencher, sets: &[&str], path: SolvePath, fast_path: bool
 /// The default configuration's steps, all on the fast path.
 #[divan::bench]
 fn fast_path_default(bencher: Bencher) {
-    bench_steps(bencher, &[], SolvePath::Unconstrained, true);
+    bench_steps(bencher, &[], SolvePath::Unconstrained, true, QpSolver::ActiveSet);
 }
 
-/// The same states with the fast path off: what Clarabel costs when no constraint binds.
-#[divan::bench]
-fn clarabel_default_states(bencher: Bencher) {
-    bench_steps(bencher, &[], SolvePath::Unconstrained, false);
+/// The same states with the fast path off: what each solver costs when no constraint binds.
+#[divan::bench(args = ["active-set", "clarabel"])]
+fn solver_default_states(bencher: Bencher, solver: &str) {
+    bench_steps(bencher, &[], SolvePath::Unconstrained, false, solver_of(solver));
 }
 
-/// Policy "drop" from 0.6 rad: steps where the output constraints bind and Clarabel runs.
-#[divan::bench]
-fn clarabel_binding_drop(bencher: Bencher) {
-    bench_steps(bencher, &["mpc.output_constraints=drop", "plant.x0=[0.0, 0.0, 0.6, 0.0]"], SolvePath::Clarabel, true);
+/// Policy "drop" from 0.6 rad: steps where the output constraints bind.
+#[divan::bench(args = ["active-set", "clarabel"])]
+fn binding_drop(bencher: Bencher, solver: &str) {
+    let sets = ["mpc.output_constraints=drop", "plant.x0=[0.0, 0.0, 0.6, 0.0]"];
+    bench_steps(bencher, &sets, SolvePath::ActiveSet, true, solver_of(solver));
 }
 
 /// u_max = 50 N from 0.6 rad: steps where the force limit binds (and the loop catches it).
-#[divan::bench]
-fn clarabel_binding_force_limit(bencher: Bencher) {
-    bench_steps(bencher, &["mpc.u_max_n=50", "plant.x0=[0.0, 0.0, 0.6, 0.0]"], SolvePath::Clarabel, true);
+#[divan::bench(args = ["active-set", "clarabel"])]
+fn binding_force_limit(bencher: Bencher, solver: &str) {
+    bench_steps(
+        bencher,
+        &["mpc.u_max_n=50", "plant.x0=[0.0, 0.0, 0.6, 0.0]"],
+        SolvePath::ActiveSet,
+        true,
+        solver_of(solver),
+    );
 }
 
 /// Policy "soft" from 0.6 rad: the slack formulation.
-#[divan::bench]
-fn clarabel_binding_soft(bencher: Bencher) {
-    bench_steps(bencher, &["mpc.output_constraints=soft", "plant.x0=[0.0, 0.0, 0.6, 0.0]"], SolvePath::Clarabel, true);
+#[divan::bench(args = ["active-set", "clarabel"])]
+fn binding_soft(bencher: Bencher, solver: &str) {
+    let sets = ["mpc.output_constraints=soft", "plant.x0=[0.0, 0.0, 0.6, 0.0]"];
+    bench_steps(bencher, &sets, SolvePath::ActiveSet, true, solver_of(solver));
+}
+
+fn solver_of(name: &str) -> QpSolver {
+    match name {
+        "active-set" => QpSolver::ActiveSet,
+        _ => QpSolver::Clarabel,
+    }
 }

@@ -89,6 +89,7 @@ impl Controller for BuiltIn {
 pub fn path_code(path: SolvePath) -> u32 {
     match path {
         SolvePath::Unconstrained => ForceMsg::PATH_FAST,
+        SolvePath::ActiveSet => ForceMsg::PATH_ACTIVE_SET,
         SolvePath::Clarabel => ForceMsg::PATH_CLARABEL,
         SolvePath::Failed => ForceMsg::PATH_FAILED,
     }

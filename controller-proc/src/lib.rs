@@ -1,8 +1,10 @@
 //! The controllers of the loop behind one interface: the paper's linear MPC (Section 3: the
 //! linearized cart-pole, its exact discretization, the augmented incremental model and a
 //! constrained QP per step, solved exactly by an unconstrained fast path when no constraint binds
-//! and by Clarabel otherwise), an LQR, and none.
+//! and otherwise by a dense dual active-set method, with Clarabel where it fails or when asked),
+//! an LQR, and none.
 
+pub mod active_set;
 pub mod controller;
 pub mod horizon;
 mod lqr;
@@ -14,5 +16,5 @@ mod qp;
 pub use controller::{Answer, BuildError, BuiltIn, Controller};
 pub use horizon::HorizonError;
 pub use lqr::{Lqr, LqrError};
-pub use mpc::{Mpc, MpcError, MpcStep, PathCounts, QpView, SolvePath};
+pub use mpc::{ACTIVE_SET_KKT_TOLERANCE, Mpc, MpcError, MpcStep, PathCounts, QpView, SolvePath};
 pub use qp::QpLayout;

@@ -1,9 +1,10 @@
 //! The controller: one `step` per sample, from the measured state to the force.
 
+use crate::active_set::{ActiveSet, ActiveSetStatus};
 use crate::model::PredictionModel;
 use crate::qp::{QpLayout, RowSetSolver, XA, settings};
 use clarabel::solver::SolverStatus;
-use hil_core::{MpcConfig, OutputConstraints, PlantConfig};
+use hil_core::{MpcConfig, OutputConstraints, PlantConfig, QpSolver};
 use nalgebra::DMatrix;
 
 /// How a step's QP was solved.
@@ -11,7 +12,9 @@ use nalgebra::DMatrix;
 pub enum SolvePath {
     /// The unconstrained minimizer satisfied every constraint: it is the exact QP solution.
     Unconstrained,
-    /// Clarabel solved the QP.
+    /// The dense dual active-set method solved the QP.
+    ActiveSet,
+    /// Clarabel solved the QP (`mpc.qp_solver = "clarabel"`, or where the active-set method failed).
     Clarabel,
     /// No solver answered "solved": the force is held (Δu = 0, which meets every hard constraint).
     Failed,
@@ -21,6 +24,7 @@ impl SolvePath {
     pub fn name(self) -> &'static str {
         match self {
             SolvePath::Unconstrained => "fast",
+            SolvePath::ActiveSet => "active-set",
             SolvePath::Clarabel => "clarabel",
             SolvePath::Failed => "failed",
         }
@@ -35,7 +39,8 @@ pub struct MpcStep {
     /// Its change from the previous force, N.
     pub delta_u_n: f64,
     pub path: SolvePath,
-    /// Clarabel iterations, summed over every solve of this step (0 on the fast path).
+    /// Solver iterations, summed over every solve of this step (0 on the fast path): Clarabel's,
+    /// or the constraints the active-set method added and dropped.
     pub iterations: u32,
     /// The output constraints were infeasible and dropped for this step (policy "drop").
     pub outputs_dropped: bool,
@@ -45,16 +50,16 @@ pub struct MpcStep {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct PathCounts {
     pub unconstrained: u64,
+    pub active_set: u64,
     pub clarabel: u64,
     pub failed: u64,
-    /// Steps (of the Clarabel ones) whose output constraints were dropped.
+    /// Steps (of the solved ones) whose output constraints were dropped.
     pub outputs_dropped: u64,
     /// Clarabel solves that did not end "solved" and were retried with robust settings.
     pub retries: u64,
-    /// Clarabel steps solved by constraint generation (the rest used every row).
-    pub generated: u64,
-    /// Working sets met for the first time (each builds a solver: an allocation).
-    pub new_row_sets: u64,
+    /// Steps the active-set method did not solve (iteration limit, or an answer that failed the
+    /// KKT check), which Clarabel then solved or failed.
+    pub active_set_fallbacks: u64,
 }
 
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -85,6 +90,52 @@ pub struct QpView<'a> {
     pub enforced_rows: usize,
 }
 
+impl QpView<'_> {
+    /// Largest violation of the KKT conditions of the solved QP: stationarity relative to its
+    /// largest term, primal feasibility relative to |b|, the duals' sign absolute,
+    /// complementarity relative to the objective's size.
+    pub fn kkt_residual(&self) -> f64 {
+        let l = self.layout;
+        let n = l.n_vars;
+        let rows = self.enforced_rows;
+        let mut worst = 0.0f64;
+        // The duality gap is judged against the objective's size, as Clarabel's own stopping rule
+        // does (the QP drops the constant term of the cost, so the objective can be large).
+        let mut objective_scale = 1.0;
+        for i in 0..n {
+            objective_scale += (self.q[i] * self.z[i]).abs();
+            for j in 0..n {
+                objective_scale += 0.5 * (self.z[i] * l.p[i * n + j] * self.z[j]).abs();
+            }
+        }
+        // Stationarity: P z + q + A' λ = 0.
+        for i in 0..n {
+            let mut r = self.q[i];
+            let mut scale = self.q[i].abs();
+            for j in 0..n {
+                r += l.p[i * n + j] * self.z[j];
+                scale = scale.max((l.p[i * n + j] * self.z[j]).abs());
+            }
+            for k in 0..rows {
+                r += l.a[k * n + i] * self.duals[k];
+                scale = scale.max((l.a[k * n + i] * self.duals[k]).abs());
+            }
+            worst = worst.max(r.abs() / (1.0 + scale));
+        }
+        for k in 0..rows {
+            let slack = self.b[k] - l.row_dot(k, self.z);
+            let scale = 1.0 + self.b[k].abs();
+            worst = worst.max(-slack / scale);
+            worst = worst.max(-self.duals[k]);
+            worst = worst.max((self.duals[k] * slack).abs() / objective_scale);
+        }
+        worst
+    }
+}
+
+/// An active-set answer is used only when its KKT residual is at most this; else Clarabel solves.
+pub const ACTIVE_SET_KKT_TOLERANCE: f64 = 1e-8;
+
 /// A fast solver and a robust one over the same rows.
 struct SolverPair {
     fast: RowSetSolver,
@@ -111,10 +162,10 @@ pub struct Mpc {
     full: SolverPair,
     /// Only the input and rate rows (policy "drop").
     hard: Option<SolverPair>,
-    /// Solvers over the working sets constraint generation has met (built on first use).
-    row_sets: RowSetCache,
-    /// The working set of this step, as a row bitmask.
-    working: Vec<u64>,
+    /// The dense dual active-set solver over the layout's rows.
+    active_set: ActiveSet,
+    qp_solver: QpSolver,
+    policy: OutputConstraints,
     fast_path: bool,
     prev_state: Option<[f64; 4]>,
     u_prev_n: f64,
@@ -145,6 +196,8 @@ impl Mpc {
         let hard = (mpc.output_constraints == OutputConstraints::Drop)
             .then(|| SolverPair::new(&layout, 0..layout.n_hard_rows));
         let (n_vars, n_rows) = (layout.n_vars, layout.n_rows);
+        let active_set = ActiveSet::new(&layout.p, n_vars, &layout.a, n_rows)
+            .expect("the horizon check found the Hessian positive definite");
         Ok(Mpc {
             model,
             layout,
@@ -152,8 +205,9 @@ impl Mpc {
             gain,
             full,
             hard,
-            row_sets: RowSetCache::new(n_rows, ROW_SET_CAPACITY),
-            working: vec![0; n_rows.div_ceil(64)],
+            active_set,
+            qp_solver: mpc.qp_solver,
+            policy: mpc.output_constraints,
             fast_path: true,
             prev_state: None,
             u_prev_n: 0.0,
@@ -167,15 +221,21 @@ impl Mpc {
         })
     }
 
-    /// Turns the unconstrained fast path on or off (off: Clarabel solves every step).
+    /// Turns the unconstrained fast path on or off (off: the QP solver solves every step).
     pub fn set_fast_path(&mut self, enabled: bool) {
         self.fast_path = enabled;
+    }
+
+    /// Sets the solver of the constrained steps (`mpc.qp_solver` at start).
+    pub fn set_qp_solver(&mut self, solver: QpSolver) {
+        self.qp_solver = solver;
     }
 
     /// Forgets the past: the next step is k = 0 (X(-1) = X(0), u(-1) = 0).
     pub fn reset(&mut self) {
         self.prev_state = None;
         self.u_prev_n = 0.0;
+        self.active_set.forget();
     }
 
     /// Sets the memory of the previous sample, as if the last step had seen `state` and
@@ -225,11 +285,20 @@ impl Mpc {
         self.enforced_rows = self.layout.n_rows;
         let unconstrained_ok = self.try_unconstrained();
         if !(self.fast_path && unconstrained_ok) {
-            step.path = if unconstrained_ok { None } else { self.solve_generated(&mut step.iterations) }
-                .unwrap_or_else(|| self.solve_constrained(&mut step.iterations, &mut step.outputs_dropped));
+            step.path = match self.qp_solver {
+                QpSolver::ActiveSet => {
+                    self.solve_active_set(&mut step.iterations, &mut step.outputs_dropped).unwrap_or_else(|| {
+                        self.counts.active_set_fallbacks += 1;
+                        (step.outputs_dropped, self.enforced_rows) = (false, self.layout.n_rows);
+                        self.solve_constrained(&mut step.iterations, &mut step.outputs_dropped)
+                    })
+                }
+                QpSolver::Clarabel => self.solve_constrained(&mut step.iterations, &mut step.outputs_dropped),
+            };
         }
         match step.path {
             SolvePath::Unconstrained => self.counts.unconstrained += 1,
+            SolvePath::ActiveSet => self.counts.active_set += 1,
             SolvePath::Clarabel => self.counts.clarabel += 1,
             SolvePath::Failed => {
                 self.counts.failed += 1;
@@ -248,41 +317,25 @@ impl Mpc {
         Ok(step)
     }
 
-    /// Constraint generation: solve with the rows the unconstrained minimizer violates, add the
-    /// rows the answer violates, re-solve, until the answer meets every row; it is then the full
-    /// QP's solution. None when this does not end in "solved" (the full QP decides then: an
-    /// infeasible working set means an infeasible QP).
-    fn solve_generated(&mut self, iterations: &mut u32) -> Option<SolvePath> {
-        self.working.fill(0);
-        let violated = self.mark_violated();
-        debug_assert!(violated > 0);
-        for _ in 0..MAX_GENERATION_ROUNDS {
-            let solver = self.row_sets.get_or_build(&self.layout, &self.working, &mut self.counts)?;
-            let status = solver.solve(&self.q, &self.b);
-            *iterations += solver.iterations();
-            if status != SolverStatus::Solved {
-                return None;
-            }
-            self.z.copy_from_slice(solver.x());
-            solver.scatter_duals(&mut self.duals);
-            if self.mark_violated() == 0 {
-                self.counts.generated += 1;
-                return Some(SolvePath::Clarabel);
-            }
+    /// The active-set method on every row (policy "drop": on the input and rate rows alone when
+    /// those with the outputs are infeasible); None when it gives no answer, or one whose KKT
+    /// residual exceeds [`ACTIVE_SET_KKT_TOLERANCE`].
+    fn solve_active_set(&mut self, iterations: &mut u32, dropped: &mut bool) -> Option<SolvePath> {
+        let (a, n_rows, n_hard) = (&self.layout.a, self.layout.n_rows, self.layout.n_hard_rows);
+        let mut status = self.active_set.solve(a, &self.q, &self.b, n_rows);
+        *iterations += self.active_set.iterations();
+        if status == ActiveSetStatus::Infeasible && self.policy == OutputConstraints::Drop {
+            *dropped = true;
+            self.enforced_rows = n_hard;
+            status = self.active_set.solve(a, &self.q, &self.b, n_hard);
+            *iterations += self.active_set.iterations();
         }
-        None
-    }
-
-    /// Adds the rows `z` violates to the working set; returns how many there were.
-    fn mark_violated(&mut self) -> usize {
-        let mut count = 0;
-        for r in 0..self.layout.n_rows {
-            if self.layout.row_dot(r, &self.z) > self.b[r] + 1e-9 * (1.0 + self.b[r].abs()) {
-                self.working[r / 64] |= 1 << (r % 64);
-                count += 1;
-            }
+        if status != ActiveSetStatus::Solved {
+            return None;
         }
-        count
+        self.z.copy_from_slice(self.active_set.x());
+        self.duals.copy_from_slice(self.active_set.multipliers());
+        (self.last_qp().kkt_residual() <= ACTIVE_SET_KKT_TOLERANCE).then_some(SolvePath::ActiveSet)
     }
 
     /// The unconstrained minimizer into `z`; true when it meets every constraint.
@@ -321,38 +374,6 @@ impl Mpc {
         }
         self.duals.fill(0.0);
         SolvePath::Failed
-    }
-}
-
-/// Working sets kept per controller; past this, steps that need a new one use every row.
-const ROW_SET_CAPACITY: usize = 64;
-/// Re-solves per step before constraint generation gives way to the full QP.
-const MAX_GENERATION_ROUNDS: usize = 6;
-
-/// Lean solvers keyed by their rows' bitmask.
-struct RowSetCache {
-    entries: Vec<(Vec<u64>, RowSetSolver)>,
-    capacity: usize,
-    n_rows: usize,
-}
-
-impl RowSetCache {
-    fn new(n_rows: usize, capacity: usize) -> RowSetCache {
-        RowSetCache { entries: Vec::with_capacity(capacity), capacity, n_rows }
-    }
-
-    /// The solver for `mask`, built (and counted) the first time; None when the cache is full.
-    fn get_or_build(&mut self, layout: &QpLayout, mask: &[u64], counts: &mut PathCounts) -> Option<&mut RowSetSolver> {
-        if let Some(i) = self.entries.iter().position(|(m, _)| m == mask) {
-            return Some(&mut self.entries[i].1);
-        }
-        if self.entries.len() == self.capacity {
-            return None;
-        }
-        counts.new_row_sets += 1;
-        let rows = (0..self.n_rows).filter(|r| mask[r / 64] & (1 << (r % 64)) != 0).collect();
-        self.entries.push((mask.to_vec(), RowSetSolver::new(layout, rows, settings(false))));
-        self.entries.last_mut().map(|(_, s)| s)
     }
 }
 

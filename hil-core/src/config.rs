@@ -33,6 +33,16 @@ pub enum OutputConstraints {
     Off,
 }
 
+/// Which solver the MPC's constrained QPs go to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum QpSolver {
+    /// The dense dual active-set method (Goldfarb-Idnani), Clarabel when it fails.
+    ActiveSet,
+    /// Clarabel's interior-point method.
+    Clarabel,
+}
+
 /// `[plant]`: the cart-pole and its friction (the paper's Table 1).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -95,6 +105,8 @@ pub struct MpcConfig {
     pub output_constraints: OutputConstraints,
     /// Quadratic penalty on each output slack (policy "soft"), per unit of slack squared.
     pub slack_weight: f64,
+    /// The solver of the steps where a constraint binds.
+    pub qp_solver: QpSolver,
 }
 
 /// Which controller closes the loop.
@@ -249,6 +261,7 @@ pub enum ConfigError {
 const ENUM_KEYS: &[(&str, &str, &[&str])] = &[
     ("plant", "model", &["lagrange", "paper"]),
     ("mpc", "output_constraints", &["drop", "soft", "off"]),
+    ("mpc", "qp_solver", &["active-set", "clarabel"]),
     ("run", "wait", &["block", "spin", "predictive"]),
     ("controller", "kind", &["mpc", "lqr", "none"]),
 ];

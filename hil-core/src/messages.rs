@@ -189,6 +189,8 @@ impl ForceMsg {
     pub const PATH_LQR: u32 = 4;
     /// An external controller (`--controller-cmd`) that says nothing of how it computed.
     pub const PATH_EXTERNAL: u32 = 5;
+    /// MPC: the dense dual active-set method solved the constrained QP.
+    pub const PATH_ACTIVE_SET: u32 = 6;
     /// Codes from this one up are an external controller's own (reported as "user").
     pub const PATH_USER: u32 = 100;
 
@@ -207,6 +209,7 @@ impl ForceMsg {
         match code {
             Self::PATH_FAST => "fast",
             Self::PATH_CLARABEL => "clarabel",
+            Self::PATH_ACTIVE_SET => "active-set",
             Self::PATH_FAILED => "failed",
             Self::PATH_NONE => "none",
             Self::PATH_LQR => "lqr",

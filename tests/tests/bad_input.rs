@@ -52,6 +52,7 @@ const OUT_OF_RANGE: &[(&str, &str)] = &[
     ("mpc.w_theta", "-5"),
     ("mpc.w_du", "0"),
     ("mpc.output_constraints", "\"hard\""),
+    ("mpc.qp_solver", "\"quadprog\""),
     ("mpc.slack_weight", "0"),
     ("controller.kind", "\"pid\""),
     ("controller.lqr_q", "[10.0, 1.0, -100.0, 1.0]"),

@@ -53,7 +53,7 @@ pub struct ControllerSummary {
     /// The external controller's command (`--controller-cmd`), as given.
     pub command: Option<String>,
     /// Answers applied in time by the path that computed them (`ForceMsg::path_name`). A built-in
-    /// controller's own paths are always present: fast, clarabel and failed for the MPC, lqr,
+    /// controller's own paths are always present: fast, active-set, clarabel and failed for the MPC, lqr,
     /// none; an external controller's are those it stamped (external, user, ...).
     pub paths: std::collections::BTreeMap<String, u64>,
 }
@@ -66,7 +66,9 @@ impl ControllerSummary {
         use hil_core::messages::ForceMsg;
         let own: &[u32] = match (command, config.controller.kind) {
             (Some(_), _) => &[],
-            (None, ControllerKind::Mpc) => &[ForceMsg::PATH_FAST, ForceMsg::PATH_CLARABEL, ForceMsg::PATH_FAILED],
+            (None, ControllerKind::Mpc) => {
+                &[ForceMsg::PATH_FAST, ForceMsg::PATH_ACTIVE_SET, ForceMsg::PATH_CLARABEL, ForceMsg::PATH_FAILED]
+            }
             (None, ControllerKind::Lqr) => &[ForceMsg::PATH_LQR],
             (None, ControllerKind::None) => &[ForceMsg::PATH_NONE],
         };

@@ -77,14 +77,14 @@ fn simulate_group(
 fn write_table(report: &mut String, curves: &[CurveRun]) {
     let _ = writeln!(
         report,
-        "| case | settling | overshoot theta (rad) | max abs y (m) | max abs u (N) | p-p y 6-10 s (m) | p-p theta 6-10 s (rad) | p-p u 6-10 s (N) | QP steps fast/clarabel/failed |"
+        "| case | settling | overshoot theta (rad) | max abs y (m) | max abs u (N) | p-p y 6-10 s (m) | p-p theta 6-10 s (rad) | p-p u 6-10 s (N) | QP steps fast/active-set/clarabel/failed |"
     );
     let _ = writeln!(report, "|---|---|---|---|---|---|---|---|---|");
     for c in curves {
         let r = &c.rows;
         let _ = writeln!(
             report,
-            "| {} | {} | {:.3} | {:.3} | {:.1} | {:.2e} | {:.2e} | {:.2e} | {}/{}/{} |",
+            "| {} | {} | {:.3} | {:.3} | {:.1} | {:.2e} | {:.2e} | {:.2e} | {}/{}/{}/{} |",
             c.case.label,
             fmt_settling(settling(r)),
             metrics::overshoot(r, |r| r.state[2]),
@@ -94,6 +94,7 @@ fn write_table(report: &mut String, curves: &[CurveRun]) {
             metrics::peak_to_peak(r, 6.0, |r| r.state[2]),
             metrics::peak_to_peak(r, 6.0, |r| r.force_n),
             c.outcome_counts.unconstrained,
+            c.outcome_counts.active_set,
             c.outcome_counts.clarabel,
             c.outcome_counts.failed
         );

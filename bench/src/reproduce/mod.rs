@@ -2,9 +2,9 @@
 //! the region of attraction, as CSVs, PNGs and a `report.md` whose verdicts are computed from the
 //! trajectories.
 
-mod cases;
+pub mod cases;
 mod figures;
-mod roa;
+pub mod roa;
 mod table3;
 mod verdicts;
 

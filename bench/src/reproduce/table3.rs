@@ -1,10 +1,12 @@
 //! Table 3: the computation time of repeated 10 s simulations per horizon pair, as run (the
-//! fast path where no constraint binds) and with Clarabel on every step, as the paper's MATLAB.
+//! fast path where no constraint binds), and with a QP solved on every step, as the paper's
+//! MATLAB did: by the active-set method, and by Clarabel.
 
 use super::Options;
 use super::cases::{TABLE3, config_for, model_name};
 use crate::sim;
 use anyhow::Result;
+use hil_core::QpSolver;
 use std::fmt::Write as _;
 
 /// Computation time of repeated 10 s simulations.
@@ -26,6 +28,8 @@ pub struct TimingRow {
     pub runs: usize,
     /// As the controller runs: the fast path where no constraint binds.
     pub fast: Timing,
+    /// The active-set method on every step.
+    pub active_set: Timing,
     /// Clarabel on every step, as the paper's MATLAB solved a QP on every step.
     pub clarabel: Timing,
     /// The paper's MATLAB time for one 10 s simulation, s.
@@ -49,9 +53,12 @@ pub fn measure(options: &Options, progress: &indicatif::ProgressBar) -> Result<V
     let mut table = Vec::new();
     for (np, nc, paper_s) in TABLE3 {
         let config = config_for(&options.base, options.models[0], &[&format!("mpc.np={np}"), &format!("mpc.nc={nc}")])?;
-        let mut timings = [(Vec::new(), Vec::new()), (Vec::new(), Vec::new())];
+        let mut timings = [(Vec::new(), Vec::new()), (Vec::new(), Vec::new()), (Vec::new(), Vec::new())];
+        let ways = [(true, QpSolver::ActiveSet), (false, QpSolver::ActiveSet), (false, QpSolver::Clarabel)];
         for _ in 0..repetitions {
-            for (fast_path, (run_ms, step_us)) in [true, false].into_iter().zip(timings.iter_mut()) {
+            for ((fast_path, solver), (run_ms, step_us)) in ways.into_iter().zip(timings.iter_mut()) {
+                let mut config = config.clone();
+                config.mpc.qp_solver = solver;
                 let outcome = sim::simulate_with(&config, hil_core::ControllerKind::Mpc, fast_path)?;
                 run_ms.push(outcome.wall.as_secs_f64() * 1e3);
                 let solve_ns: u64 = outcome.samples.iter().map(|s| s.solve_ns).sum();
@@ -68,7 +75,8 @@ pub fn measure(options: &Options, progress: &indicatif::ProgressBar) -> Result<V
             nc,
             runs: repetitions,
             fast: stats(&timings[0]),
-            clarabel: stats(&timings[1]),
+            active_set: stats(&timings[1]),
+            clarabel: stats(&timings[2]),
             paper_s,
         });
     }
@@ -90,24 +98,29 @@ pub fn write(report: &mut String, options: &Options, table: &[TimingRow], machin
     let _ = writeln!(
         report,
         "\"As run\" is the controller as it runs (the exact unconstrained fast path whenever no \
-         constraint binds); \"Clarabel every step\" solves the QP with Clarabel on every step, as \
-         the paper's MATLAB did.\n"
+         constraint binds, the active-set method otherwise); \"active set every step\" and \
+         \"Clarabel every step\" solve the QP on every step with that solver, as the paper's \
+         MATLAB did.\n"
     );
     let _ = writeln!(
         report,
-        "| Np | Nc | as run: 10 s (ms) | as run: per step (µs) | Clarabel every step: 10 s (ms) | Clarabel every step: per step (µs) | paper: 10 s (s) | paper / ours (Clarabel) |"
+        "| Np | Nc | as run: 10 s (ms) | as run: per step (µs) | active set every step: 10 s (ms) | active set every step: per step (µs) | Clarabel every step: 10 s (ms) | Clarabel every step: per step (µs) | paper: 10 s (s) | paper / ours (Clarabel) |"
     );
-    let _ = writeln!(report, "|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(report, "|---|---|---|---|---|---|---|---|---|---|");
     for r in table {
         let _ = writeln!(
             report,
-            "| {} | {} | {:.2} ± {:.2} | {:.2} ± {:.2} | {:.2} ± {:.2} | {:.1} ± {:.1} | {:.2} | {:.0}x |",
+            "| {} | {} | {:.2} ± {:.2} | {:.2} ± {:.2} | {:.2} ± {:.2} | {:.2} ± {:.2} | {:.2} ± {:.2} | {:.1} ± {:.1} | {:.2} | {:.0}x |",
             r.np,
             r.nc,
             r.fast.mean_run_ms,
             r.fast.std_run_ms,
             r.fast.mean_step_us,
             r.fast.std_step_us,
+            r.active_set.mean_run_ms,
+            r.active_set.std_run_ms,
+            r.active_set.mean_step_us,
+            r.active_set.std_step_us,
             r.clarabel.mean_run_ms,
             r.clarabel.std_run_ms,
             r.clarabel.mean_step_us,

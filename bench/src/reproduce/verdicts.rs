@@ -183,7 +183,7 @@ mod tests {
     fn the_computation_verdict_needs_growth_in_both_horizons() {
         let row = |np, nc, us| {
             let t = Timing { mean_run_ms: 0.0, std_run_ms: 0.0, mean_step_us: us, std_step_us: 0.0 };
-            TimingRow { np, nc, runs: 1, fast: t, clarabel: t, paper_s: 0.0 }
+            TimingRow { np, nc, runs: 1, fast: t, active_set: t, clarabel: t, paper_s: 0.0 }
         };
         let growing = [row(15, 2, 1.0), row(15, 5, 2.0), row(15, 8, 3.0), row(10, 5, 1.5), row(20, 5, 2.5)];
         assert!(computation_verdict(&growing).holds);
