@@ -9,6 +9,45 @@ use plant_proc::Plant;
 
 fn main() {
     divan::main();
+    tails();
+}
+
+/// Divan gives medians and extremes; the targets are on p50 and p99 too: each binding case's
+/// steps replayed round-robin 20 000 times per solver, each step timed on its own.
+fn tails() {
+    let cases: [(&str, &[&str]); 3] = [
+        ("binding_drop", &["mpc.output_constraints=drop", "plant.x0=[0.0, 0.0, 0.6, 0.0]"]),
+        ("binding_force_limit", &["mpc.u_max_n=50", "plant.x0=[0.0, 0.0, 0.6, 0.0]"]),
+        ("binding_soft", &["mpc.output_constraints=soft", "plant.x0=[0.0, 0.0, 0.6, 0.0]"]),
+    ];
+    println!("\nper-step solve time, µs (20 000 steps each, round-robin over the case's binding steps):");
+    for (name, sets) in cases {
+        let (config, steps) = steps_taking(sets, SolvePath::ActiveSet);
+        for solver in [QpSolver::ActiveSet, QpSolver::Clarabel] {
+            let mut mpc = Mpc::new(&config.plant, &config.mpc).unwrap();
+            mpc.set_qp_solver(solver);
+            let mut us: Vec<f64> = (0..20_000)
+                .map(|i| {
+                    let (prev, prev_u, state) = steps[i % steps.len()];
+                    mpc.set_memory(prev, prev_u);
+                    let t0 = std::time::Instant::now();
+                    black_box(mpc.step(black_box(&state)).unwrap());
+                    t0.elapsed().as_secs_f64() * 1e6
+                })
+                .collect();
+            us.sort_by(f64::total_cmp);
+            let q = |q: f64| us[((q * us.len() as f64) as usize).min(us.len() - 1)];
+            println!(
+                "  {name:<20} {:<10} {} steps: p50 {:.2}  p90 {:.2}  p99 {:.2}  max {:.2}",
+                format!("{solver:?}"),
+                steps.len(),
+                q(0.5),
+                q(0.9),
+                q(0.99),
+                us[us.len() - 1]
+            );
+        }
+    }
 }
 
 /// One step to replay: (previous state, previous force N, state).

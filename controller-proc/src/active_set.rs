@@ -27,6 +27,8 @@ const DEPENDENT: f64 = 1e-14;
 pub struct ActiveSet {
     n: usize,
     n_rows: usize,
+    /// P, row-major (for the refinement's residuals).
+    p: Vec<f64>,
     /// L^-T, P = L L', column c at [c n..(c + 1) n].
     j0: Vec<f64>,
     /// The working J = L^-T Q, columns as j0.
@@ -82,6 +84,7 @@ impl ActiveSet {
         Some(ActiveSet {
             n,
             n_rows,
+            p: p.to_vec(),
             j0: inv.clone(),
             j: inv,
             r: vec![0.0; n * n],
@@ -148,12 +151,66 @@ impl ActiveSet {
         };
         self.was_active.fill(false);
         if status == ActiveSetStatus::Solved {
+            self.refine(a, q, b);
             for i in 0..self.k {
                 self.multipliers[self.active[i]] = self.u[i];
                 self.was_active[self.active[i]] = true;
             }
         }
         status
+    }
+
+    /// One Newton step on the KKT system of the final active set, with the factors at hand:
+    /// [P A_S'; A_S 0] [dz; du] = -[Pz + q + A_S'u; A_S z - b_S]. The active set's equations
+    /// are then met to rounding of their own terms, not of the path that reached them (an
+    /// ill-conditioned P leaves ε cond(P) after the updates).
+    fn refine(&mut self, a: &[f64], q: &[f64], b: &[f64]) {
+        let (n, k) = (self.n, self.k);
+        // r_s = P z + q + A_S' u, into `step`; r_p = A_S z - b_S, into `dual_step`.
+        for (i, (s, qi)) in self.step.iter_mut().zip(q).enumerate() {
+            *s = qi + dot(&self.p[i * n..(i + 1) * n], &self.x);
+        }
+        for (c, &row) in self.active[..k].iter().enumerate() {
+            let normal = &a[row * n..(row + 1) * n];
+            for (s, v) in self.step.iter_mut().zip(normal) {
+                *s += self.u[c] * v;
+            }
+            self.dual_step[c] = dot(normal, &self.x) - b[row];
+        }
+        // With N = -A_S' (the system is P dz - N du = -r_s, N'dz = r_p), J'PJ = I, J1'N = R,
+        // J2'N = 0 and dz = J y: y1 = R'^-1 r_p, y2 = -J2' r_s, du = R^-1 (y1 + J1' r_s).
+        for c in 0..n {
+            self.d[c] = dot(self.column(c), &self.step);
+        }
+        // y1 into dual_step (forward substitution with R').
+        for i in 0..k {
+            let mut v = self.dual_step[i];
+            for c in 0..i {
+                v -= self.r[i * n + c] * self.dual_step[c];
+            }
+            self.dual_step[i] = v / self.r[i * n + i];
+        }
+        // dz = J1 y1 - J2 (J2' r_s), applied to x.
+        for c in 0..n {
+            let weight = if c < k { self.dual_step[c] } else { -self.d[c] };
+            for (x, jc) in self.x.iter_mut().zip(&self.j[c * n..(c + 1) * n]) {
+                *x += weight * jc;
+            }
+        }
+        // du = R^-1 (y1 + J1' r_s), by back substitution.
+        for i in 0..k {
+            self.d[i] += self.dual_step[i];
+        }
+        for i in (0..k).rev() {
+            let mut v = self.d[i];
+            for c in i + 1..k {
+                v -= self.r[c * n + i] * self.d[c];
+            }
+            self.d[i] = v / self.r[i * n + i];
+        }
+        for i in 0..k {
+            self.u[i] += self.d[i];
+        }
     }
 
     fn column(&self, c: usize) -> &[f64] {

@@ -191,8 +191,12 @@ fn verdicts(solver: &str) -> Vec<String> {
     let mut lines: Vec<String> =
         roa.lines().filter(|l| l.starts_with("| lagrange") || l.starts_with("| paper")).map(str::to_string).collect();
     // Each verdict: the conclusion and whether it holds (its figures are printed to a few digits
-    // and may round differently).
-    for line in report.lines().filter(|l| l.starts_with("- ") && l.contains("**")) {
+    // and may round differently). Conclusion (5) is judged on measured solve times, which this
+    // machine's load moves: not a property of the solver's answers.
+    for line in report.lines().filter(|l| l.starts_with("- Conclusion") || l.starts_with("- Not the paper's")) {
+        if line.contains("computation time") {
+            continue;
+        }
         lines.push(line.split("**").take(2).collect::<Vec<_>>().join("**"));
     }
     lines
