@@ -177,6 +177,10 @@ pub struct RunArgs {
     /// ...) and speaks docs/protocol.md, e.g. 'python3 python/examples/lqr.py'.
     #[arg(long, value_name = "CMD", conflicts_with = "controller")]
     pub controller_cmd: Option<String>,
+    /// First measure the host's floor for this long (e.g. 5s): a bare timer thread per loop CPU
+    /// with the loop's knobs; the report's host_floor compares the loop with it.
+    #[arg(long, value_name = "TIME")]
+    pub baseline: Option<String>,
     /// Check the report after it is written (repeatable): PATH OP VALUE, e.g. 'deadline.rate <=
     /// 1e-4', 'metrics.settling_s <= 5', 'safety.holds == true' (docs/report.md lists the
     /// paths). A violated one prints its value and bound and the exit status is 1.
@@ -452,6 +456,8 @@ struct PreparedRun {
     config: Config,
     mode: crate::loops::Mode,
     kind: crate::loops::LoopKind,
+    /// `--baseline`, s.
+    baseline_s: Option<f64>,
 }
 
 fn prepare_run(args: &RunArgs) -> Result<PreparedRun, UsageError> {
@@ -478,7 +484,20 @@ fn prepare_run(args: &RunArgs) -> Result<PreparedRun, UsageError> {
         Some(command) => crate::faults::check_external(&args.faults, command).map_err(UsageError::Message)?,
         None => check_controller(&config)?,
     }
+    let baseline_s = match &args.baseline {
+        None => None,
+        Some(_) if mode == crate::loops::Mode::Lockstep => {
+            return Err(UsageError::Message(
+                "--baseline measures wake-ups against the deadline, and --lockstep has no deadline".into(),
+            ));
+        }
+        Some(text) => Some(
+            hil_core::fault::duration_s(text)
+                .map_err(|why| UsageError::Message(format!("--baseline {text}: {why} (e.g. 5s, 2.5s)")))?,
+        ),
+    };
     let mut skeleton = crate::run::skeleton(&config, mode, kind, &args.faults, external);
+    skeleton.host_floor = baseline_s.map(|s| crate::floor::HostFloor::empty(&config, kind.on_can(), s));
     skeleton.rerun = args
         .rerun
         .sinks
@@ -493,17 +512,22 @@ fn prepare_run(args: &RunArgs) -> Result<PreparedRun, UsageError> {
         })
         .collect();
     check_expectations(&args.expect, &skeleton, &format!("a {} run's report", skeleton.mode), args.list_paths)?;
-    Ok(PreparedRun { config, mode, kind })
+    Ok(PreparedRun { config, mode, kind, baseline_s })
 }
 
 fn run_command(args: &RunArgs) -> anyhow::Result<()> {
-    let PreparedRun { config, mode, kind } = prepare_run(args)?;
+    let PreparedRun { config, mode, kind, baseline_s } = prepare_run(args)?;
     if args.list_paths {
         return Ok(());
     }
     warn_unread_by_run(args, kind, mode);
     let external = args.controller_cmd.as_deref();
-    let outcome = crate::run::run(&config, mode, kind, &args.rerun.sinks, &args.faults, external)?;
+    let floor = baseline_s.map(|s| crate::floor::measure(&config, kind.on_can(), s));
+    let mut outcome = crate::run::run(&config, mode, kind, &args.rerun.sinks, &args.faults, external)?;
+    if let Some(mut floor) = floor {
+        floor.compare(outcome.report.deadline.misses, outcome.report.samples_recorded);
+        outcome.report.host_floor = Some(floor);
+    }
     // Everything measured is written, whether or not the run completed.
     write_outputs(&outcome, args.csv.as_deref(), args.report.as_deref())?;
     let judged = judge_expectations(&args.expect, &outcome.report);
@@ -565,8 +589,14 @@ fn prepare_soak(args: &SoakArgs) -> Result<(Config, f64), UsageError> {
     let (mode, kind) = (crate::loops::Mode::RealTime, crate::loops::LoopKind::Sil);
     let mut skeleton = crate::run::skeleton(&config, mode, kind, &[], args.controller_cmd.as_deref());
     skeleton.soak = Some(crate::soak::SoakSummary { load_threads: 0, load_mips_per_thread: 0.0, duration_s });
+    skeleton.host_floor = Some(crate::floor::HostFloor::empty(&config, false, floor_s(duration_s)));
     check_expectations(&args.expect, &skeleton, "a soak's report", args.list_paths)?;
     Ok((config, duration_s))
+}
+
+/// How long a soak measures the host's floor first: 5 s, or the soak's duration if shorter.
+fn floor_s(duration_s: f64) -> f64 {
+    duration_s.min(5.0)
 }
 
 fn soak_command(args: &SoakArgs) -> anyhow::Result<()> {
@@ -582,11 +612,15 @@ fn soak_command(args: &SoakArgs) -> anyhow::Result<()> {
         1.0 / config.mpc.dt_s
     );
     let load = crate::soak::Load::start(load_threads).context("starting the load threads")?;
+    // The floor under the same load, on the loop's CPUs with its knobs, just before it.
+    let mut floor = crate::floor::measure(&config, false, floor_s(duration_s));
     let (mode, kind) = (crate::loops::Mode::RealTime, crate::loops::LoopKind::Sil);
     let outcome = crate::run::run(&config, mode, kind, &[], &[], args.controller_cmd.as_deref());
     let mips = load.stop();
     let mut outcome = outcome?;
     outcome.report.soak = Some(crate::soak::SoakSummary { load_threads, load_mips_per_thread: mips, duration_s });
+    floor.compare(outcome.report.deadline.misses, outcome.report.samples_recorded);
+    outcome.report.host_floor = Some(floor);
     write_outputs(&outcome, args.csv.as_deref(), args.report.as_deref())?;
     let r = &outcome.report;
     let hop = |name: &str| r.hops.iter().find(|h| h.name == name);

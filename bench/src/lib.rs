@@ -7,6 +7,7 @@ pub mod compare;
 pub mod csv;
 pub mod expect;
 pub mod faults;
+pub mod floor;
 pub mod loops;
 pub mod metrics;
 pub mod plan;

@@ -116,6 +116,9 @@ pub struct RunReport {
     pub safety: SafetySummary,
     /// The load a soak ran under (absent for `run`).
     pub soak: Option<crate::soak::SoakSummary>,
+    /// Bare timer threads with the loop's knobs, run just before it (a soak, `run --baseline`):
+    /// what the host alone makes miss, and the loop against that.
+    pub host_floor: Option<crate::floor::HostFloor>,
     pub config: Config,
 }
 

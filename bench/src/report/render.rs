@@ -45,6 +45,9 @@ fn deadline(s: &mut String, report: &RunReport) {
         "  deadline {} µs: {} misses (rate {:.2e}), worst lateness {:.1} µs, {} never answered, first {:?}",
         d.deadline_us, d.misses, d.rate, d.worst_lateness_us, d.never_answered, d.first_missed_seqs
     );
+    if let Some(floor) = &report.host_floor {
+        let _ = writeln!(s, "  {}", floor.line());
+    }
     if d.misses > 0 {
         let c = &d.causes;
         let _ = writeln!(

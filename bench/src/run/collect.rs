@@ -87,6 +87,7 @@ pub fn collect(
         faults: fault_reports,
         safety,
         soak: None,
+        host_floor: None,
         can: kind.on_can().then(|| report::CanSummary::new(&config.can.interface, bridge, got, start_ns)),
         config: config.clone(),
     };

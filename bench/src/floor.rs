@@ -1,0 +1,309 @@
+//! The host's floor: before a soak (or `run --baseline`), a bare timer thread on each CPU the
+//! loop will use, with the loop's knobs (pinning, SCHED_FIFO, timer slack, a spinner), wakes at
+//! the loop's period; the share of wake-ups later than the deadline is what the host alone
+//! causes, and a loop of that many processes can expect 1 - Π(1 - share) of its samples to miss
+//! from the host alone. The report's `host_floor` says so, and how the loop compares.
+
+use hil_core::Config;
+use hil_core::rt::{RtRequest, now_ns, sleep_until_ns};
+use serde::Serialize;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// One CPU's bare timer thread.
+#[derive(Serialize, Debug, Clone, PartialEq)]
+pub struct CpuFloor {
+    /// The process whose CPU and knobs it had (a path name: `host_floor.cpus.plant-proc.p99_us`).
+    pub name: String,
+    /// The CPU it was pinned to (null: not pinned).
+    pub cpu: Option<usize>,
+    pub wakeups: u64,
+    /// Wake-ups later than the deadline after their scheduled time, and their share.
+    pub late: u64,
+    pub late_share: f64,
+    /// Wake-up lateness (cyclictest's measure), µs.
+    pub p50_us: f64,
+    pub p99_us: f64,
+    pub p999_us: f64,
+    pub max_us: f64,
+    /// Knobs the system refused for the thread.
+    pub refused: Vec<String>,
+}
+
+/// The floor beside a loop, and the loop against it.
+#[derive(Serialize, Debug, Clone, PartialEq)]
+pub struct HostFloor {
+    /// How long the timer threads ran, s.
+    pub duration_s: f64,
+    pub period_us: f64,
+    pub deadline_us: f64,
+    pub cpus: Vec<CpuFloor>,
+    /// The miss rate a loop of these processes would have if only the host made it miss:
+    /// 1 - Π(1 - p_i), each p_i estimated as (late + 1) / (wake-ups + 2) so that a clean
+    /// measurement still gives a finite, positive figure.
+    pub expected_miss_rate: f64,
+    /// The loop's miss rate, estimated the same way ((misses + 1) / (samples + 2)), over
+    /// `expected_miss_rate`: about 1 when the host explains the misses, above when the bench adds.
+    pub bench_over_floor: Option<f64>,
+}
+
+/// (late + 1) / (n + 2): the rule of succession, finite and positive for any count.
+pub fn rate_estimate(late: u64, n: u64) -> f64 {
+    (late as f64 + 1.0) / (n as f64 + 2.0)
+}
+
+/// The chance that at least one of independent processes, each late with probability p_i, is late.
+pub fn combined_rate(shares: &[f64]) -> f64 {
+    1.0 - shares.iter().map(|p| 1.0 - p).product::<f64>()
+}
+
+/// The summary of one thread's lateness samples (ns).
+pub fn summarize(
+    process: &str,
+    cpu: Option<usize>,
+    mut lateness_ns: Vec<u64>,
+    deadline_us: f64,
+    refused: Vec<String>,
+) -> CpuFloor {
+    lateness_ns.sort_unstable();
+    let n = lateness_ns.len();
+    let late = lateness_ns.iter().filter(|&&l| l as f64 > deadline_us * 1e3).count() as u64;
+    let q = |q: f64| {
+        if n == 0 {
+            return 0.0;
+        }
+        let rank = (q * n as f64).ceil() as usize;
+        lateness_ns[rank.clamp(1, n) - 1] as f64 / 1e3
+    };
+    CpuFloor {
+        name: process.into(),
+        cpu,
+        wakeups: n as u64,
+        late,
+        late_share: if n == 0 { 0.0 } else { late as f64 / n as f64 },
+        p50_us: q(0.5),
+        p99_us: q(0.99),
+        p999_us: q(0.999),
+        max_us: q(1.0),
+        refused,
+    }
+}
+
+/// The loop's processes and their CPUs and knobs, as they will run.
+fn loop_threads(config: &Config, can: bool) -> Vec<(&'static str, RtRequest)> {
+    let run = &config.run;
+    let mut threads = vec![
+        ("plant-proc", RtRequest::from_run(run, run.plant_cpu)),
+        ("controller-proc", RtRequest::from_run(run, run.controller_cpu)),
+    ];
+    if can {
+        threads.push(("can-bridge", RtRequest::from_run(run, config.can.bridge_cpu)));
+    }
+    threads
+}
+
+/// Runs the bare timer threads for `duration_s`, all at once, and compares `loop_misses` of
+/// `loop_samples` (when known) with what they found.
+pub fn measure(config: &Config, can: bool, duration_s: f64) -> HostFloor {
+    let period_ns = (config.mpc.dt_s * 1e9).round() as u64;
+    let wakeups = ((duration_s * 1e9) as u64 / period_ns.max(1)).max(1) as usize;
+    let start_ns = now_ns() + 50_000_000;
+    let threads: Vec<_> = loop_threads(config, can)
+        .into_iter()
+        .map(|(process, request)| {
+            let handle = std::thread::Builder::new()
+                .name(format!("floor-{process}"))
+                .spawn(move || timer_thread(&request, start_ns, period_ns, wakeups))
+                .expect("a timer thread starts");
+            (process, request.cpu, handle)
+        })
+        .collect();
+    let deadline_us = config.run.deadline_us;
+    let cpus: Vec<CpuFloor> = threads
+        .into_iter()
+        .map(|(process, cpu, handle)| {
+            let (lateness, refused) = handle.join().unwrap_or_default();
+            summarize(process, cpu, lateness, deadline_us, refused)
+        })
+        .collect();
+    let shares: Vec<f64> = cpus.iter().map(|c| rate_estimate(c.late, c.wakeups)).collect();
+    HostFloor {
+        duration_s,
+        period_us: period_ns as f64 / 1e3,
+        deadline_us,
+        expected_miss_rate: combined_rate(&shares),
+        cpus,
+        bench_over_floor: None,
+    }
+}
+
+impl HostFloor {
+    /// The floor of a loop with nothing measured (the report's skeleton, for `--expect`).
+    pub fn empty(config: &Config, can: bool, duration_s: f64) -> HostFloor {
+        let cpus = loop_threads(config, can)
+            .into_iter()
+            .map(|(process, request)| summarize(process, request.cpu, Vec::new(), config.run.deadline_us, Vec::new()))
+            .collect();
+        HostFloor {
+            duration_s,
+            period_us: config.mpc.dt_s * 1e6,
+            deadline_us: config.run.deadline_us,
+            cpus,
+            expected_miss_rate: 0.0,
+            bench_over_floor: Some(0.0),
+        }
+    }
+
+    /// Sets `bench_over_floor` from the loop's misses.
+    pub fn compare(&mut self, misses: u64, samples: u64) {
+        self.bench_over_floor = Some(rate_estimate(misses, samples) / self.expected_miss_rate);
+    }
+
+    /// The report's line, under the deadline's.
+    pub fn line(&self) -> String {
+        let cpus: Vec<String> = self
+            .cpus
+            .iter()
+            .map(|c| {
+                format!(
+                    "{} (CPU {}) {} late of {}, p99 {:.1} µs, max {:.1} µs",
+                    c.name,
+                    c.cpu.map_or("any".into(), |cpu| cpu.to_string()),
+                    c.late,
+                    c.wakeups,
+                    c.p99_us,
+                    c.max_us
+                )
+            })
+            .collect();
+        format!(
+            "host floor over {:.1} s: {}; expected miss rate from the host alone {:.2e}, bench over floor {}",
+            self.duration_s,
+            cpus.join("; "),
+            self.expected_miss_rate,
+            self.bench_over_floor.map_or("-".into(), |r| format!("{r:.2}"))
+        )
+    }
+}
+
+/// One bare timer thread with the loop process's knobs: its lateness per wake-up (ns) and the
+/// knobs refused.
+fn timer_thread(request: &RtRequest, start_ns: u64, period_ns: u64, wakeups: usize) -> (Vec<u64>, Vec<String>) {
+    let mut refused = Vec::new();
+    // Per-thread knobs only: memory locking is the process's, and hil-bench's own.
+    // SAFETY: plain syscalls on the calling thread (0) with valid arguments.
+    unsafe {
+        if libc::prctl(libc::PR_SET_TIMERSLACK, request.timer_slack_ns.max(1) as libc::c_ulong, 0, 0, 0) != 0 {
+            refused.push(format!("timer slack: {}", std::io::Error::last_os_error()));
+        }
+        if let Some(cpu) = request.cpu {
+            let mut set: libc::cpu_set_t = std::mem::zeroed();
+            libc::CPU_SET(cpu, &mut set);
+            if libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) != 0 {
+                refused.push(format!("CPU affinity {cpu}: {}", std::io::Error::last_os_error()));
+            }
+        }
+        if let Some(priority) = request.fifo_priority {
+            let param = libc::sched_param { sched_priority: priority };
+            if libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) != 0 {
+                refused.push(format!("SCHED_FIFO {priority}: {}", std::io::Error::last_os_error()));
+            }
+        }
+    }
+    let spinner = request.keep_cpu_awake.then(|| Spinner::start(request.cpu));
+    let mut lateness = Vec::with_capacity(wakeups);
+    for k in 0..wakeups as u64 {
+        let due_ns = start_ns + k * period_ns;
+        sleep_until_ns(due_ns);
+        lateness.push(now_ns().saturating_sub(due_ns));
+    }
+    drop(spinner);
+    (lateness, refused)
+}
+
+/// A SCHED_IDLE spinner on a CPU while it lives (the loop's `keep_cpu_awake`, stopped after).
+struct Spinner {
+    stop: Arc<AtomicBool>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Spinner {
+    fn start(cpu: Option<usize>) -> Spinner {
+        let stop = Arc::new(AtomicBool::new(false));
+        let flag = stop.clone();
+        let thread = std::thread::Builder::new()
+            .name("floor-spinner".into())
+            .spawn(move || {
+                // SAFETY: plain syscalls on the calling thread with valid arguments.
+                let idle = unsafe {
+                    let param = libc::sched_param { sched_priority: 0 };
+                    let mut ok = libc::sched_setscheduler(0, libc::SCHED_IDLE, &param) == 0;
+                    if let Some(cpu) = cpu {
+                        let mut set: libc::cpu_set_t = std::mem::zeroed();
+                        libc::CPU_SET(cpu, &mut set);
+                        ok &= libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) == 0;
+                    }
+                    ok
+                };
+                // Not at idle priority it would compete with the timer thread: it ends instead.
+                while idle && !flag.load(Ordering::Relaxed) {
+                    std::hint::spin_loop();
+                }
+            })
+            .ok();
+        Spinner { stop, thread }
+    }
+}
+
+impl Drop for Spinner {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(thread) = self.thread.take() {
+            let _ = thread.join();
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn late_share_and_percentiles_of_synthetic_wakeups() {
+        // 1000 wake-ups: 990 at 10 µs, 7 at 400 µs, 3 at 800 µs; deadline 500 µs.
+        let mut samples = vec![10_000u64; 990];
+        samples.extend([400_000; 7]);
+        samples.extend([800_000; 3]);
+        let c = summarize("plant-proc", Some(0), samples, 500.0, Vec::new());
+        assert_eq!((c.wakeups, c.late), (1000, 3));
+        assert!((c.late_share - 0.003).abs() < 1e-15);
+        assert_eq!((c.p50_us, c.p99_us, c.p999_us, c.max_us), (10.0, 10.0, 800.0, 800.0));
+        let c = summarize("x", None, vec![5_000, 1_000, 3_000, 2_000], 2.5, Vec::new());
+        assert_eq!((c.p50_us, c.max_us, c.late), (2.0, 5.0, 2));
+    }
+
+    #[test]
+    fn the_combined_rate_is_the_brute_force_count_over_every_pairing() {
+        // Two processes' late flags over their samples; with independent processes a sample of
+        // the loop misses when either is late: count that over every pairing of their samples.
+        let a = [true, false, false, false, true, false, false, false, false, false];
+        let b = [false, false, true, false, false, false, false];
+        let c = [false, true, false];
+        let share = |v: &[bool]| v.iter().filter(|&&x| x).count() as f64 / v.len() as f64;
+        let mut missed = 0;
+        let mut total = 0;
+        for &x in &a {
+            for &y in &b {
+                for &z in &c {
+                    missed += usize::from(x || y || z);
+                    total += 1;
+                }
+            }
+        }
+        let brute = missed as f64 / total as f64;
+        let formula = combined_rate(&[share(&a), share(&b), share(&c)]);
+        assert!((brute - formula).abs() < 1e-12, "{brute} vs {formula}");
+        assert_eq!(combined_rate(&[]), 0.0);
+        assert_eq!(rate_estimate(0, 998), 1.0 / 1000.0);
+    }
+}

@@ -1,0 +1,53 @@
+//! The host's floor beside a soak and `run --baseline`: a bare timer thread per loop CPU, the
+//! report's `host_floor` and its `bench_over_floor` (no timing asserted: only counts and the
+//! arithmetic that joins them).
+
+use hil_tests::{hil_bench, json, scratch};
+
+/// The floor section's figures agree with each other and with the loop's.
+fn check_floor(r: &serde_json::Value, wakeups: u64) {
+    let floor = &r["host_floor"];
+    let cpus = floor["cpus"].as_array().expect("host_floor.cpus");
+    let names: Vec<&str> = cpus.iter().map(|c| c["name"].as_str().unwrap()).collect();
+    assert_eq!(names, ["plant-proc", "controller-proc"]);
+    let mut clean = 1.0;
+    for c in cpus {
+        assert_eq!(c["wakeups"].as_u64(), Some(wakeups), "{c}");
+        let late = c["late"].as_u64().unwrap();
+        assert!(late <= wakeups);
+        assert!(c["p50_us"].as_f64().unwrap() <= c["p99_us"].as_f64().unwrap());
+        assert!(c["p99_us"].as_f64().unwrap() <= c["max_us"].as_f64().unwrap());
+        clean *= 1.0 - (late as f64 + 1.0) / (wakeups as f64 + 2.0);
+    }
+    let expected = floor["expected_miss_rate"].as_f64().unwrap();
+    assert!((expected - (1.0 - clean)).abs() < 1e-15, "{floor}");
+    let ratio = floor["bench_over_floor"].as_f64().expect("bench_over_floor");
+    assert!(ratio.is_finite() && ratio > 0.0, "{floor}");
+    let (misses, samples) = (r["deadline"]["misses"].as_f64().unwrap(), r["samples_recorded"].as_f64().unwrap());
+    assert!((ratio - (misses + 1.0) / (samples + 2.0) / expected).abs() <= 1e-12 * ratio, "{floor}");
+}
+
+#[test]
+fn a_soak_measures_the_floor_first_and_compares_the_loop_with_it() {
+    let dir = scratch("floor-soak");
+    let report = dir.join("soak.json");
+    let out = hil_bench(&["soak", "--duration", "5s", "--load", "0", "--report", report.to_str().unwrap()]);
+    assert!(out.status.success());
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("host floor over 5.0 s: plant-proc (CPU 0)"), "{stdout}");
+    check_floor(&json(&report), 5000);
+}
+
+#[test]
+fn run_takes_a_baseline_and_lockstep_refuses_it() {
+    let dir = scratch("floor-run");
+    let report = dir.join("run.json");
+    let out = hil_bench(&["run", "--duration", "1", "--baseline", "2s", "--report", report.to_str().unwrap()]);
+    assert!(out.status.success());
+    // 2 s at the default 20 Hz.
+    check_floor(&json(&report), 40);
+    let refused = hil_bench(&["run", "--lockstep", "--baseline", "1s"]);
+    assert_eq!(refused.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&refused.stderr).contains("--lockstep has no deadline"));
+    assert_eq!(hil_bench(&["run", "--baseline", "soon"]).status.code(), Some(2));
+}
