@@ -42,6 +42,10 @@ pub enum Command {
     /// Runs a test plan (TOML: cases of sim, run or soak with their expectations): one folder per
     /// case, summary.md and summary.json, JUnit XML; exit 1 when a case failed, 2 for a bad plan.
     Test(TestArgs),
+    /// Every combination of the real-time knobs (keep_cpu_awake, SCHED_FIFO where permitted,
+    /// pinning, the wait strategy), each as a bare timer-thread pair and as the real loop: a table
+    /// with the best marked, whether this host can keep the deadline, and a configuration.
+    HostCheck(HostCheckArgs),
     /// Two reports (or two `test` folders, case by case) side by side: per hop p50/p99/p99.9/max,
     /// misses, CPU per process, metrics; exit 1 when a figure got worse beyond the threshold.
     Compare(CompareArgs),
@@ -61,6 +65,25 @@ pub struct TestArgs {
     /// Run only this case (its name or its folder's name; repeatable).
     #[arg(long, value_name = "NAME")]
     pub only: Vec<String>,
+}
+
+#[derive(Args, Debug)]
+pub struct HostCheckArgs {
+    /// The loop: the 1 kHz preset, or this TOML file instead; --set overrides after it.
+    #[command(flatten)]
+    pub config: ConfigArgs,
+    /// The loop's rate, Hz (sets mpc.dt_s, and a 0.5 s prediction horizon).
+    #[arg(long, value_name = "HZ", default_value_t = 1000.0)]
+    pub rate: f64,
+    /// The deadline after each sample, µs (sets run.deadline_us).
+    #[arg(long, value_name = "N", default_value_t = 500.0)]
+    pub deadline_us: f64,
+    /// How long each combination runs, as a timer pair and again as the loop.
+    #[arg(long, value_name = "TIME", default_value = "20s")]
+    pub duration: String,
+    /// Write the configuration with the best knobs here.
+    #[arg(long, value_name = "FILE")]
+    pub write_config: Option<PathBuf>,
 }
 
 #[derive(Args, Debug)]
@@ -352,6 +375,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             Ok(())
         }
         Command::Test(args) => test_command(&args),
+        Command::HostCheck(args) => host_check_command(&args),
         Command::Compare(args) => compare_command(&args),
     }
 }
@@ -677,6 +701,54 @@ fn test_command(args: &TestArgs) -> anyhow::Result<()> {
 pub struct PlanFailed {
     pub failed: usize,
     pub interrupted: bool,
+}
+
+fn host_check_command(args: &HostCheckArgs) -> anyhow::Result<()> {
+    let duration_s = hil_core::fault::duration_s(&args.duration)
+        .map_err(|why| UsageError::Message(format!("--duration {}: {why} (e.g. 20s, 2s)", args.duration)))?;
+    if !(args.rate.is_finite() && args.rate > 0.0) {
+        return Err(UsageError::Message(format!("--rate {}: a rate in Hz > 0", args.rate)).into());
+    }
+    let dt_s = 1.0 / args.rate;
+    let mut sets = vec![
+        format!("mpc.dt_s={dt_s:?}"),
+        format!("mpc.np={}", ((0.5 / dt_s).round() as usize).max(15)),
+        format!("run.deadline_us={:?}", args.deadline_us),
+    ];
+    sets.extend(args.config.sets.iter().cloned());
+    let base = match &args.config.config {
+        Some(file) => Config::load(Some(file), &sets)?,
+        None => Config::from_toml_str(crate::soak::PRESET).and_then(|preset| preset.with_sets(&sets))?,
+    };
+    check_controller(&base)?;
+    let combinations = crate::host_check::combinations(crate::host_check::fifo_permitted());
+    let progress = indicatif::ProgressBar::new(combinations.len() as u64);
+    progress.set_style(
+        indicatif::ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} combinations, {elapsed}")
+            .expect("a valid template")
+            .progress_chars("=> "),
+    );
+    let mut rows = Vec::new();
+    for knobs in combinations {
+        progress.set_message(format!("{knobs:?}"));
+        let row = crate::host_check::measure(&base, knobs, duration_s)?;
+        progress.inc(1);
+        let interrupted = row.outcome == "interrupted";
+        rows.push(row);
+        // Ctrl-C stops the loop it lands in (and so the sweep): the table has what ran.
+        if interrupted {
+            break;
+        }
+    }
+    progress.finish_and_clear();
+    print!("{}", crate::host_check::render(&rows, &base));
+    if let (Some(path), Some(best)) = (&args.write_config, crate::host_check::best(&rows)) {
+        let text = crate::host_check::config_with(&base, rows[best].knobs);
+        Config::from_toml_str(&text)?;
+        crate::report::write_atomically(path, text.as_bytes())?;
+        println!("wrote {} (the best knobs)", path.display());
+    }
+    Ok(())
 }
 
 fn compare_command(args: &CompareArgs) -> anyhow::Result<()> {

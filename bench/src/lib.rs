@@ -8,6 +8,7 @@ pub mod csv;
 pub mod expect;
 pub mod faults;
 pub mod floor;
+pub mod host_check;
 pub mod loops;
 pub mod metrics;
 pub mod plan;
