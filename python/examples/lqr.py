@@ -70,6 +70,10 @@ with ph.connect() as link:
     k = gain(link.config)
     u_max = link.config["mpc"]["u_max_n"]
     print(f"lqr.py: K = {k.tolist()}", file=sys.stderr)
-    for s in link.states():
-        u = -float(k @ np.array(s.state))
-        link.send(s, min(max(u, -u_max), u_max))
+
+    def control(s: ph.State) -> float:
+        return min(max(-float(k @ np.array(s.state)), -u_max), u_max)
+
+    # The control law runs, unsent, between START and sample 0: sample 0 finds it warm.
+    for s in link.states(warm_up=control):
+        link.send(s, control(s))

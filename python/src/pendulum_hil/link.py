@@ -10,7 +10,7 @@ import sys
 import time
 import tomllib
 from dataclasses import dataclass
-from typing import Any, Iterator, Mapping, Optional, Tuple
+from typing import Any, Callable, Iterator, Mapping, Optional, Tuple
 
 import iceoryx2 as iox2
 
@@ -83,6 +83,7 @@ class Link:
         self._spin_ns = int(run["predictive_spin_us"] * 1e3)
         self._start_ns = 0
         self._answer_msg = messages.ForceMsg()
+        self._warm_up_fn: Optional[Callable[[State], float]] = None
         self._next_seq = 0
         self._started = False
         self._stopped = False
@@ -132,14 +133,23 @@ class Link:
             raise LinkError(f"opening event hil/{self.run_id}/{part}/{channel}: {e!r}") from e
 
     def _warm_up(self) -> None:
-        """Runs the per-sample code once before START (a receive, a wait, a loan, the answer's
-        structure), so that sample 0 does not pay for first use."""
-        self._states.has_samples()
-        self._state_wakeup.try_wait()
-        self._forces.loan_uninit().write_payload(self._answer(State(0, (0.0, 0.0, 0.0, 0.0), 0, 0, 0), 0.0, 0, 0, 0))
+        """Runs the per-sample code once before START (a receive, a wait, a state read from a
+        message, a loan, the answer written), so that sample 0 does not pay for first use."""
+        self._dummy_state = messages.StateMsg()
+        self._dry_cycle()
         self._loan = self._forces.loan_uninit()
         # Commands are taken, not thrown away: START may be here already.
         self._poll_commands()
+
+    def _dry_cycle(self) -> None:
+        """The link's per-sample path on a dummy state (all zeros, seq 0), with the caller's
+        `warm_up` on it, its answer loaned and written, not sent."""
+        self._states.has_samples()
+        self._state_wakeup.try_wait()
+        msg = messages.StateMsg.from_address(ctypes.addressof(self._dummy_state))
+        state = State(msg.seq, tuple(msg.state), msg.sampled_ns, msg.sent_ns, _now_ns())
+        force_n = self._warm_up_fn(state) if self._warm_up_fn is not None else 0.0
+        self._forces.loan_uninit().write_payload(self._answer(state, float(force_n), 0, 0, 0))
 
     def _bench_is_gone(self) -> bool:
         if self._bench_pid <= 0:
@@ -201,6 +211,12 @@ class Link:
             spin_until = _now_ns() + int(_MAX_WAIT_S * 1e9)
         elif self._wait == "predictive" and not self.lockstep:
             wake_ns = self._start_ns + self._next_seq * self._period_ns - self._margin_ns
+            if self._next_seq == 0:
+                # Between START and sample 0 (100 ms) a sleeping process goes cold: measured at
+                # 1 kHz, each stage of sample 0 then cost about ten times its later cost and the
+                # sample missed its 500 µs deadline in 4 runs of 10. Keep the path running instead.
+                while _now_ns() < wake_ns:
+                    self._dry_cycle()
             ahead_ns = wake_ns - _now_ns()
             if ahead_ns > 0:
                 time.sleep(ahead_ns * 1e-9)
@@ -226,10 +242,13 @@ class Link:
                 if "InterruptSignal" not in repr(e) + str(e):
                     raise
 
-    def states(self) -> Iterator[State]:
+    def states(self, warm_up: Optional[Callable[[State], float]] = None) -> Iterator[State]:
         """Each state as it comes, from sample 0 on; the iteration ends when hil-bench says STOP.
         A state that came while the last one was being answered replaces older ones (the newest
-        wins): answer every state you get, once."""
+        wins): answer every state you get, once. `warm_up`, your control law (state in, force
+        out), is run on a dummy state over and over between START and sample 0, so that sample 0
+        finds it warm; its answers are never sent."""
+        self._warm_up_fn = warm_up
         self._wait_for_start()
         while not self._stopped:
             state = self._next_state()
