@@ -118,20 +118,8 @@ fn figures(report: &Value) -> Vec<(String, Unit)> {
     ] {
         out.push((format!("metrics.{metric}"), unit));
     }
-    out.retain(|(path, _)| lookup(report, path).is_some());
+    out.retain(|(path, _)| crate::expect::lookup_dotted(report, path).is_some());
     out
-}
-
-fn lookup<'a>(report: &'a Value, path: &str) -> Option<&'a Value> {
-    let mut value = report;
-    for segment in path.split('.') {
-        value = match value {
-            Value::Object(map) => map.get(segment)?,
-            Value::Array(items) => items.iter().find(|i| i["name"].as_str() == Some(segment))?,
-            _ => return None,
-        };
-    }
-    Some(value)
 }
 
 fn number(value: Option<&Value>) -> Option<f64> {
@@ -174,7 +162,8 @@ pub fn compare(base: &Path, new: &Path, threshold_percent: f64) -> Result<Vec<Ro
             }
         }
         for (path, unit) in paths {
-            let (base, new) = (number(lookup(&b, &path)), number(lookup(&n, &path)));
+            let (base, new) =
+                (number(crate::expect::lookup_dotted(&b, &path)), number(crate::expect::lookup_dotted(&n, &path)));
             let (worse, better) = judge(base, new, unit, threshold);
             let change = base.zip(new).map(|(b, n)| n - b);
             let change_percent = base.zip(new).filter(|(b, _)| *b != 0.0).map(|(b, n)| 100.0 * (n - b) / b.abs());

@@ -160,6 +160,12 @@ fn lookup<'a>(mut value: &'a Value, path: &[String]) -> Option<&'a Value> {
     Some(value)
 }
 
+/// The value at a dotted path as `--expect` spells it (see [`lookup`]); None when it is not there
+/// or the path is malformed.
+pub(crate) fn lookup_dotted<'a>(value: &'a Value, path: &str) -> Option<&'a Value> {
+    lookup(value, &split_path(path).ok()?)
+}
+
 fn item_name(item: &Value) -> Option<&str> {
     item.get("name").or_else(|| item.get("spec")).and_then(Value::as_str)
 }

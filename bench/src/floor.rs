@@ -189,27 +189,11 @@ impl HostFloor {
 /// One bare timer thread with the loop process's knobs: its lateness per wake-up (ns) and the
 /// knobs refused.
 fn timer_thread(request: &RtRequest, start_ns: u64, period_ns: u64, wakeups: usize) -> (Vec<u64>, Vec<String>) {
-    let mut refused = Vec::new();
-    // Per-thread knobs only: memory locking is the process's, and hil-bench's own.
-    // SAFETY: plain syscalls on the calling thread (0) with valid arguments.
-    unsafe {
-        if libc::prctl(libc::PR_SET_TIMERSLACK, request.timer_slack_ns.max(1) as libc::c_ulong, 0, 0, 0) != 0 {
-            refused.push(format!("timer slack: {}", std::io::Error::last_os_error()));
-        }
-        if let Some(cpu) = request.cpu {
-            let mut set: libc::cpu_set_t = std::mem::zeroed();
-            libc::CPU_SET(cpu, &mut set);
-            if libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) != 0 {
-                refused.push(format!("CPU affinity {cpu}: {}", std::io::Error::last_os_error()));
-            }
-        }
-        if let Some(priority) = request.fifo_priority {
-            let param = libc::sched_param { sched_priority: priority };
-            if libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) != 0 {
-                refused.push(format!("SCHED_FIFO {priority}: {}", std::io::Error::last_os_error()));
-            }
-        }
-    }
+    // Per-thread knobs only (timer slack, pinning, SCHED_FIFO: what a process keeps across exec,
+    // and what applies to the calling thread); memory locking is the process's, hil-bench's own.
+    hil_core::rt::apply_inheritable(request);
+    // SAFETY: gettid has no preconditions.
+    let refused = hil_core::rt::inherited_knobs_of(unsafe { libc::gettid() }, request);
     let spinner = request.keep_cpu_awake.then(|| Spinner::start(request.cpu));
     let mut lateness = Vec::with_capacity(wakeups);
     for k in 0..wakeups as u64 {

@@ -107,7 +107,7 @@ pub fn measure(base: &Config, knobs: Knobs, duration_s: f64) -> Result<Row> {
     let worst = |f: fn(&crate::floor::CpuFloor) -> f64| floor.cpus.iter().map(f).fold(0.0, f64::max);
     Ok(Row {
         knobs,
-        floor_late_share: 1.0 - floor.cpus.iter().map(|c| 1.0 - c.late_share).product::<f64>(),
+        floor_late_share: crate::floor::combined_rate(&floor.cpus.iter().map(|c| c.late_share).collect::<Vec<_>>()),
         floor_p99_us: worst(|c| c.p99_us),
         floor_p999_us: worst(|c| c.p999_us),
         loop_miss_rate: r.deadline.rate,
