@@ -189,15 +189,17 @@ impl Mpc {
         let n = layout.n_vars;
         let h = DMatrix::from_fn(nc, nc, |i, j| layout.p[i * n + j]);
         let q_x = DMatrix::from_fn(nc, XA, |i, j| layout.q_x[i * XA + j]);
-        let chol = h.cholesky().expect("the horizon check found the Hessian positive definite");
+        // The horizon check judged H in its own arithmetic; a factorization that still fails
+        // here is the same refusal, never a panic.
+        let refused = || Box::new(crate::horizon::refusal(plant, mpc, &model, None));
+        let chol = h.cholesky().ok_or_else(refused)?;
         let gain_m = -chol.solve(&q_x);
         let gain = (0..nc).flat_map(|i| (0..XA).map(move |j| (i, j))).map(|(i, j)| gain_m[(i, j)]).collect();
         let full = SolverPair::new(&layout, 0..layout.n_rows);
         let hard = (mpc.output_constraints == OutputConstraints::Drop)
             .then(|| SolverPair::new(&layout, 0..layout.n_hard_rows));
         let (n_vars, n_rows) = (layout.n_vars, layout.n_rows);
-        let active_set = ActiveSet::new(&layout.p, n_vars, &layout.a, n_rows)
-            .expect("the horizon check found the Hessian positive definite");
+        let active_set = ActiveSet::new(&layout.p, n_vars, &layout.a, n_rows).ok_or_else(refused)?;
         Ok(Mpc {
             model,
             layout,

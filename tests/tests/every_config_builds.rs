@@ -43,6 +43,32 @@ fn the_long_horizons_of_the_issue_are_refused_by_name_or_run() {
     }
 }
 
+/// The case CI's proptest found: 65 moves (past the 64 up to which the horizon check took all the
+/// eigenvalues) with a Hessian of condition ~2e17, which the check let through on the ratio of
+/// its Cholesky diagonal and whose factorization in the MPC then failed, a panic.
+#[test]
+fn a_long_control_horizon_singular_in_all_but_name_is_refused_by_name() {
+    let sets = [
+        "plant.cart_mass_kg=0.010471285480508996",
+        "plant.pole_mass_kg=0.103094679592581",
+        "plant.half_length_m=1.8073113697348655",
+        "plant.mu=0",
+        "plant.cart_viscous_ns_per_m=0",
+        "plant.hinge_damping_nms_per_rad=0",
+        "mpc.np=108",
+        "mpc.nc=65",
+        "mpc.dt_s=0.02693590997743102",
+        "mpc.w_y=95.21820939480556",
+        "mpc.w_theta=92.92096024202509",
+        "mpc.w_du=9.025245328687212e-7",
+        "mpc.output_constraints=drop",
+    ];
+    let config = Config::load(None, &sets.iter().map(|s| s.to_string()).collect::<Vec<_>>()).unwrap();
+    let e = build_and_step(&config).expect_err("a Hessian of condition ~2e17 built");
+    assert!(refusal_names_the_horizon(&e), "{e}");
+    assert!(e.condition.is_none_or(|c| c > controller_proc::horizon::MAX_CONDITION), "{e:?}");
+}
+
 fn log_uniform(lo: f64, hi: f64) -> impl Strategy<Value = f64> {
     (lo.ln()..hi.ln()).prop_map(f64::exp)
 }
