@@ -302,7 +302,11 @@ impl Config {
         let mut own: toml::Table = self.to_toml_string().parse().expect("the configuration is valid TOML");
         for (table, keys) in own.iter_mut() {
             if let toml::Value::Table(keys) = keys {
-                keys.retain(|key, value| derived_default(table, key, self.mpc.dt_s) != value.as_float());
+                // Only a derived key that holds its derived value is left out (so that it keeps
+                // following); every other key, of whatever type, is kept.
+                keys.retain(|key, value| {
+                    derived_default(table, key, self.mpc.dt_s).is_none_or(|derived| value.as_float() != Some(derived))
+                });
             }
         }
         layered.overlay_text(&own.to_string(), "configuration")?;
@@ -760,5 +764,28 @@ mod tests {
         assert_eq!(fixed.run.deadline_us, 20_000.0);
         // The effective configuration written out reads back equal.
         assert_eq!(Config::from_toml_str(&derived.to_toml_string()).unwrap(), derived);
+    }
+
+    /// Overrides change what they name and nothing else: keys of every type (integers, booleans,
+    /// arrays, strings, floats) away from their defaults survive (a soak of the 1 kHz preset
+    /// once ran np = 15, x0 = 0.8 and no SCHED_FIFO because integers, booleans and arrays were
+    /// dropped here).
+    #[test]
+    fn with_sets_keeps_every_key_it_is_not_told_to_change() {
+        let sets = [
+            "mpc.np=500",
+            "mpc.nc=10",
+            "plant.x0=[0.0, 0.0, 0.2, 0.0]",
+            "plant.model=paper",
+            "run.fifo_priority=50",
+            "run.keep_cpu_awake=true",
+            "run.wait=spin",
+            "mpc.w_du=1e-5",
+            "mpc.dt_s=0.001",
+        ];
+        let base = load(&sets).unwrap();
+        assert_eq!(base.with_sets(&[]).unwrap(), base);
+        let changed = base.with_sets(&["run.duration_s=7".into()]).unwrap();
+        assert_eq!(Config { run: RunConfig { duration_s: 10.0, ..changed.run.clone() }, ..changed }, base);
     }
 }

@@ -35,7 +35,25 @@ fn a_soak_measures_the_floor_first_and_compares_the_loop_with_it() {
     assert!(out.status.success());
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(stdout.contains("host floor over 5.0 s: plant-proc (CPU 0)"), "{stdout}");
-    check_floor(&json(&report), 5000);
+    let r = json(&report);
+    check_floor(&r, 5000);
+    // The soak ran the preset: every key configs/1khz.toml sets is in the run's configuration.
+    let preset_path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/1khz.toml");
+    let preset: toml::Table = std::fs::read_to_string(&preset_path).unwrap().parse().unwrap();
+    for (table, keys) in &preset {
+        for (key, value) in keys.as_table().unwrap() {
+            let ran = &r["config"][table][key];
+            let wanted = serde_json::to_value(value).unwrap();
+            let same = match (ran.as_f64(), wanted.as_f64()) {
+                (Some(a), Some(b)) => a == b,
+                _ => *ran == wanted,
+            };
+            // A soak lasts --duration, not the preset's run.duration_s.
+            if (table.as_str(), key.as_str()) != ("run", "duration_s") {
+                assert!(same, "{table}.{key}: the soak ran {ran}, the preset says {wanted}");
+            }
+        }
+    }
 }
 
 #[test]
