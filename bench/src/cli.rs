@@ -1,7 +1,7 @@
 //! Command-line interface of `hil-bench`: flag definitions and the commands behind them.
 
 use crate::csv;
-use crate::metrics::{self, Metrics, SettleBand};
+use crate::metrics::{self, SettleBand};
 use crate::sim::{self, SimOutcome};
 use anyhow::Context;
 use clap::{Args, Parser, Subcommand, ValueEnum};
@@ -466,7 +466,7 @@ fn sim_command(args: &SimArgs) -> anyhow::Result<()> {
         rec.trace("", crate::traces::trace_of_sim(&outcome), crate::traces::geometry(&config));
         crate::traces::finish_batch(rec)?;
     }
-    print!("{}", summary(&config, &outcome));
+    print!("{}", summary(&config, &outcome, &report));
     judge_expectations(&args.expect, &report)
 }
 
@@ -800,8 +800,8 @@ fn reproduce_command(args: &ReproduceArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The summary `sim` prints.
-pub fn summary(config: &Config, outcome: &SimOutcome) -> String {
+/// The summary `sim` prints: the figures of its report, and the MPC's path counts.
+fn summary(config: &Config, outcome: &SimOutcome, report: &crate::report::SimReport) -> String {
     use std::fmt::Write;
     let rows = &outcome.rows;
     let (p, m) = (&config.plant, &config.mpc);
@@ -822,8 +822,8 @@ pub fn summary(config: &Config, outcome: &SimOutcome) -> String {
             k[0], k[1], k[2], k[3], config.controller.lqr_q, config.controller.lqr_r
         );
     }
-    let _ = writeln!(s, "  {}", crate::verdict::ControlVerdict::of(rows, config).line());
-    let metrics = Metrics::of(rows, m.dt_s, config.run.fall_angle_rad);
+    let _ = writeln!(s, "  {}", report.control.line());
+    let metrics = &report.metrics;
     let settling = match metrics.settling_s {
         Some(t) => format!("{t:.2} s"),
         None => "not settled".into(),
@@ -842,7 +842,20 @@ pub fn summary(config: &Config, outcome: &SimOutcome) -> String {
     if config.controller.kind == hil_core::ControllerKind::Mpc {
         qp_summary(&mut s, outcome);
     }
-    solve_times(&mut s, outcome);
+    // `none` computes nothing: its zero solve times are no line.
+    for path in report.solve.iter().filter(|p| p.count > 0 && p.name != ForceMsg::path_name(ForceMsg::PATH_NONE)) {
+        let us = |v: Option<f64>| v.unwrap_or(f64::NAN);
+        let _ = writeln!(
+            s,
+            "  solve µs, {:<8}     p50 {:.2}  p90 {:.2}  p99 {:.2}  max {:.2}  (n {})",
+            path.name,
+            us(path.p50_us),
+            us(path.p90_us),
+            us(path.p99_us),
+            us(path.max_us),
+            path.count
+        );
+    }
     let _ = writeln!(s, "  wall time            {:.2} ms", outcome.wall.as_secs_f64() * 1e3);
     s
 }
@@ -873,28 +886,5 @@ fn qp_summary(s: &mut String, outcome: &SimOutcome) {
                 iterations[iterations.len() - 1]
             );
         }
-    }
-}
-
-/// One line of solve times per path the controller took, named.
-fn solve_times(s: &mut String, outcome: &SimOutcome) {
-    use std::fmt::Write;
-    let mut paths: Vec<u32> = outcome.samples.iter().filter(|i| sim::computed(i)).map(|i| i.path).collect();
-    paths.sort_unstable();
-    paths.dedup();
-    for path in paths {
-        let mut us: Vec<f64> =
-            outcome.samples.iter().filter(|i| i.path == path).map(|i| i.solve_ns as f64 / 1e3).collect();
-        us.sort_by(f64::total_cmp);
-        let _ = writeln!(
-            s,
-            "  solve µs, {:<8}     p50 {:.2}  p90 {:.2}  p99 {:.2}  max {:.2}  (n {})",
-            ForceMsg::path_name(path),
-            metrics::quantile(&us, 0.5),
-            metrics::quantile(&us, 0.9),
-            metrics::quantile(&us, 0.99),
-            us[us.len() - 1],
-            us.len()
-        );
     }
 }

@@ -5,10 +5,8 @@
 //! from the host alone. The report's `host_floor` says so, and how the loop compares.
 
 use hil_core::Config;
-use hil_core::rt::{RtRequest, now_ns, sleep_until_ns};
+use hil_core::rt::{RtRequest, Spinner, now_ns, sleep_until_ns};
 use serde::Serialize;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
 
 /// One CPU's bare timer thread.
 #[derive(Serialize, Debug, Clone, PartialEq)]
@@ -193,8 +191,15 @@ fn timer_thread(request: &RtRequest, start_ns: u64, period_ns: u64, wakeups: usi
     // and what applies to the calling thread); memory locking is the process's, hil-bench's own.
     hil_core::rt::apply_inheritable(request);
     // SAFETY: gettid has no preconditions.
-    let refused = hil_core::rt::inherited_knobs_of(unsafe { libc::gettid() }, request);
-    let spinner = request.keep_cpu_awake.then(|| Spinner::start(request.cpu));
+    let mut refused = hil_core::rt::inherited_knobs_of(unsafe { libc::gettid() }, request);
+    // The loop's keep_cpu_awake, stopped when the measurement ends.
+    let spinner = match request.keep_cpu_awake.then(|| Spinner::start(request.cpu)) {
+        Some(Err(e)) => {
+            refused.push(format!("keep_cpu_awake: {e}"));
+            None
+        }
+        started => started.and_then(Result::ok),
+    };
     let mut lateness = Vec::with_capacity(wakeups);
     for k in 0..wakeups as u64 {
         let due_ns = start_ns + k * period_ns;
@@ -203,49 +208,6 @@ fn timer_thread(request: &RtRequest, start_ns: u64, period_ns: u64, wakeups: usi
     }
     drop(spinner);
     (lateness, refused)
-}
-
-/// A SCHED_IDLE spinner on a CPU while it lives (the loop's `keep_cpu_awake`, stopped after).
-struct Spinner {
-    stop: Arc<AtomicBool>,
-    thread: Option<std::thread::JoinHandle<()>>,
-}
-
-impl Spinner {
-    fn start(cpu: Option<usize>) -> Spinner {
-        let stop = Arc::new(AtomicBool::new(false));
-        let flag = stop.clone();
-        let thread = std::thread::Builder::new()
-            .name("floor-spinner".into())
-            .spawn(move || {
-                // SAFETY: plain syscalls on the calling thread with valid arguments.
-                let idle = unsafe {
-                    let param = libc::sched_param { sched_priority: 0 };
-                    let mut ok = libc::sched_setscheduler(0, libc::SCHED_IDLE, &param) == 0;
-                    if let Some(cpu) = cpu {
-                        let mut set: libc::cpu_set_t = std::mem::zeroed();
-                        libc::CPU_SET(cpu, &mut set);
-                        ok &= libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) == 0;
-                    }
-                    ok
-                };
-                // Not at idle priority it would compete with the timer thread: it ends instead.
-                while idle && !flag.load(Ordering::Relaxed) {
-                    std::hint::spin_loop();
-                }
-            })
-            .ok();
-        Spinner { stop, thread }
-    }
-}
-
-impl Drop for Spinner {
-    fn drop(&mut self) {
-        self.stop.store(true, Ordering::Relaxed);
-        if let Some(thread) = self.thread.take() {
-            let _ = thread.join();
-        }
-    }
 }
 
 #[cfg(test)]

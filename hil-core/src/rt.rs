@@ -138,28 +138,55 @@ fn pin_calling_thread(cpu: usize) -> bool {
     }
 }
 
-/// Starts a thread that spins at SCHED_IDLE on `cpu` (the process's) for the rest of the
-/// process's life: the CPU then never halts while the process sleeps, and any wake-up of the
-/// process preempts the spinner at once (an idle-policy task always yields to a normal one).
-fn spawn_spinner(cpu: Option<usize>) -> std::io::Result<()> {
-    let (ready_tx, ready_rx) = std::sync::mpsc::channel();
-    std::thread::Builder::new().name("keep-cpu-awake".into()).spawn(move || {
-        // SAFETY: plain syscalls on the calling thread (0) with valid arguments.
-        let set_up = unsafe {
-            let param = libc::sched_param { sched_priority: 0 };
-            let ok = libc::sched_setscheduler(0, libc::SCHED_IDLE, &param) == 0 && cpu.is_none_or(pin_calling_thread);
-            if ok { Ok(()) } else { Err(std::io::Error::last_os_error()) }
-        };
-        let spin = set_up.is_ok();
-        let _ = ready_tx.send(set_up);
-        // A spinner that is not at idle priority would compete with the process: it ends instead.
-        if spin {
-            loop {
+/// A thread that spins at SCHED_IDLE on a CPU while this value lives: the CPU then never halts
+/// while its real work sleeps, and any wake-up of that work preempts the spinner at once (an
+/// idle-policy task always yields to a normal one). Dropping it stops and joins the thread.
+pub struct Spinner {
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Spinner {
+    /// Starts the spinner on `cpu` (on any CPU with None); an error if the thread could not
+    /// be started at idle priority or pinned (it then ends at once instead of competing).
+    pub fn start(cpu: Option<usize>) -> std::io::Result<Spinner> {
+        use std::sync::atomic::Ordering;
+        let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let flag = stop.clone();
+        let (ready_tx, ready_rx) = std::sync::mpsc::channel();
+        let thread = std::thread::Builder::new().name("keep-cpu-awake".into()).spawn(move || {
+            // SAFETY: plain syscalls on the calling thread (0) with valid arguments.
+            let set_up = unsafe {
+                let param = libc::sched_param { sched_priority: 0 };
+                let ok =
+                    libc::sched_setscheduler(0, libc::SCHED_IDLE, &param) == 0 && cpu.is_none_or(pin_calling_thread);
+                if ok { Ok(()) } else { Err(std::io::Error::last_os_error()) }
+            };
+            let spin = set_up.is_ok();
+            let _ = ready_tx.send(set_up);
+            while spin && !flag.load(Ordering::Relaxed) {
                 std::hint::spin_loop();
             }
+        })?;
+        let spinner = Spinner { stop, thread: Some(thread) };
+        ready_rx.recv().unwrap_or_else(|_| Err(std::io::Error::other("the spinner thread ended")))?;
+        Ok(spinner)
+    }
+}
+
+impl Drop for Spinner {
+    fn drop(&mut self) {
+        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        if let Some(thread) = self.thread.take() {
+            let _ = thread.join();
         }
-    })?;
-    ready_rx.recv().unwrap_or_else(|_| Err(std::io::Error::other("the spinner thread ended")))
+    }
+}
+
+/// A spinner for the rest of the process's life.
+fn spawn_spinner(cpu: Option<usize>) -> std::io::Result<()> {
+    std::mem::forget(Spinner::start(cpu)?);
+    Ok(())
 }
 
 /// A process's start: its configuration from `config_path`, then the real-time knobs of `[run]`
