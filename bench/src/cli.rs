@@ -515,10 +515,7 @@ fn prepare_run(args: &RunArgs) -> Result<PreparedRun, UsageError> {
                 "--baseline measures wake-ups against the deadline, and --lockstep has no deadline".into(),
             ));
         }
-        Some(text) => Some(
-            hil_core::fault::duration_s(text)
-                .map_err(|why| UsageError::Message(format!("--baseline {text}: {why} (e.g. 5s, 2.5s)")))?,
-        ),
+        Some(text) => Some(duration_flag("--baseline", text, "5s, 2.5s")?),
     };
     let mut skeleton = crate::run::skeleton(&config, mode, kind, &args.faults, external);
     skeleton.host_floor = baseline_s.map(|s| crate::floor::HostFloor::empty(&config, kind.on_can(), s));
@@ -599,14 +596,10 @@ fn write_outputs(
 
 /// A soak's configuration (the 1 kHz preset unless --config) and duration, checked.
 fn prepare_soak(args: &SoakArgs) -> Result<(Config, f64), UsageError> {
-    let duration_s = hil_core::fault::duration_s(&args.duration)
-        .map_err(|why| UsageError::Message(format!("--duration {}: {why} (e.g. 10m, 60s)", args.duration)))?;
+    let duration_s = duration_flag("--duration", &args.duration, "10m, 60s")?;
     let mut sets = args.config.sets.clone();
     sets.push(format!("run.duration_s={duration_s:?}"));
-    let config = match &args.config.config {
-        Some(file) => Config::load(Some(file), &sets)?,
-        None => Config::from_toml_str(crate::soak::PRESET).and_then(|preset| preset.with_sets(&sets))?,
-    };
+    let config = preset_or_file(&args.config, &sets)?;
     if args.controller_cmd.is_none() {
         check_controller(&config)?;
     }
@@ -616,6 +609,32 @@ fn prepare_soak(args: &SoakArgs) -> Result<(Config, f64), UsageError> {
     skeleton.host_floor = Some(crate::floor::HostFloor::empty(&config, false, floor_s(duration_s)));
     check_expectations(&args.expect, &skeleton, "a soak's report", args.list_paths)?;
     Ok((config, duration_s))
+}
+
+/// The loop of `soak` and `host-check`: the 1 kHz preset, or `--config`'s file over the embedded
+/// default; `sets` after either.
+fn preset_or_file(args: &ConfigArgs, sets: &[String]) -> Result<Config, hil_core::ConfigError> {
+    match &args.config {
+        Some(file) => Config::load(Some(file), sets),
+        None => Config::from_toml_str(crate::soak::PRESET).and_then(|preset| preset.with_sets(sets)),
+    }
+}
+
+/// A time flag's value in seconds; the error names the flag, the value and examples.
+fn duration_flag(flag: &str, text: &str, examples: &str) -> Result<f64, UsageError> {
+    hil_core::fault::duration_s(text)
+        .map_err(|why| UsageError::Message(format!("{flag} {text}: {why} (e.g. {examples})")))
+}
+
+/// A progress bar of `len` `units` on stderr (drawn only when stderr is a terminal).
+fn progress_bar(len: u64, units: &str) -> indicatif::ProgressBar {
+    let progress = indicatif::ProgressBar::new(len);
+    progress.set_style(
+        indicatif::ProgressStyle::with_template(&format!("{{msg}} [{{bar:40}}] {{pos}}/{{len}} {units}, {{elapsed}}"))
+            .expect("a valid template")
+            .progress_chars("=> "),
+    );
+    progress
 }
 
 /// How long a soak measures the host's floor first: 5 s, or the soak's duration if shorter.
@@ -670,12 +689,7 @@ fn soak_command(args: &SoakArgs) -> anyhow::Result<()> {
 
 fn test_command(args: &TestArgs) -> anyhow::Result<()> {
     let plan = crate::plan::load(&args.plan, &args.only)?;
-    let progress = indicatif::ProgressBar::new(plan.cases.len() as u64);
-    progress.set_style(
-        indicatif::ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} cases, {elapsed}")
-            .expect("a valid template")
-            .progress_chars("=> "),
-    );
+    let progress = progress_bar(plan.cases.len() as u64, "cases");
     let result = crate::plan::run(&plan, &args.out, args.junit.as_deref(), &progress)?;
     progress.finish_and_clear();
     println!(
@@ -704,8 +718,7 @@ pub struct PlanFailed {
 }
 
 fn host_check_command(args: &HostCheckArgs) -> anyhow::Result<()> {
-    let duration_s = hil_core::fault::duration_s(&args.duration)
-        .map_err(|why| UsageError::Message(format!("--duration {}: {why} (e.g. 20s, 2s)", args.duration)))?;
+    let duration_s = duration_flag("--duration", &args.duration, "20s, 2s")?;
     if !(args.rate.is_finite() && args.rate > 0.0) {
         return Err(UsageError::Message(format!("--rate {}: a rate in Hz > 0", args.rate)).into());
     }
@@ -716,18 +729,10 @@ fn host_check_command(args: &HostCheckArgs) -> anyhow::Result<()> {
         format!("run.deadline_us={:?}", args.deadline_us),
     ];
     sets.extend(args.config.sets.iter().cloned());
-    let base = match &args.config.config {
-        Some(file) => Config::load(Some(file), &sets)?,
-        None => Config::from_toml_str(crate::soak::PRESET).and_then(|preset| preset.with_sets(&sets))?,
-    };
+    let base = preset_or_file(&args.config, &sets)?;
     check_controller(&base)?;
     let combinations = crate::host_check::combinations(crate::host_check::fifo_permitted());
-    let progress = indicatif::ProgressBar::new(combinations.len() as u64);
-    progress.set_style(
-        indicatif::ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} combinations, {elapsed}")
-            .expect("a valid template")
-            .progress_chars("=> "),
-    );
+    let progress = progress_bar(combinations.len() as u64, "combinations");
     let mut rows = Vec::new();
     for knobs in combinations {
         progress.set_message(format!("{knobs:?}"));
@@ -786,13 +791,7 @@ fn reproduce_command(args: &ReproduceArgs) -> anyhow::Result<()> {
         ModelArg::Both => vec![PlantModel::Lagrange, PlantModel::Paper],
     };
     let options = crate::reproduce::Options { base, models, quick: args.quick, rerun: args.rerun.sinks.clone() };
-    // Drawn on stderr, and not at all when stderr is not a terminal.
-    let progress = indicatif::ProgressBar::new(crate::reproduce::planned_simulations(&options));
-    progress.set_style(
-        indicatif::ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} simulations, {elapsed}")
-            .expect("a valid template")
-            .progress_chars("=> "),
-    );
+    let progress = progress_bar(crate::reproduce::planned_simulations(&options), "simulations");
     progress.set_message("reproducing");
     let report = crate::reproduce::reproduce(&options, &args.out, &progress)?;
     progress.finish_and_clear();

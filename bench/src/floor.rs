@@ -66,13 +66,9 @@ pub fn summarize(
     lateness_ns.sort_unstable();
     let n = lateness_ns.len();
     let late = lateness_ns.iter().filter(|&&l| l as f64 > deadline_us * 1e3).count() as u64;
-    let q = |q: f64| {
-        if n == 0 {
-            return 0.0;
-        }
-        let rank = (q * n as f64).ceil() as usize;
-        lateness_ns[rank.clamp(1, n) - 1] as f64 / 1e3
-    };
+    let lateness_us: Vec<f64> = lateness_ns.iter().map(|&l| l as f64 / 1e3).collect();
+    // Nothing measured (the report's skeleton) reads as 0, not NaN.
+    let q = |q: f64| if n == 0 { 0.0 } else { crate::metrics::quantile(&lateness_us, q) };
     CpuFloor {
         name: process.into(),
         cpu,

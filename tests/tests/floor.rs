@@ -27,15 +27,27 @@ fn check_floor(r: &serde_json::Value, wakeups: u64) {
     assert!((ratio - (misses + 1.0) / (samples + 2.0) / expected).abs() <= 1e-12 * ratio, "{floor}");
 }
 
+/// Runs `hil-bench ARGS --report R` in a scratch folder; its stdout and R's JSON.
+fn report_of(scratch_name: &str, args: &[&str]) -> (String, serde_json::Value) {
+    let dir = scratch(scratch_name);
+    let report = dir.join("report.json");
+    let mut args = args.to_vec();
+    args.extend(["--report", report.to_str().unwrap()]);
+    let out = hil_bench(&args);
+    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+    assert!(
+        out.status.success(),
+        "hil-bench {args:?}: {}\n{stdout}\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stderr)
+    );
+    (stdout, json(&report))
+}
+
 #[test]
 fn a_soak_measures_the_floor_first_and_compares_the_loop_with_it() {
-    let dir = scratch("floor-soak");
-    let report = dir.join("soak.json");
-    let out = hil_bench(&["soak", "--duration", "5s", "--load", "0", "--report", report.to_str().unwrap()]);
-    assert!(out.status.success());
-    let stdout = String::from_utf8_lossy(&out.stdout);
+    let (stdout, r) = report_of("floor-soak", &["soak", "--duration", "5s", "--load", "0"]);
     assert!(stdout.contains("host floor over 5.0 s: plant-proc (CPU 0)"), "{stdout}");
-    let r = json(&report);
     check_floor(&r, 5000);
     // The soak ran the preset: every key configs/1khz.toml sets is in the run's configuration.
     let preset_path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/1khz.toml");
@@ -58,12 +70,9 @@ fn a_soak_measures_the_floor_first_and_compares_the_loop_with_it() {
 
 #[test]
 fn run_takes_a_baseline_and_lockstep_refuses_it() {
-    let dir = scratch("floor-run");
-    let report = dir.join("run.json");
-    let out = hil_bench(&["run", "--duration", "1", "--baseline", "2s", "--report", report.to_str().unwrap()]);
-    assert!(out.status.success());
+    let (_, r) = report_of("floor-run", &["run", "--duration", "1", "--baseline", "2s"]);
     // 2 s at the default 20 Hz.
-    check_floor(&json(&report), 40);
+    check_floor(&r, 40);
     let refused = hil_bench(&["run", "--lockstep", "--baseline", "1s"]);
     assert_eq!(refused.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&refused.stderr).contains("--lockstep has no deadline"));
