@@ -101,7 +101,7 @@ pub fn measure(base: &Config, knobs: Knobs, duration_s: f64) -> Result<Row> {
     let mut floor: HostFloor = crate::floor::measure(&config, false, duration_s);
     let outcome = crate::run::run(&config, Mode::RealTime, LoopKind::Sil, &[], &[], None)?;
     let r = &outcome.report;
-    floor.compare(r.deadline.misses, r.samples_recorded);
+    floor.compare(r.deadline.misses, r.head.samples_recorded);
     let hop = |name: &str| r.hops.iter().find(|h| h.name == name);
     let share = |name: &str| r.processes.iter().find(|p| p.name == name).and_then(|p| p.cpu_percent).unwrap_or(0.0);
     let worst = |f: fn(&crate::floor::CpuFloor) -> f64| floor.cpus.iter().map(f).fold(0.0, f64::max);
@@ -115,7 +115,7 @@ pub fn measure(base: &Config, knobs: Knobs, duration_s: f64) -> Result<Row> {
         loop_p999_us: hop("loop_sample_to_applied").map_or(0.0, |h| h.p999_us),
         cpu_percent: [share("plant-proc"), share("controller-proc")],
         bench_over_floor: floor.bench_over_floor.unwrap_or(f64::NAN),
-        outcome: r.outcome.clone(),
+        outcome: r.head.outcome.clone(),
     })
 }
 

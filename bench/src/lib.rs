@@ -3,8 +3,10 @@
 //! plans and their expectations, comparisons of reports.
 
 pub mod cli;
+pub mod cmd;
 pub mod compare;
 pub mod csv;
+pub mod exit;
 pub mod expect;
 pub mod faults;
 pub mod floor;

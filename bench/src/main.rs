@@ -1,4 +1,4 @@
-use bench::cli::{Cli, UsageError};
+use bench::cli::Cli;
 use clap::Parser;
 use std::process::ExitCode;
 
@@ -8,7 +8,7 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("hil-bench: error: {e:#}");
-            if e.downcast_ref::<UsageError>().is_some() { ExitCode::from(2) } else { ExitCode::FAILURE }
+            ExitCode::from(bench::exit::code(&e))
         }
     }
 }

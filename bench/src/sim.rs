@@ -100,18 +100,8 @@ pub fn report(config: &Config, outcome: &SimOutcome) -> crate::report::SimReport
             }
         })
         .collect();
-    crate::report::SimReport {
-        mode: "sim".into(),
-        samples_planned: config.samples() as u64,
-        samples_recorded: outcome.rows.len() as u64,
-        outcome: "completed".into(),
-        control: crate::verdict::ControlVerdict::of(&outcome.rows, config),
-        metrics: crate::metrics::Metrics::of(&outcome.rows, config.mpc.dt_s, config.run.fall_angle_rad),
-        controller,
-        solve,
-        wall_s: outcome.wall.as_secs_f64(),
-        config: config.clone(),
-    }
+    let head = crate::report::ReportHead::of("sim".into(), config, &outcome.rows, "completed".into(), controller);
+    crate::report::SimReport { head, solve, wall_s: outcome.wall.as_secs_f64(), config: config.clone() }
 }
 
 impl SimOutcome {

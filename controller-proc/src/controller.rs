@@ -41,19 +41,38 @@ pub enum BuildError {
     Lqr(#[from] LqrError),
 }
 
+/// Why the controller `kind` cannot be built from `config`, or nothing: every controller's
+/// parameter checks in one place (an MPC horizon that cannot be solved in floating point, LQR
+/// weights that do not stabilize), which hil-bench runs before it starts anything and
+/// [`BuiltIn::new`] before it builds.
+pub fn explain(config: &Config, kind: ControllerKind) -> Result<(), BuildError> {
+    match kind {
+        ControllerKind::Mpc => {
+            crate::horizon::check(&config.plant, &config.mpc).map_err(|e| MpcError::from(Box::new(e)))?;
+        }
+        // The design is the check: a Riccati solve on a 4x4 model, microseconds.
+        ControllerKind::Lqr => {
+            lqr_of(config)?;
+        }
+        ControllerKind::None => {}
+    }
+    Ok(())
+}
+
+fn lqr_of(config: &Config) -> Result<Lqr, LqrError> {
+    Lqr::new(&config.plant, &config.controller, config.mpc.dt_s, config.mpc.u_max_n)
+}
+
 impl BuiltIn {
-    /// The controller `kind` with the configuration's parameters (all allocation happens here).
+    /// The controller `kind` with the configuration's parameters (all allocation happens here),
+    /// or why it cannot be built ([`explain`]).
     pub fn new(config: &Config, kind: ControllerKind) -> Result<BuiltIn, BuildError> {
+        explain(config, kind)?;
         Ok(match kind {
             ControllerKind::Mpc => {
-                BuiltIn::Mpc(Box::new(Mpc::new(&config.plant, &config.mpc).map_err(MpcError::from)?))
+                BuiltIn::Mpc(Box::new(Mpc::build(&config.plant, &config.mpc).map_err(MpcError::from)?))
             }
-            ControllerKind::Lqr => BuiltIn::Lqr(Box::new(Lqr::new(
-                &config.plant,
-                &config.controller,
-                config.mpc.dt_s,
-                config.mpc.u_max_n,
-            )?)),
+            ControllerKind::Lqr => BuiltIn::Lqr(Box::new(lqr_of(config)?)),
             ControllerKind::None => BuiltIn::None,
         })
     }

@@ -13,7 +13,7 @@ mod mpc;
 pub mod process;
 mod qp;
 
-pub use controller::{Answer, BuildError, BuiltIn, Controller};
+pub use controller::{Answer, BuildError, BuiltIn, Controller, explain};
 pub use horizon::HorizonError;
 pub use lqr::{Lqr, LqrError};
 pub use mpc::{ACTIVE_SET_KKT_TOLERANCE, Mpc, MpcError, MpcStep, PathCounts, QpView, SolvePath};

@@ -183,6 +183,11 @@ impl Mpc {
     /// whose QP cannot be solved in floating point ([`crate::horizon::check`]).
     pub fn new(plant: &PlantConfig, mpc: &MpcConfig) -> Result<Mpc, Box<crate::HorizonError>> {
         crate::horizon::check(plant, mpc).map_err(Box::new)?;
+        Mpc::build(plant, mpc)
+    }
+
+    /// As [`Mpc::new`] for a horizon already checked ([`crate::controller::explain`]).
+    pub(crate) fn build(plant: &PlantConfig, mpc: &MpcConfig) -> Result<Mpc, Box<crate::HorizonError>> {
         let model = PredictionModel::new(plant, mpc.dt_s, mpc.np, mpc.nc);
         let layout = QpLayout::new(&model, mpc);
         let nc = mpc.nc;

@@ -1,5 +1,5 @@
-"""The README's controller runs as written: each ```python block of README.md and
-python/README.md, run by hil-bench in lockstep, holds the pendulum from 0.2 rad."""
+"""The manual's controller runs as written: the first ```python block of docs/controllers.md and
+of python/README.md, run by hil-bench in lockstep, holds the pendulum from 0.2 rad."""
 
 import json
 import os
@@ -18,7 +18,9 @@ def python_blocks(readme: pathlib.Path) -> list[str]:
     return re.findall(r"```python\n(.*?)```", readme.read_text(), re.S)
 
 
-@pytest.mark.parametrize("readme", [ROOT / "README.md", ROOT / "python" / "README.md"], ids=["README", "python/README"])
+@pytest.mark.parametrize(
+    "readme", [ROOT / "docs" / "controllers.md", ROOT / "python" / "README.md"], ids=["docs/controllers", "python/README"]
+)
 def test_the_readme_controller_runs_as_written(readme: pathlib.Path, tmp_path: pathlib.Path) -> None:
     assert HIL_BENCH.exists(), f"{HIL_BENCH} is not built: cargo build --workspace (or set HIL_BENCH)"
     blocks = python_blocks(readme)

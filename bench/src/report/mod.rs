@@ -89,23 +89,54 @@ impl ControllerSummary {
     }
 }
 
-/// The whole report.
+/// What every report opens with, `sim`'s and a run's alike (flattened into both, so that the two
+/// cannot drift): the kind of loop, how many samples, how it ended, whether it held the
+/// pendulum, the trajectory's figures and the controller.
 #[derive(Serialize, Debug, Clone)]
-pub struct RunReport {
+pub struct ReportHead {
+    /// "sim", or the run's loop and mode ("real-time", "lockstep", "can real-time", ...).
     pub mode: String,
     pub samples_planned: u64,
     pub samples_recorded: u64,
-    /// Why the run ended: "completed", "interrupted", or the process that died.
+    /// Why the loop ended: "completed", "interrupted", or the process that died.
     pub outcome: String,
     /// Whether the loop held the pendulum (the bench's own health is `outcome`).
     pub control: crate::verdict::ControlVerdict,
-    /// The closed loop's figures from the trajectory, as `sim` computes them.
+    /// The closed loop's figures from the trajectory, computed the same way for every loop.
     pub metrics: crate::metrics::Metrics,
+    /// What closed the loop, and how its answers applied in time were computed.
+    pub controller: ControllerSummary,
+}
+
+impl ReportHead {
+    /// The head of a report of `config`'s loop whose trajectory is `rows`.
+    pub fn of(
+        mode: String,
+        config: &Config,
+        rows: &[crate::csv::Row],
+        outcome: String,
+        controller: ControllerSummary,
+    ) -> ReportHead {
+        ReportHead {
+            mode,
+            samples_planned: config.samples() as u64,
+            samples_recorded: rows.len() as u64,
+            outcome,
+            control: crate::verdict::ControlVerdict::of(rows, config),
+            metrics: crate::metrics::Metrics::of(rows, config.mpc.dt_s, config.run.fall_angle_rad),
+            controller,
+        }
+    }
+}
+
+/// The whole report of a multi-process run.
+#[derive(Serialize, Debug, Clone)]
+pub struct RunReport {
+    #[serde(flatten)]
+    pub head: ReportHead,
     pub hops: Vec<HopSummary>,
     pub deadline: DeadlineSummary,
     pub processes: Vec<ProcessSummary>,
-    /// What closed the loop, and how its answers applied in time were computed.
-    pub controller: ControllerSummary,
     /// The CAN loop's bus and safety figures (absent in the shared-memory loop).
     pub can: Option<CanSummary>,
     /// What each Rerun sink received (empty without `--rerun`).
@@ -119,6 +150,7 @@ pub struct RunReport {
     /// Bare timer threads with the loop's knobs, run just before it (a soak, `run --baseline`):
     /// what the host alone makes miss, and the loop against that.
     pub host_floor: Option<crate::floor::HostFloor>,
+    /// The effective configuration, last in every report (the figures come first for a reader).
     pub config: Config,
 }
 
@@ -135,22 +167,17 @@ pub struct SolveSummary {
     pub max_us: Option<f64>,
 }
 
-/// `sim`'s report: the run report's shape where they overlap (no processes, hops or deadline in
-/// one process), with the solve times per path.
+/// `sim`'s report: the run report's head (no processes, hops or deadline in one process), with
+/// the solve times per path.
 #[derive(Serialize, Debug, Clone)]
 pub struct SimReport {
-    /// "sim".
-    pub mode: String,
-    pub samples_planned: u64,
-    pub samples_recorded: u64,
-    /// "completed".
-    pub outcome: String,
-    pub control: crate::verdict::ControlVerdict,
-    pub metrics: crate::metrics::Metrics,
-    pub controller: ControllerSummary,
-    /// One entry per path the controller can take (the MPC: fast, clarabel, failed).
+    /// Its mode is "sim" and its outcome "completed".
+    #[serde(flatten)]
+    pub head: ReportHead,
+    /// One entry per path the controller can take (the MPC: fast, active-set, clarabel, failed).
     pub solve: Vec<SolveSummary>,
     /// Wall time of the whole loop, s.
     pub wall_s: f64,
+    /// The effective configuration, last in every report.
     pub config: Config,
 }

@@ -21,9 +21,9 @@ fn hops(s: &mut String, report: &RunReport) {
     let _ = writeln!(
         s,
         "run ({}): {} of {} samples, {}",
-        report.mode, report.samples_recorded, report.samples_planned, report.outcome
+        report.head.mode, report.head.samples_recorded, report.head.samples_planned, report.head.outcome
     );
-    let _ = writeln!(s, "  {}", report.control.line());
+    let _ = writeln!(s, "  {}", report.head.control.line());
     let _ = writeln!(
         s,
         "  {:<27} {:>7} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9}   (µs)",
@@ -67,7 +67,7 @@ fn deadline(s: &mut String, report: &RunReport) {
 }
 
 fn safety_and_faults(s: &mut String, report: &RunReport) {
-    let c = &report.controller;
+    let c = &report.head.controller;
     let paths: Vec<String> = c.paths.iter().map(|(name, n)| format!("{name} {n}")).collect();
     let command = c.command.as_ref().map_or(String::new(), |cmd| format!(" `{cmd}`"));
     let _ = writeln!(s, "  controller {}{command}: answers in time by path: {}", c.kind, paths.join(", "));

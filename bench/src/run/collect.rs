@@ -68,21 +68,16 @@ pub fn collect(
     let facts =
         report::RunFacts { config, lockstep: mode == Mode::Lockstep, records: got, bridge, safety: &safety, start_ns };
     let fault_reports = report::fault_reports(faults, actions, &facts);
+    let controller = report::ControllerSummary::new(
+        config,
+        controller_cmd,
+        got.iter().filter(|r| r.missed == 0 && r.force.sent_ns != 0).map(|r| r.force.path),
+    );
     let report = RunReport {
-        mode: mode_name(mode, kind, config),
-        samples_planned: samples as u64,
-        samples_recorded: got.len() as u64,
-        outcome,
-        control: crate::verdict::ControlVerdict::of(&rows, config),
-        metrics: crate::metrics::Metrics::of(&rows, config.mpc.dt_s, config.run.fall_angle_rad),
+        head: report::ReportHead::of(mode_name(mode, kind, config), config, &rows, outcome, controller),
         hops: hops.iter().map(report::summarize).collect(),
         deadline: report::deadline_summary(got, answers, config.run.deadline_us),
         processes: Vec::new(),
-        controller: report::ControllerSummary::new(
-            config,
-            controller_cmd,
-            got.iter().filter(|r| r.missed == 0 && r.force.sent_ns != 0).map(|r| r.force.path),
-        ),
         rerun: Vec::new(),
         faults: fault_reports,
         safety,

@@ -1,0 +1,73 @@
+//! `hil-bench host-check`: every combination of the real-time knobs as a timer pair and as the
+//! loop (crate::host_check), the table, the verdict and the best knobs' configuration.
+
+use super::shared::{ConfigArgs, check_controller, duration_flag, preset_or_file, progress_bar};
+use crate::exit::UsageError;
+use clap::Args;
+use hil_core::Config;
+use std::path::PathBuf;
+
+#[derive(Args, Debug)]
+pub struct HostCheckArgs {
+    /// The loop: the 1 kHz preset, or this TOML file instead; --set overrides after it.
+    #[command(flatten)]
+    pub config: ConfigArgs,
+    /// The loop's rate, Hz (sets mpc.dt_s, and a 0.5 s prediction horizon).
+    #[arg(long, value_name = "HZ", default_value_t = 1000.0)]
+    pub rate: f64,
+    /// The deadline after each sample, µs (sets run.deadline_us).
+    #[arg(long, value_name = "N", default_value_t = 500.0)]
+    pub deadline_us: f64,
+    /// How long each combination runs, as a timer pair and again as the loop.
+    #[arg(long, value_name = "TIME", default_value = "20s")]
+    pub duration: String,
+    /// Write the configuration with the best knobs here.
+    #[arg(long, value_name = "FILE")]
+    pub write_config: Option<PathBuf>,
+}
+
+/// What `host-check` checks before it measures anything: the duration, the rate, the loop's
+/// configuration and controller. The loop's configuration, and the duration per combination, s.
+pub fn prepare(args: &HostCheckArgs) -> Result<(Config, f64), UsageError> {
+    let duration_s = duration_flag("--duration", &args.duration, "20s, 2s")?;
+    if !(args.rate.is_finite() && args.rate > 0.0) {
+        return Err(UsageError::Message(format!("--rate {}: a rate in Hz > 0", args.rate)));
+    }
+    let dt_s = 1.0 / args.rate;
+    let mut sets = vec![
+        format!("mpc.dt_s={dt_s:?}"),
+        format!("mpc.np={}", ((0.5 / dt_s).round() as usize).max(15)),
+        format!("run.deadline_us={:?}", args.deadline_us),
+    ];
+    sets.extend(args.config.sets.iter().cloned());
+    let base = preset_or_file(&args.config, &sets)?;
+    check_controller(&base)?;
+    Ok((base, duration_s))
+}
+
+pub fn run(args: &HostCheckArgs) -> anyhow::Result<()> {
+    let (base, duration_s) = prepare(args)?;
+    let combinations = crate::host_check::combinations(crate::host_check::fifo_permitted());
+    let progress = progress_bar(combinations.len() as u64, "combinations");
+    let mut rows = Vec::new();
+    for knobs in combinations {
+        progress.set_message(format!("{knobs:?}"));
+        let row = crate::host_check::measure(&base, knobs, duration_s)?;
+        progress.inc(1);
+        let interrupted = row.outcome == "interrupted";
+        rows.push(row);
+        // Ctrl-C stops the loop it lands in (and so the sweep): the table has what ran.
+        if interrupted {
+            break;
+        }
+    }
+    progress.finish_and_clear();
+    print!("{}", crate::host_check::render(&rows, &base));
+    if let (Some(path), Some(best)) = (&args.write_config, crate::host_check::best(&rows)) {
+        let text = crate::host_check::config_with(&base, rows[best].knobs);
+        Config::from_toml_str(&text)?;
+        crate::report::write_atomically(path, text.as_bytes())?;
+        println!("wrote {} (the best knobs)", path.display());
+    }
+    Ok(())
+}

@@ -1,0 +1,183 @@
+//! `hil-bench run`: plant and controller as separate processes (crate::run), in real time or in
+//! lockstep, over shared memory or a CAN bus; the report, its CSV and .hlog files.
+
+use super::shared::{
+    ConfigArgs, LoopArgs, RerunArgs, RunFailed, check_controller, check_expectations, duration_flag,
+    judge_expectations, write_outputs,
+};
+use crate::exit::UsageError;
+use clap::{Args, ValueEnum};
+use hil_core::Config;
+use std::path::PathBuf;
+
+#[derive(Args, Debug)]
+pub struct RunArgs {
+    #[command(flatten)]
+    pub config: ConfigArgs,
+    #[command(flatten)]
+    pub run: LoopArgs,
+    /// The plant waits for each answer instead of the clock: deterministic, and its CSV equals
+    /// `sim --csv` byte for byte (latencies are then not real-time figures).
+    #[arg(long)]
+    pub lockstep: bool,
+    /// The loop: `sil`, plant and controller over shared memory; `can`, the plant's drive
+    /// emulator on a CAN bus, can-bridge between the bus and the controller.
+    #[arg(long, value_enum, default_value_t = LoopArg::Sil)]
+    pub mode: LoopArg,
+    /// The CAN interface (sets can.interface), e.g. vcan0 or can0.
+    #[arg(long, value_name = "IFACE")]
+    pub can_if: Option<String>,
+    /// With `--mode can`: who is on the bus. `emulator` starts plant-proc's drive emulator;
+    /// `external` starts only can-bridge and controller-proc, for a real drive and encoder (the
+    /// CSV then holds the states as the bridge measured them).
+    #[arg(long, value_enum, default_value_t = DriveArg::Emulator)]
+    pub drive: DriveArg,
+    /// Write the trajectory here (as `sim --csv`): t s, y m, y_dot m/s, theta rad, theta_dot
+    /// rad/s, u N (the force applied after sample k).
+    #[arg(long, value_name = "FILE")]
+    pub csv: Option<PathBuf>,
+    #[command(flatten)]
+    pub rerun: RerunArgs,
+    /// Write the JSON report here (hops, deadline, processes, config), and one HdrHistogram
+    /// interval log per hop beside it (FILE stem + .<hop>.hlog, values in ns).
+    #[arg(long, value_name = "FILE.json")]
+    pub report: Option<PathBuf>,
+    /// Inject a fault (repeatable): kill:controller@2s, kill:bridge@2s,
+    /// stall:controller@2s+300ms, delay:controller=2ms@1s..3s, nan:controller@2s[..2.5s],
+    /// force:controller=1e6@2s..2.1s, can-drop:5%, can-corrupt:1%. Times from sample 0.
+    #[arg(long = "fault", value_name = "SPEC")]
+    pub faults: Vec<hil_core::fault::Fault>,
+    /// Your controller in the loop, in controller-proc's place: CMD runs through `/bin/sh -c` in
+    /// this folder, finds the run in its environment (HIL_RUN_ID, HIL_CONFIG, HIL_IOX2_CONFIG,
+    /// ...) and speaks docs/protocol.md, e.g. 'python3 python/examples/lqr.py'.
+    #[arg(long, value_name = "CMD", conflicts_with = "controller")]
+    pub controller_cmd: Option<String>,
+    /// First measure the host's floor for this long (e.g. 5s): a bare timer thread per loop CPU
+    /// with the loop's knobs; the report's host_floor compares the loop with it.
+    #[arg(long, value_name = "TIME")]
+    pub baseline: Option<String>,
+    /// Check the report after it is written (repeatable): PATH OP VALUE, e.g. 'deadline.rate <=
+    /// 1e-4', 'metrics.settling_s <= 5', 'safety.holds == true' (docs/report.md lists the
+    /// paths). A violated one prints its value and bound and the exit status is 1.
+    #[arg(long = "expect", value_name = "EXPR")]
+    pub expect: Vec<crate::expect::Expectation>,
+    /// Print every path this command's report has (for --expect), given the other flags, and exit.
+    #[arg(long)]
+    pub list_paths: bool,
+}
+
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DriveArg {
+    Emulator,
+    External,
+}
+
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LoopArg {
+    Sil,
+    Can,
+}
+
+/// A run, checked and ready to start.
+pub struct PreparedRun {
+    pub config: Config,
+    pub mode: crate::loops::Mode,
+    pub kind: crate::loops::LoopKind,
+    /// `--baseline`, s.
+    pub baseline_s: Option<f64>,
+}
+
+/// What `run` checks before it starts anything: the configuration, the loop and mode, the faults,
+/// the controller, `--baseline`, the expectations.
+pub fn prepare(args: &RunArgs) -> Result<PreparedRun, UsageError> {
+    let mut sets = args.run.sets();
+    if let Some(interface) = &args.can_if {
+        sets.push(format!("can.interface={interface:?}"));
+    }
+    let config = args.config.load(&sets)?;
+    let mode = if args.lockstep { crate::loops::Mode::Lockstep } else { crate::loops::Mode::RealTime };
+    let kind = match (args.mode, args.drive) {
+        (LoopArg::Sil, DriveArg::Emulator) => crate::loops::LoopKind::Sil,
+        (LoopArg::Can, DriveArg::Emulator) => crate::loops::LoopKind::Can,
+        (LoopArg::Can, DriveArg::External) if args.lockstep => {
+            return Err(UsageError::Message("--lockstep needs the emulator: a real drive does not wait".into()));
+        }
+        (LoopArg::Can, DriveArg::External) => crate::loops::LoopKind::CanExternal,
+        (LoopArg::Sil, DriveArg::External) => {
+            return Err(UsageError::Message("--drive external needs --mode can".into()));
+        }
+    };
+    crate::faults::check(&args.faults, kind, mode, &config).map_err(UsageError::Message)?;
+    let external = args.controller_cmd.as_deref();
+    match external {
+        Some(command) => crate::faults::check_external(&args.faults, command).map_err(UsageError::Message)?,
+        None => check_controller(&config)?,
+    }
+    let baseline_s = match &args.baseline {
+        None => None,
+        Some(_) if mode == crate::loops::Mode::Lockstep => {
+            return Err(UsageError::Message(
+                "--baseline measures wake-ups against the deadline, and --lockstep has no deadline".into(),
+            ));
+        }
+        Some(text) => Some(duration_flag("--baseline", text, "5s, 2.5s")?),
+    };
+    let mut skeleton = crate::run::skeleton(&config, mode, kind, &args.faults, external);
+    skeleton.host_floor = baseline_s.map(|s| crate::floor::HostFloor::empty(&config, kind.on_can(), s));
+    skeleton.rerun = args
+        .rerun
+        .sinks
+        .iter()
+        .map(|sink| recorder::SinkSummary {
+            sink: sink.to_string(),
+            logged: 0,
+            dropped: 0,
+            unsent: 0,
+            complete: false,
+            error: None,
+        })
+        .collect();
+    check_expectations(&args.expect, &skeleton, &format!("a {} run's report", skeleton.head.mode), args.list_paths)?;
+    Ok(PreparedRun { config, mode, kind, baseline_s })
+}
+
+pub fn run(args: &RunArgs) -> anyhow::Result<()> {
+    let PreparedRun { config, mode, kind, baseline_s } = prepare(args)?;
+    if args.list_paths {
+        return Ok(());
+    }
+    warn_unread_by_run(args, kind, mode);
+    let external = args.controller_cmd.as_deref();
+    let floor = baseline_s.map(|s| crate::floor::measure(&config, kind.on_can(), s));
+    let mut outcome = crate::run::run(&config, mode, kind, &args.rerun.sinks, &args.faults, external)?;
+    if let Some(mut floor) = floor {
+        floor.compare(outcome.report.deadline.misses, outcome.report.head.samples_recorded);
+        outcome.report.host_floor = Some(floor);
+    }
+    // Everything measured is written, whether or not the run completed.
+    write_outputs(&outcome, args.csv.as_deref(), args.report.as_deref())?;
+    let judged = judge_expectations(&args.expect, &outcome.report);
+    if outcome.failed {
+        return Err(RunFailed(outcome.report.head.outcome.clone()).into());
+    }
+    judged
+}
+
+/// The keys and flags a run of this loop and mode ignores: the bus in the shared-memory loop; the
+/// deadline and the plant's force timeout in lockstep, where the plant waits for every answer.
+fn warn_unread_by_run(args: &RunArgs, kind: crate::loops::LoopKind, mode: crate::loops::Mode) {
+    use crate::loops::{LoopKind, Mode};
+    if kind == LoopKind::Sil {
+        args.config
+            .warn_unread(|table, _| table != "can", "the shared-memory loop reads no [can] key (use --mode can)");
+        if let Some(interface) = &args.can_if {
+            eprintln!(
+                "hil-bench: --can-if {interface} has no effect: the shared-memory loop uses no bus (use --mode can)"
+            );
+        }
+    }
+    if mode == Mode::Lockstep {
+        let waits = |table: &str, key: &str| !matches!((table, key), ("run", "deadline_us" | "force_timeout_s"));
+        args.config.warn_unread(waits, "in lockstep the plant waits for every answer: no deadline, no force timeout");
+    }
+}

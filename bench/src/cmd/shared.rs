@@ -1,0 +1,195 @@
+//! What the commands share: the flag groups (where the configuration comes from, where the loop
+//! starts, where the traces go), the checks every loop command makes before it runs, and how a
+//! run's outputs are written.
+
+use crate::csv;
+use crate::exit::UsageError;
+use anyhow::Context;
+use clap::{Args, ValueEnum};
+use hil_core::Config;
+use std::path::PathBuf;
+
+/// Where the configuration comes from.
+#[derive(Args, Debug, Clone, Default)]
+pub struct ConfigArgs {
+    /// TOML file overriding the embedded default key by key (a partial file is fine).
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Override one key after the file, e.g. --set mpc.np=20 --set plant.model=paper (repeatable).
+    #[arg(long = "set", value_name = "TABLE.KEY=VALUE")]
+    pub sets: Vec<String>,
+}
+
+/// Where the traces go (`sim`, `run`, `reproduce`). Without the flag no Rerun work is done.
+#[derive(Args, Debug, Clone, Default)]
+pub struct RerunArgs {
+    /// Log the traces to Rerun: `spawn` (start the viewer), `connect` or `connect=URL` (a
+    /// running viewer; default rerun+http://127.0.0.1:9876/proxy), `save=FILE.rrd`. Repeatable:
+    /// `--rerun save=run.rrd --rerun connect`.
+    #[arg(long = "rerun", value_name = "SINK")]
+    pub sinks: Vec<recorder::Sink>,
+}
+
+/// Where the loop starts and how long it runs (`sim` and `run`).
+#[derive(Args, Debug, Clone, Default)]
+pub struct LoopArgs {
+    /// Initial state: cart position m, cart velocity m/s, angle rad (0 upright, positive
+    /// anticlockwise), angular velocity rad/s [default: plant.x0, 0,0,0.8,0].
+    #[arg(long, value_name = "Y,Y_DOT,THETA,THETA_DOT", allow_hyphen_values = true)]
+    pub x0: Option<String>,
+    /// Duration, s: simulated time for `sim`, wall-clock time for `run` [default:
+    /// run.duration_s, 10].
+    #[arg(long, value_name = "SECONDS", allow_hyphen_values = true)]
+    pub duration: Option<f64>,
+    /// The controller (sets controller.kind): the paper's MPC, the LQR of [controller], or none
+    /// (u = 0 N, for open-loop checks) [default: controller.kind, mpc].
+    #[arg(long, value_enum)]
+    pub controller: Option<ControllerArg>,
+}
+
+impl LoopArgs {
+    /// The flags as `--set` overrides.
+    pub fn sets(&self) -> Vec<String> {
+        let mut sets = Vec::new();
+        if let Some(x0) = &self.x0 {
+            sets.push(format!("plant.x0=[{x0}]"));
+        }
+        if let Some(d) = self.duration {
+            sets.push(format!("run.duration_s={d:?}"));
+        }
+        if let Some(controller) = self.controller {
+            let kind = match controller {
+                ControllerArg::Mpc => "mpc",
+                ControllerArg::Lqr => "lqr",
+                ControllerArg::None => "none",
+            };
+            sets.push(format!("controller.kind={kind}"));
+        }
+        sets
+    }
+}
+
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ControllerArg {
+    Mpc,
+    Lqr,
+    None,
+}
+
+/// Refuses, before anything runs, a controller that cannot be built (exit 2, as a bad key):
+/// controller-proc's own explanation ([`controller_proc::explain`]), the one `BuiltIn::new` gives.
+pub fn check_controller(config: &Config) -> Result<(), UsageError> {
+    controller_proc::explain(config, config.controller.kind).map_err(|e| UsageError::Message(e.to_string()))
+}
+
+impl ConfigArgs {
+    /// Says once, on stderr, of each `--set` whose key the command does not read (`reads` says
+    /// which it reads; `what` names the command and what it reads instead) that it has no effect.
+    pub fn warn_unread(&self, reads: impl Fn(&str, &str) -> bool, what: &str) {
+        for set in &self.sets {
+            let key = set.split_once('=').map_or(set.as_str(), |(key, _)| key).trim();
+            if let Some((table, name)) = key.split_once('.')
+                && !reads(table, name)
+            {
+                eprintln!("hil-bench: --set {set} has no effect: {what}");
+            }
+        }
+    }
+
+    /// Loads the configuration, with extra `--set`-style overrides from other flags last.
+    pub fn load(&self, extra_sets: &[String]) -> Result<Config, UsageError> {
+        let mut sets = self.sets.clone();
+        sets.extend_from_slice(extra_sets);
+        Ok(Config::load(self.config.as_deref(), &sets)?)
+    }
+}
+
+/// Refuses expectations whose paths are not in `skeleton`, a report of the kind the command
+/// will write with nothing measured; with `list_paths`, prints every path it has instead.
+pub fn check_expectations(
+    expect: &[crate::expect::Expectation],
+    skeleton: &impl serde::Serialize,
+    what: &str,
+    list_paths: bool,
+) -> Result<(), UsageError> {
+    let skeleton = serde_json::to_value(skeleton).map_err(|e| UsageError::Message(e.to_string()))?;
+    if list_paths {
+        for path in crate::expect::leaf_paths(&skeleton) {
+            println!("{path}");
+        }
+    }
+    expect.iter().try_for_each(|e| e.validate(&skeleton, what)).map_err(UsageError::Message)
+}
+
+/// Some expectations did not hold (the report is written): exit status 1.
+#[derive(Debug, thiserror::Error)]
+#[error("{violated} of {total} expectations violated")]
+pub struct ExpectationsFailed {
+    pub violated: usize,
+    pub total: usize,
+}
+
+/// Checks the expectations against the written report, one line each on stdout.
+pub fn judge_expectations(expect: &[crate::expect::Expectation], report: &impl serde::Serialize) -> anyhow::Result<()> {
+    if expect.is_empty() {
+        return Ok(());
+    }
+    let report = serde_json::to_value(report)?;
+    let checked: Vec<_> = expect.iter().map(|e| e.check(&report)).collect();
+    for c in &checked {
+        println!("expect {c}");
+    }
+    let violated = checked.iter().filter(|c| !c.holds).count();
+    if violated > 0 {
+        return Err(ExpectationsFailed { violated, total: checked.len() }.into());
+    }
+    Ok(())
+}
+
+/// The run did not complete: its outputs are written, the exit status is non-zero.
+#[derive(Debug, thiserror::Error)]
+#[error("the run did not complete: {0}")]
+pub struct RunFailed(pub String);
+
+/// Writes a run's CSV and report (with its .hlog files) where asked, and prints the report.
+pub fn write_outputs(
+    outcome: &crate::run::RunOutcome,
+    csv: Option<&std::path::Path>,
+    report: Option<&std::path::Path>,
+) -> anyhow::Result<()> {
+    if let Some(path) = csv {
+        csv::write_file(path, &outcome.rows).with_context(|| format!("writing {}", path.display()))?;
+    }
+    if let Some(path) = report {
+        crate::report::write_json(path, &outcome.report)?;
+        crate::report::write_hlogs(path, &outcome.hops, outcome.run_s)?;
+    }
+    print!("{}", crate::report::render(&outcome.report));
+    Ok(())
+}
+
+/// The loop of `soak` and `host-check`: the 1 kHz preset, or `--config`'s file over the embedded
+/// default; `sets` after either.
+pub fn preset_or_file(args: &ConfigArgs, sets: &[String]) -> Result<Config, hil_core::ConfigError> {
+    match &args.config {
+        Some(file) => Config::load(Some(file), sets),
+        None => Config::from_toml_str(crate::soak::PRESET).and_then(|preset| preset.with_sets(sets)),
+    }
+}
+
+/// A time flag's value in seconds; the error names the flag, the value and examples.
+pub fn duration_flag(flag: &str, text: &str, examples: &str) -> Result<f64, UsageError> {
+    hil_core::fault::duration_s(text)
+        .map_err(|why| UsageError::Message(format!("{flag} {text}: {why} (e.g. {examples})")))
+}
+
+/// A progress bar of `len` `units` on stderr (drawn only when stderr is a terminal).
+pub fn progress_bar(len: u64, units: &str) -> indicatif::ProgressBar {
+    let progress = indicatif::ProgressBar::new(len);
+    progress.set_style(
+        indicatif::ProgressStyle::with_template(&format!("{{msg}} [{{bar:40}}] {{pos}}/{{len}} {units}, {{elapsed}}"))
+            .expect("a valid template")
+            .progress_chars("=> "),
+    );
+    progress
+}

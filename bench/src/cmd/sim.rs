@@ -1,0 +1,165 @@
+//! `hil-bench sim`: the closed loop in one process (crate::sim), its CSV, report and traces, and
+//! the summary it prints.
+
+use super::shared::{ConfigArgs, LoopArgs, RerunArgs, check_controller, check_expectations, judge_expectations};
+use crate::csv;
+use crate::exit::UsageError;
+use crate::metrics::{self, SettleBand};
+use crate::sim::{self, SimOutcome};
+use anyhow::Context;
+use clap::Args;
+use hil_core::Config;
+use hil_core::messages::ForceMsg;
+use std::path::PathBuf;
+
+#[derive(Args, Debug)]
+pub struct SimArgs {
+    #[command(flatten)]
+    pub config: ConfigArgs,
+    #[command(flatten)]
+    pub run: LoopArgs,
+    /// Write the trajectory here: t s, y m, y_dot m/s, theta rad, theta_dot rad/s, u N, one row
+    /// per control sample.
+    #[arg(long, value_name = "FILE")]
+    pub csv: Option<PathBuf>,
+    #[command(flatten)]
+    pub rerun: RerunArgs,
+    /// Write the JSON report here: metrics, solve times per path, controller, configuration
+    /// (the run report's shape where they overlap).
+    #[arg(long, value_name = "FILE.json")]
+    pub report: Option<PathBuf>,
+    /// Check the report after it is written (repeatable): PATH OP VALUE, e.g. 'deadline.rate <=
+    /// 1e-4', 'metrics.settling_s <= 5', 'safety.holds == true' (docs/report.md lists the
+    /// paths). A violated one prints its value and bound and the exit status is 1.
+    #[arg(long = "expect", value_name = "EXPR")]
+    pub expect: Vec<crate::expect::Expectation>,
+    /// Print every path this command's report has (for --expect), given the other flags, and exit.
+    #[arg(long)]
+    pub list_paths: bool,
+}
+
+/// What the one-process closed loop reads: the plant, the controller and the duration.
+pub(crate) fn sim_reads(table: &str, key: &str) -> bool {
+    matches!(table, "plant" | "mpc" | "controller") || matches!((table, key), ("run", "duration_s" | "fall_angle_rad"))
+}
+
+/// What `sim` checks before it runs: the configuration, the controller, the expectations.
+pub fn prepare(args: &SimArgs) -> Result<Config, UsageError> {
+    let config = args.config.load(&args.run.sets())?;
+    check_controller(&config)?;
+    check_expectations(&args.expect, &sim::report(&config, &SimOutcome::empty()), "sim's report", args.list_paths)?;
+    Ok(config)
+}
+
+pub fn run(args: &SimArgs) -> anyhow::Result<()> {
+    let config = prepare(args)?;
+    if args.list_paths {
+        return Ok(());
+    }
+    args.config.warn_unread(sim_reads, "sim reads [plant], [mpc], [controller], run.duration_s and run.fall_angle_rad");
+    let outcome = sim::simulate(&config, config.controller.kind)?;
+    if let Some(path) = &args.csv {
+        csv::write_file(path, &outcome.rows).with_context(|| format!("writing {}", path.display()))?;
+    }
+    let report = sim::report(&config, &outcome);
+    if let Some(path) = &args.report {
+        crate::report::write_json(path, &report)?;
+    }
+    if !args.rerun.sinks.is_empty() {
+        let rec = recorder::Recorder::open("sim", &args.rerun.sinks)?;
+        rec.layout("", crate::traces::settled_window_s(&config), false);
+        rec.trace("", crate::traces::trace_of_sim(&outcome), crate::traces::geometry(&config));
+        crate::traces::finish_batch(rec)?;
+    }
+    print!("{}", summary(&config, &outcome, &report));
+    judge_expectations(&args.expect, &report)
+}
+
+/// The summary `sim` prints: the figures of its report, and the MPC's path counts.
+fn summary(config: &Config, outcome: &SimOutcome, report: &crate::report::SimReport) -> String {
+    use std::fmt::Write;
+    let rows = &outcome.rows;
+    let (p, m) = (&config.plant, &config.mpc);
+    let duration_s = rows.len() as f64 * m.dt_s;
+    let tail_from_s = metrics::TAIL_FROM * duration_s;
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "sim: model {:?}, mu {}, Np {}, Nc {}, dt {} s, u_max {} N, outputs {:?}, x0 {:?}, {} s ({} samples), controller {:?}",
+        p.model, p.mu, m.np, m.nc, m.dt_s, m.u_max_n, m.output_constraints, p.x0, duration_s, rows.len(),
+        config.controller.kind
+    )
+    .map(|_| ());
+    if let Some(k) = outcome.lqr_gain {
+        let _ = writeln!(
+            s,
+            "  LQR gain K           [{:.6}, {:.6}, {:.6}, {:.6}] (u = -K x; lqr_q {:?}, lqr_r {})",
+            k[0], k[1], k[2], k[3], config.controller.lqr_q, config.controller.lqr_r
+        );
+    }
+    let _ = writeln!(s, "  {}", report.head.control.line());
+    let metrics = &report.head.metrics;
+    let settling = match metrics.settling_s {
+        Some(t) => format!("{t:.2} s"),
+        None => "not settled".into(),
+    };
+    let _ = writeln!(s, "  settling time        {settling}  ({})", SettleBand::default());
+    let _ = writeln!(
+        s,
+        "  max |y|, |theta|, |u| {:.4} m, {:.4} rad, {:.2} N",
+        metrics.max_abs_y_m, metrics.max_abs_theta_rad, metrics.max_abs_u_n
+    );
+    let _ = writeln!(
+        s,
+        "  fluctuation, peak-to-peak over {tail_from_s:.1}-{duration_s:.1} s: y {:.3e} m, theta {:.3e} rad, u {:.3e} N",
+        metrics.ptp_y_m, metrics.ptp_theta_rad, metrics.ptp_u_n
+    );
+    if config.controller.kind == hil_core::ControllerKind::Mpc {
+        qp_summary(&mut s, outcome);
+    }
+    // `none` computes nothing: its zero solve times are no line.
+    for path in report.solve.iter().filter(|p| p.count > 0 && p.name != ForceMsg::path_name(ForceMsg::PATH_NONE)) {
+        let us = |v: Option<f64>| v.unwrap_or(f64::NAN);
+        let _ = writeln!(
+            s,
+            "  solve µs, {:<8}     p50 {:.2}  p90 {:.2}  p99 {:.2}  max {:.2}  (n {})",
+            path.name,
+            us(path.p50_us),
+            us(path.p90_us),
+            us(path.p99_us),
+            us(path.max_us),
+            path.count
+        );
+    }
+    let _ = writeln!(s, "  wall time            {:.2} ms", outcome.wall.as_secs_f64() * 1e3);
+    s
+}
+
+/// The MPC's part of the summary: steps by QP path, iterations and solve times.
+fn qp_summary(s: &mut String, outcome: &SimOutcome) {
+    use std::fmt::Write;
+    let c = outcome.counts;
+    let _ = writeln!(
+        s,
+        "  QP steps             fast {}, active-set {}, clarabel {} (outputs dropped {}), failed {}; \
+         active-set fell back to Clarabel {}, robust retries {}",
+        c.unconstrained, c.active_set, c.clarabel, c.outputs_dropped, c.failed, c.active_set_fallbacks, c.retries
+    );
+    for (path, what) in [
+        (ForceMsg::PATH_ACTIVE_SET, "rows added and dropped"),
+        (ForceMsg::PATH_CLARABEL, "summed over a step's solves"),
+    ] {
+        let mut iterations: Vec<f64> =
+            outcome.samples.iter().filter(|i| i.path == path).map(|i| i.iterations as f64).collect();
+        if !iterations.is_empty() {
+            iterations.sort_by(f64::total_cmp);
+            let _ = writeln!(
+                s,
+                "  {:<10} iterations p50 {}  max {} ({what})",
+                ForceMsg::path_name(path),
+                metrics::quantile(&iterations, 0.5),
+                iterations[iterations.len() - 1]
+            );
+        }
+    }
+}

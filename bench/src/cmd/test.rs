@@ -1,0 +1,57 @@
+//! `hil-bench test`: runs a plan of cases (crate::plan), prints a line per case and the total.
+
+use crate::plan::CheckArgs;
+use clap::Args;
+use std::path::PathBuf;
+
+#[derive(Args, Debug)]
+pub struct TestArgs {
+    /// The plan (TOML; see plans/acceptance.toml).
+    #[arg(value_name = "PLAN.toml")]
+    pub plan: PathBuf,
+    /// Folder for the results (replaced as a whole when the plan ends).
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// Also write a JUnit XML file (one testcase per case).
+    #[arg(long, value_name = "FILE.xml")]
+    pub junit: Option<PathBuf>,
+    /// Run only this case (its name or its folder's name; repeatable).
+    #[arg(long, value_name = "NAME")]
+    pub only: Vec<String>,
+}
+
+/// What `test` checks before the first case runs: the plan, every case as its command would.
+pub fn prepare(args: &TestArgs, check: CheckArgs) -> Result<crate::plan::Plan, crate::exit::UsageError> {
+    crate::plan::load(&args.plan, &args.only, check)
+}
+
+/// Runs the plan; `check` checks each case's arguments as the command line would ([`crate::cli::check`]).
+pub fn run(args: &TestArgs, check: CheckArgs) -> anyhow::Result<()> {
+    let plan = prepare(args, check)?;
+    let progress = super::shared::progress_bar(plan.cases.len() as u64, "cases");
+    let result = crate::plan::run(&plan, &args.out, args.junit.as_deref(), &progress)?;
+    progress.finish_and_clear();
+    println!(
+        "{} cases: {} passed, {} failed, {} skipped{} in {:.1} s; wrote {}{}",
+        plan.cases.len(),
+        result.passed,
+        result.failed,
+        result.skipped,
+        if result.interrupted { ", interrupted" } else { "" },
+        result.time_s,
+        args.out.join("summary.md").display(),
+        args.junit.as_ref().map_or_else(String::new, |j| format!(" and {}", j.display()))
+    );
+    if result.exit_code() != 0 {
+        return Err(PlanFailed { failed: result.failed, interrupted: result.interrupted }.into());
+    }
+    Ok(())
+}
+
+/// A plan with a failed case, or interrupted: exit status 1.
+#[derive(Debug, thiserror::Error)]
+#[error("{failed} cases failed{}", if *interrupted { " (interrupted)" } else { "" })]
+pub struct PlanFailed {
+    pub failed: usize,
+    pub interrupted: bool,
+}
