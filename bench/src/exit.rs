@@ -1,5 +1,6 @@
 //! The errors that choose hil-bench's exit status: a usage error is 2 (as a bad flag is for
-//! clap), every other failure 1.
+//! clap), a command a signal stopped 128 + the signal's number (130 for Ctrl-C, 143 for SIGTERM),
+//! every other failure 1.
 
 /// A configuration or a combination of flags that cannot be used: exit status 2, as for bad flags.
 #[derive(Debug, thiserror::Error)]
@@ -10,7 +11,16 @@ pub enum UsageError {
     Message(String),
 }
 
-/// The exit status for an error a command returned: 2 for a [`UsageError`], 1 otherwise.
-pub fn code(error: &anyhow::Error) -> u8 {
-    if error.downcast_ref::<UsageError>().is_some() { 2 } else { 1 }
+/// The exit status of a command that ended with `result`: 0, 2 for a [`UsageError`], 128 + the
+/// signal's number when SIGINT or SIGTERM stopped it (whatever it returned: its outputs are
+/// written, but it did not do all it was asked), 1 otherwise. A test plan keeps its own: 1 when
+/// interrupted, as when a case failed.
+pub fn code(result: &anyhow::Result<()>) -> u8 {
+    match result {
+        Err(e) if e.downcast_ref::<UsageError>().is_some() => 2,
+        Err(e) if e.downcast_ref::<crate::plan::PlanFailed>().is_some() => 1,
+        _ if crate::interrupt::requested() => crate::interrupt::exit_code(),
+        Ok(()) => 0,
+        Err(_) => 1,
+    }
 }

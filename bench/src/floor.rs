@@ -198,6 +198,10 @@ fn timer_thread(request: &RtRequest, start_ns: u64, period_ns: u64, wakeups: usi
     };
     let mut lateness = Vec::with_capacity(wakeups);
     for k in 0..wakeups as u64 {
+        // Ctrl-C ends the measurement within a period: the floor is then of the wake-ups so far.
+        if crate::interrupt::requested() {
+            break;
+        }
         let due_ns = start_ns + k * period_ns;
         sleep_until_ns(due_ns);
         lateness.push(now_ns().saturating_sub(due_ns));

@@ -87,10 +87,12 @@ pub fn fifo_permitted() -> bool {
     }
 }
 
-/// The index of the best row: the fewest misses, then the least CPU.
+/// The index of the best completed row: the fewest misses, then the least CPU.
 pub fn best(rows: &[Row]) -> Option<usize> {
     let key = |r: &Row| (r.loop_miss_rate, r.cpu_percent[0] + r.cpu_percent[1]);
-    (0..rows.len()).min_by(|&a, &b| key(&rows[a]).partial_cmp(&key(&rows[b])).unwrap_or(std::cmp::Ordering::Equal))
+    (0..rows.len())
+        .filter(|&i| rows[i].outcome == "completed")
+        .min_by(|&a, &b| key(&rows[a]).partial_cmp(&key(&rows[b])).unwrap_or(std::cmp::Ordering::Equal))
 }
 
 /// Measures one combination: the floor, then the loop, `duration_s` each.
@@ -99,7 +101,11 @@ pub fn measure(base: &Config, knobs: Knobs, duration_s: f64) -> Result<Row> {
     knobs.apply(&mut config);
     config.run.duration_s = duration_s;
     let mut floor: HostFloor = crate::floor::measure(&config, false, duration_s);
-    let outcome = crate::run::run(&config, Mode::RealTime, LoopKind::Sil, &[], &[], None)?;
+    let outcome = if crate::interrupt::requested() {
+        crate::run::not_started(&config, Mode::RealTime, LoopKind::Sil, &[], None, "while measuring the host's floor")
+    } else {
+        crate::run::run(&config, Mode::RealTime, LoopKind::Sil, &[], &[], None)?
+    };
     let r = &outcome.report;
     floor.compare(r.deadline.misses, r.head.samples_recorded);
     let hop = |name: &str| r.hops.iter().find(|h| h.name == name);
@@ -119,8 +125,9 @@ pub fn measure(base: &Config, knobs: Knobs, duration_s: f64) -> Result<Row> {
     })
 }
 
-/// The table, the best row marked.
-pub fn render(rows: &[Row], config: &Config) -> String {
+/// The table, the best row marked; a verdict on the host unless the sweep was `interrupted`
+/// (the row it stopped in is marked, and its loop figures are not shown: there are none).
+pub fn render(rows: &[Row], config: &Config, interrupted: bool) -> String {
     let mut s = String::from(
         "| knobs | floor: late share | floor p99 / p99.9 (µs) | loop: miss rate | loop p99 / p99.9 (µs) | CPU plant / controller | bench over floor | |\n\
          | --- | --- | --- | --- | --- | --- | --- | --- |\n",
@@ -134,19 +141,30 @@ pub fn render(rows: &[Row], config: &Config) -> String {
         } else {
             ""
         };
+        let looped = if r.outcome == "completed" {
+            format!(
+                "{:.2e} | {:.1} / {:.1} | {:.0} % / {:.0} % | {:.2}",
+                r.loop_miss_rate, r.loop_p99_us, r.loop_p999_us, r.cpu_percent[0], r.cpu_percent[1], r.bench_over_floor
+            )
+        } else {
+            "- | - | - | -".into()
+        };
         s.push_str(&format!(
-            "| {} | {:.2e} | {:.1} / {:.1} | {:.2e} | {:.1} / {:.1} | {:.0} % / {:.0} % | {:.2} | {mark} |\n",
+            "| {} | {:.2e} | {:.1} / {:.1} | {looped} | {mark} |\n",
             r.knobs.label(),
             r.floor_late_share,
             r.floor_p99_us,
             r.floor_p999_us,
-            r.loop_miss_rate,
-            r.loop_p99_us,
-            r.loop_p999_us,
-            r.cpu_percent[0],
-            r.cpu_percent[1],
-            r.bench_over_floor
         ));
+    }
+    if interrupted {
+        let done = rows.iter().filter(|r| r.outcome == "completed").count();
+        s.push_str(&format!(
+            "\nInterrupted by {}: {done} of the {} combinations completed; no verdict on this host.\n",
+            crate::interrupt::signal_name().unwrap_or("a signal"),
+            crate::host_check::combinations(crate::host_check::fifo_permitted()).len()
+        ));
+        return s;
     }
     if let Some(b) = best.map(|b| &rows[b]) {
         let (rate_hz, deadline_us) = (1.0 / config.mpc.dt_s, config.run.deadline_us);

@@ -11,6 +11,7 @@ pub mod expect;
 pub mod faults;
 pub mod floor;
 pub mod host_check;
+pub mod interrupt;
 pub mod loops;
 pub mod metrics;
 pub mod plan;

@@ -3,12 +3,12 @@ use clap::Parser;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
+    // Before anything else: Ctrl-C and SIGTERM end every phase in order from here on.
+    bench::interrupt::install();
     let cli = Cli::parse();
-    match bench::cli::run(cli) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("hil-bench: error: {e:#}");
-            ExitCode::from(bench::exit::code(&e))
-        }
+    let result = bench::cli::run(cli);
+    if let Err(e) = &result {
+        eprintln!("hil-bench: error: {e:#}");
     }
+    ExitCode::from(bench::exit::code(&result))
 }

@@ -30,6 +30,8 @@ pub struct SimOutcome {
     pub lqr_gain: Option<[f64; 4]>,
     /// Wall time of the whole loop.
     pub wall: Duration,
+    /// A signal stopped it before its last sample (crate::interrupt).
+    pub interrupted: bool,
 }
 
 pub fn simulate(config: &Config, kind: ControllerKind) -> anyhow::Result<SimOutcome> {
@@ -49,7 +51,13 @@ pub fn simulate_with(config: &Config, kind: ControllerKind, fast_path: bool) -> 
     }
     let mut rows = Vec::with_capacity(n);
     let mut samples = Vec::with_capacity(n);
+    let mut interrupted = false;
     for k in 0..n {
+        // Ctrl-C ends a long simulation at once, with the samples so far (one atomic load a step).
+        if crate::interrupt::requested() {
+            interrupted = true;
+            break;
+        }
         let state = plant.state();
         let t0 = Instant::now();
         let answer = controller.answer(&state)?;
@@ -65,7 +73,7 @@ pub fn simulate_with(config: &Config, kind: ControllerKind, fast_path: bool) -> 
         _ => None,
     };
     let counts = controller.mpc().map(|m| m.counts()).unwrap_or_default();
-    Ok(SimOutcome { rows, samples, counts, lqr_gain, wall: started.elapsed() })
+    Ok(SimOutcome { rows, samples, counts, lqr_gain, wall: started.elapsed(), interrupted })
 }
 
 /// True when the sample's force was computed by a controller (not `none`).
@@ -100,7 +108,11 @@ pub fn report(config: &Config, outcome: &SimOutcome) -> crate::report::SimReport
             }
         })
         .collect();
-    let head = crate::report::ReportHead::of("sim".into(), config, &outcome.rows, "completed".into(), controller);
+    let ended = if outcome.interrupted { "interrupted" } else { "completed" };
+    let mut head = crate::report::ReportHead::of("sim".into(), config, &outcome.rows, ended.into(), controller);
+    if outcome.interrupted {
+        head.interruption = Some(crate::report::Interruption::now("during the simulation"));
+    }
     crate::report::SimReport { head, solve, wall_s: outcome.wall.as_secs_f64(), config: config.clone() }
 }
 
@@ -113,6 +125,7 @@ impl SimOutcome {
             counts: PathCounts::default(),
             lqr_gain: None,
             wall: Duration::ZERO,
+            interrupted: false,
         }
     }
 }

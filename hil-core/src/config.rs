@@ -186,6 +186,12 @@ pub struct RunConfig {
     pub stop_on_fall: bool,
     /// How long hil-bench waits for every process (an external controller too) to connect, s.
     pub connect_timeout_s: f64,
+    /// In lockstep, how long the run waits for the controller's answer to one sample before it
+    /// fails naming the sample (lockstep has no deadline: without this a silent controller hangs
+    /// it), s.
+    pub lockstep_timeout_s: f64,
+    /// The length of each interval of a run's .hlog files (latency over time), s.
+    pub hlog_interval_s: f64,
 }
 
 /// `[can]`: the CAN loop (ODrive CAN Simple): the bus, the nodes, the mechanical mapping between
@@ -405,6 +411,18 @@ impl Config {
             r.connect_timeout_s,
             r.connect_timeout_s >= 0.1 && r.connect_timeout_s <= 3600.0,
             "0.1 <= connect_timeout_s <= 3600",
+        )?;
+        check(
+            "run.lockstep_timeout_s",
+            r.lockstep_timeout_s,
+            r.lockstep_timeout_s >= 0.1 && r.lockstep_timeout_s <= 3600.0,
+            "0.1 <= lockstep_timeout_s <= 3600",
+        )?;
+        check(
+            "run.hlog_interval_s",
+            r.hlog_interval_s,
+            r.hlog_interval_s >= 0.001 && r.hlog_interval_s <= 3600.0,
+            "0.001 <= hlog_interval_s <= 3600",
         )?;
         check("run.duration_s", r.duration_s, r.duration_s > 0.0 && r.duration_s <= 1e6, "0 < duration_s <= 1e6")?;
         check(

@@ -45,6 +45,9 @@ pub fn run(config: &Config, run_id: &str, pacing: Pacing) -> Result<()> {
     // answer arrives is integrated up to that moment, the new one from then on.
     let mut force_n = 0.0;
     let mut safe = false;
+    // SAFE from hil-bench (a death, Ctrl-C, a stalled lockstep controller): in lockstep it also
+    // ends the wait for an answer that may never come.
+    let mut commanded_safe = false;
     // Latched, as a drive's watchdog: once the controller has been silent too long, zero force.
     let mut timed_out = false;
     let mut last_answer_ns = start_ns;
@@ -72,7 +75,7 @@ pub fn run(config: &Config, run_id: &str, pacing: Pacing) -> Result<()> {
                 if let Some(f) = forces.wait(None, now_ns() + 20_000_000, |f| f.seq == k)? {
                     break Some(f);
                 }
-                if stop_requested(&commands, &mut safe)? || parent_is_gone() {
+                if stop_requested(&commands, &mut commanded_safe)? || commanded_safe || parent_is_gone() {
                     break None;
                 }
             },
@@ -88,7 +91,8 @@ pub fn run(config: &Config, run_id: &str, pacing: Pacing) -> Result<()> {
             plant_time_ns = applied_ns;
         }
         // A SAFE that came while waiting acts on this sample already, not the next.
-        let stop = stop_requested(&commands, &mut safe)?;
+        let stop = stop_requested(&commands, &mut commanded_safe)?;
+        safe |= commanded_safe;
         // Only a finite force within ±u_max_n is applied; silence and the safe state mean zero.
         let mut force_flags = 0;
         if let Some(f) = answer {
@@ -136,7 +140,7 @@ pub fn run(config: &Config, run_id: &str, pacing: Pacing) -> Result<()> {
             ..PlantRecord::default()
         };
         records.send_copy(record).map_err(|e| anyhow::anyhow!("sending a record: {e:?}"))?;
-        if stop || stop_requested(&commands, &mut safe)? || parent_is_gone() {
+        if stop || stop_requested(&commands, &mut commanded_safe)? || parent_is_gone() {
             break;
         }
     }

@@ -73,6 +73,8 @@ const OUT_OF_RANGE: &[(&str, &str)] = &[
     ("run.fall_angle_rad", "4.0"),
     ("run.stop_on_fall", "1"),
     ("run.connect_timeout_s", "0"),
+    ("run.lockstep_timeout_s", "0.01"),
+    ("run.hlog_interval_s", "0"),
     ("can.interface", "\"a-very-long-interface-name\""),
     ("can.cart_node_id", "64"),
     ("can.pendulum_node_id", "0"),

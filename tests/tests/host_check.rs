@@ -31,3 +31,50 @@ fn host_check_measures_every_combination_and_writes_a_configuration_that_runs() 
     let run = hil_bench(&["run", "--config", config.to_str().unwrap(), "--duration", "1"]);
     assert!(run.status.success());
 }
+
+/// `host-check` with `args`, SIGINT after `after`: its exit status and what it printed.
+fn interrupted_host_check(args: &[&str], after: std::time::Duration) -> (Option<i32>, String) {
+    let child = std::process::Command::new(hil_tests::bin("hil-bench"))
+        .arg("host-check")
+        .args(args)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(after);
+    // SAFETY: signalling our own child (nothing between spawn and wait can panic).
+    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    let out = child.wait_with_output().unwrap();
+    (out.status.code(), format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr)))
+}
+
+#[test]
+#[ignore = "seconds of real-time loops: .ci/run runs it once with --ignored"]
+fn an_interrupted_host_check_gives_no_verdict_and_writes_no_configuration_unless_asked() {
+    let dir = scratch("host-check-int");
+    let config = dir.join("best.toml");
+    let path = config.to_str().unwrap();
+    let (code, text) =
+        interrupted_host_check(&["--duration", "1s", "--write-config", path], std::time::Duration::from_secs(3));
+    assert_eq!(code, Some(130), "{text}");
+    assert!(text.contains("no verdict on this host"), "{text}");
+    assert!(!text.contains("This host kept every") && !text.contains("This host cannot keep"), "{text}");
+    assert!(text.lines().any(|l| l.starts_with("| awake") && l.ends_with("| interrupted |")), "the row marked: {text}");
+    assert!(!config.exists(), "an interrupted sweep writes no configuration: {text}");
+    // Asked for the best of the completed rows: written when a row completed, and it validates.
+    let (code, text) = interrupted_host_check(
+        &["--duration", "1s", "--write-config", path, "--best-of-completed"],
+        std::time::Duration::from_secs(8),
+    );
+    assert_eq!(code, Some(130), "{text}");
+    let completed: usize = text
+        .split("Interrupted by SIGINT: ")
+        .nth(1)
+        .and_then(|rest| rest.split(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no count of completed rows: {text}"));
+    assert_eq!(config.exists(), completed > 0, "{completed} rows completed: {text}");
+    if completed > 0 {
+        assert!(hil_bench(&["config", "--config", path]).status.success(), "the configuration validates");
+    }
+}

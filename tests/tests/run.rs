@@ -210,3 +210,50 @@ fn each_process_uses_at_most_one_cpu_over_its_life() {
         }
     }
 }
+
+#[test]
+fn the_hlog_files_hold_one_interval_per_hlog_interval_read_back_with_python_hdrh() {
+    let dir = scratch("hlog");
+    let report = dir.join("r.json");
+    // 5 s in intervals of 250 ms: 20 intervals per hop, as a 20 s run in 1 s intervals.
+    let out = hil_bench(&[
+        "run",
+        "--x0",
+        "0,0,0.3,0",
+        "--duration",
+        "5",
+        "--hlog-interval",
+        "250ms",
+        "--report",
+        report.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let r = json(&report);
+    // Python's hdrh reads each log back: the number of intervals, and the values in all of them.
+    let script = r#"
+import glob, json, sys
+from hdrh.histogram import HdrHistogram
+from hdrh.log import HistogramLogReader
+counts = {}
+for path in glob.glob(sys.argv[1] + ".*.hlog"):
+    reader = HistogramLogReader(path, HdrHistogram(1, 3600 * 10**9, 3))
+    intervals, values = 0, 0
+    while (h := reader.get_next_interval_histogram()) is not None:
+        intervals, values = intervals + 1, values + h.get_total_count()
+    counts[path.rsplit(".", 2)[-2]] = [intervals, values]
+print(json.dumps(counts))
+"#;
+    let stem = dir.join("r");
+    let read = Command::new(hil_tests::python()).args(["-c", script, stem.to_str().unwrap()]).output().unwrap();
+    assert!(read.status.success(), "{}", String::from_utf8_lossy(&read.stderr));
+    let counts: serde_json::Value = serde_json::from_slice(&read.stdout).unwrap();
+    let hops = r["hops"].as_array().unwrap();
+    assert_eq!(counts.as_object().unwrap().len(), hops.len(), "one log per hop: {counts}");
+    for hop in hops {
+        let name = hop["name"].as_str().unwrap();
+        let [intervals, values] = [0, 1].map(|i| counts[name][i].as_u64().unwrap());
+        // Every interval with a value; a hop that missed a whole interval may have one less.
+        assert!((19..=21).contains(&intervals), "{name}: {intervals} intervals");
+        assert_eq!(values, hop["count"].as_u64().unwrap(), "{name}: the intervals hold every value of the run");
+    }
+}

@@ -24,6 +24,10 @@ pub struct HostCheckArgs {
     /// Write the configuration with the best knobs here.
     #[arg(long, value_name = "FILE")]
     pub write_config: Option<PathBuf>,
+    /// With --write-config: when Ctrl-C stops the sweep, still write the best of the rows that
+    /// completed (otherwise an interrupted sweep writes no configuration).
+    #[arg(long, requires = "write_config")]
+    pub best_of_completed: bool,
 }
 
 /// What `host-check` checks before it measures anything: the duration, the rate, the loop's
@@ -62,12 +66,24 @@ pub fn run(args: &HostCheckArgs) -> anyhow::Result<()> {
         }
     }
     progress.finish_and_clear();
-    print!("{}", crate::host_check::render(&rows, &base));
-    if let (Some(path), Some(best)) = (&args.write_config, crate::host_check::best(&rows)) {
+    let interrupted = crate::interrupt::requested();
+    print!("{}", crate::host_check::render(&rows, &base, interrupted));
+    let write = args.write_config.as_ref().filter(|_| !interrupted || args.best_of_completed);
+    if interrupted && args.write_config.is_some() && write.is_none() {
+        println!("wrote no configuration (--best-of-completed writes the best of the completed rows)");
+    }
+    if let (Some(path), Some(best)) = (write, crate::host_check::best(&rows)) {
         let text = crate::host_check::config_with(&base, rows[best].knobs);
         Config::from_toml_str(&text)?;
         crate::report::write_atomically(path, text.as_bytes())?;
-        println!("wrote {} (the best knobs)", path.display());
+        println!(
+            "wrote {} (the best knobs{})",
+            path.display(),
+            if interrupted { " of the completed rows" } else { "" }
+        );
+    }
+    if interrupted {
+        return Err(crate::interrupt::Interrupted { phase: "during host-check's sweep".into() }.into());
     }
     Ok(())
 }

@@ -56,6 +56,10 @@ pub struct RunArgs {
     /// with the loop's knobs; the report's host_floor compares the loop with it.
     #[arg(long, value_name = "TIME")]
     pub baseline: Option<String>,
+    /// The length of each interval of the .hlog files, e.g. 1s (the default, run.hlog_interval_s),
+    /// 100ms: HdrHistogram's log readers then show each hop's latency over time.
+    #[arg(long, value_name = "TIME")]
+    pub hlog_interval: Option<String>,
     /// Check the report after it is written (repeatable): PATH OP VALUE, e.g. 'deadline.rate <=
     /// 1e-4', 'metrics.settling_s <= 5', 'safety.holds == true' (docs/report.md lists the
     /// paths). A violated one prints its value and bound and the exit status is 1.
@@ -93,6 +97,9 @@ pub fn prepare(args: &RunArgs) -> Result<PreparedRun, UsageError> {
     let mut sets = args.run.sets();
     if let Some(interface) = &args.can_if {
         sets.push(format!("can.interface={interface:?}"));
+    }
+    if let Some(text) = &args.hlog_interval {
+        sets.push(format!("run.hlog_interval_s={:?}", duration_flag("--hlog-interval", text, "1s, 100ms")?));
     }
     let config = args.config.load(&sets)?;
     let mode = if args.lockstep { crate::loops::Mode::Lockstep } else { crate::loops::Mode::RealTime };
@@ -148,14 +155,22 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     }
     warn_unread_by_run(args, kind, mode);
     let external = args.controller_cmd.as_deref();
-    let floor = baseline_s.map(|s| crate::floor::measure(&config, kind.on_can(), s));
-    let mut outcome = crate::run::run(&config, mode, kind, &args.rerun.sinks, &args.faults, external)?;
+    let floor = baseline_s.map(|s| {
+        eprintln!("hil-bench: measuring the host's floor for {s} s (--baseline)");
+        crate::floor::measure(&config, kind.on_can(), s)
+    });
+    let mut outcome = if crate::interrupt::requested() {
+        // Stopped while the floor was measured: nothing started; the report says so.
+        crate::run::not_started(&config, mode, kind, &args.faults, external, "while measuring the host's floor")
+    } else {
+        crate::run::run(&config, mode, kind, &args.rerun.sinks, &args.faults, external)?
+    };
     if let Some(mut floor) = floor {
         floor.compare(outcome.report.deadline.misses, outcome.report.head.samples_recorded);
         outcome.report.host_floor = Some(floor);
     }
     // Everything measured is written, whether or not the run completed.
-    write_outputs(&outcome, args.csv.as_deref(), args.report.as_deref())?;
+    write_outputs(&mut outcome, args.csv.as_deref(), args.report.as_deref())?;
     let judged = judge_expectations(&args.expect, &outcome.report);
     if outcome.failed {
         return Err(RunFailed(outcome.report.head.outcome.clone()).into());

@@ -153,7 +153,7 @@ pub struct RunFailed(pub String);
 
 /// Writes a run's CSV and report (with its .hlog files) where asked, and prints the report.
 pub fn write_outputs(
-    outcome: &crate::run::RunOutcome,
+    outcome: &mut crate::run::RunOutcome,
     csv: Option<&std::path::Path>,
     report: Option<&std::path::Path>,
 ) -> anyhow::Result<()> {
@@ -162,7 +162,7 @@ pub fn write_outputs(
     }
     if let Some(path) = report {
         crate::report::write_json(path, &outcome.report)?;
-        crate::report::write_hlogs(path, &outcome.hops, outcome.run_s)?;
+        crate::report::write_hlogs(path, &mut outcome.hops)?;
     }
     print!("{}", crate::report::render(&outcome.report));
     Ok(())

@@ -72,6 +72,9 @@ pub fn run(args: &SimArgs) -> anyhow::Result<()> {
         crate::traces::finish_batch(rec)?;
     }
     print!("{}", summary(&config, &outcome, &report));
+    if outcome.interrupted {
+        return Err(crate::interrupt::Interrupted { phase: "during the simulation".into() }.into());
+    }
     judge_expectations(&args.expect, &report)
 }
 

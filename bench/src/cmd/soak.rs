@@ -26,6 +26,10 @@ pub struct SoakArgs {
     /// Write the JSON report here (as `run --report`, with the load), and the .hlog files.
     #[arg(long, value_name = "FILE.json")]
     pub report: Option<PathBuf>,
+    /// The length of each interval of the .hlog files, e.g. 1s (the default, run.hlog_interval_s),
+    /// 100ms: HdrHistogram's log readers then show each hop's latency over time.
+    #[arg(long, value_name = "TIME")]
+    pub hlog_interval: Option<String>,
     /// Write the trajectory here (as `run --csv`).
     #[arg(long, value_name = "FILE")]
     pub csv: Option<PathBuf>,
@@ -47,6 +51,9 @@ pub fn prepare(args: &SoakArgs) -> Result<(Config, f64), UsageError> {
     let duration_s = duration_flag("--duration", &args.duration, "10m, 60s")?;
     let mut sets = args.config.sets.clone();
     sets.push(format!("run.duration_s={duration_s:?}"));
+    if let Some(text) = &args.hlog_interval {
+        sets.push(format!("run.hlog_interval_s={:?}", duration_flag("--hlog-interval", text, "1s, 100ms")?));
+    }
     let config = preset_or_file(&args.config, &sets)?;
     if args.controller_cmd.is_none() {
         check_controller(&config)?;
@@ -80,13 +87,18 @@ pub fn run(args: &SoakArgs) -> anyhow::Result<()> {
     // The floor under the same load, on the loop's CPUs with its knobs, just before it.
     let mut floor = crate::floor::measure(&config, false, floor_s(duration_s));
     let (mode, kind) = (crate::loops::Mode::RealTime, crate::loops::LoopKind::Sil);
-    let outcome = crate::run::run(&config, mode, kind, &[], &[], args.controller_cmd.as_deref());
+    let outcome = if crate::interrupt::requested() {
+        let phase = "while measuring the host's floor";
+        Ok(crate::run::not_started(&config, mode, kind, &[], args.controller_cmd.as_deref(), phase))
+    } else {
+        crate::run::run(&config, mode, kind, &[], &[], args.controller_cmd.as_deref())
+    };
     let mips = load.stop();
     let mut outcome = outcome?;
     outcome.report.soak = Some(crate::soak::SoakSummary { load_threads, load_mips_per_thread: mips, duration_s });
     floor.compare(outcome.report.deadline.misses, outcome.report.head.samples_recorded);
     outcome.report.host_floor = Some(floor);
-    write_outputs(&outcome, args.csv.as_deref(), args.report.as_deref())?;
+    write_outputs(&mut outcome, args.csv.as_deref(), args.report.as_deref())?;
     let r = &outcome.report;
     let hop = |name: &str| r.hops.iter().find(|h| h.name == name);
     let (lp, wake) = (hop("loop_sample_to_applied"), hop("plant_wakeup_lateness"));

@@ -43,15 +43,7 @@ pub fn run(args: &TestArgs, check: CheckArgs) -> anyhow::Result<()> {
         args.junit.as_ref().map_or_else(String::new, |j| format!(" and {}", j.display()))
     );
     if result.exit_code() != 0 {
-        return Err(PlanFailed { failed: result.failed, interrupted: result.interrupted }.into());
+        return Err(crate::plan::PlanFailed { failed: result.failed, interrupted: result.interrupted }.into());
     }
     Ok(())
-}
-
-/// A plan with a failed case, or interrupted: exit status 1.
-#[derive(Debug, thiserror::Error)]
-#[error("{failed} cases failed{}", if *interrupted { " (interrupted)" } else { "" })]
-pub struct PlanFailed {
-    pub failed: usize,
-    pub interrupted: bool,
 }

@@ -19,6 +19,14 @@ use std::path::{Path, PathBuf};
 /// line provides it (`cli::check`), so that plans depend on nothing above them.
 pub type CheckArgs<'a> = &'a dyn Fn(&[String]) -> Result<Option<Config>, String>;
 
+/// A plan with a failed case, or interrupted: exit status 1.
+#[derive(Debug, thiserror::Error)]
+#[error("{failed} cases failed{}", if *interrupted { " (interrupted)" } else { "" })]
+pub struct PlanFailed {
+    pub failed: usize,
+    pub interrupted: bool,
+}
+
 /// A plan's keys for one case; `[defaults]` has the same keys but `name`.
 #[derive(Deserialize, Debug, Default, Clone)]
 #[serde(deny_unknown_fields)]

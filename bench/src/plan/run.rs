@@ -1,32 +1,11 @@
 //! Running a plan: each case as its own hil-bench process in its own process group, in a
 //! temporary folder that replaces the output folder when the plan ends; Ctrl-C once stops the
-//! plan after the current case, twice the case too.
+//! plan after the current case, twice the case too (the signals hil-bench catches, crate::interrupt).
 
 use super::{Case, CaseResult, Plan, PlanResult, Verdict};
 use anyhow::{Context, Result};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
-
-/// Ctrl-C presses since the plan started: one stops the plan after the current case, two stop
-/// the current case too.
-static INTERRUPTS: AtomicUsize = AtomicUsize::new(0);
-
-extern "C" fn on_interrupt(_: libc::c_int) {
-    INTERRUPTS.fetch_add(1, Ordering::SeqCst);
-}
-
-fn catch_interrupts() {
-    // SAFETY: the handler only increments an atomic, which is async-signal-safe.
-    unsafe {
-        let mut action: libc::sigaction = std::mem::zeroed();
-        action.sa_sigaction = on_interrupt as *const () as usize;
-        action.sa_flags = libc::SA_RESTART;
-        libc::sigemptyset(&mut action.sa_mask);
-        libc::sigaction(libc::SIGINT, &action, std::ptr::null_mut());
-        libc::sigaction(libc::SIGTERM, &action, std::ptr::null_mut());
-    }
-}
 
 /// Runs the plan's cases in order into `out` (through a temporary folder that replaces `out` at
 /// the end, an interrupted plan's included), with summary.md, summary.json and, when asked, the
@@ -35,12 +14,11 @@ pub fn run(plan: &Plan, out: &Path, junit: Option<&Path>, progress: &indicatif::
     let partial = PathBuf::from(format!("{}.partial-{}", out.display(), std::process::id()));
     let _ = std::fs::remove_dir_all(&partial);
     std::fs::create_dir_all(&partial).with_context(|| format!("creating {}", partial.display()))?;
-    catch_interrupts();
     let exe = std::env::current_exe().context("locating hil-bench")?;
     let started = Instant::now();
     let mut results = Vec::new();
     for case in &plan.cases {
-        if INTERRUPTS.load(Ordering::SeqCst) > 0 {
+        if crate::interrupt::count() > 0 {
             break;
         }
         progress.set_message(case.name.clone());
@@ -132,7 +110,7 @@ fn run_case(exe: &Path, case: &Case, dir: &Path, final_dir: &Path) -> Result<Cas
             break status;
         }
         let pid = child.id() as libc::pid_t;
-        if interrupted_at.is_none() && (INTERRUPTS.load(Ordering::SeqCst) > 1 || started.elapsed() > timeout) {
+        if interrupted_at.is_none() && (crate::interrupt::count() > 1 || started.elapsed() > timeout) {
             timed_out = started.elapsed() > timeout;
             interrupted_at = Some(Instant::now());
             // SAFETY: a signal to our own child, which writes what it measured on SIGINT.

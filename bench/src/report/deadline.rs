@@ -24,6 +24,9 @@ pub struct DeadlineSummary {
     pub longest_burst: u64,
     /// Each miss counted once, under the stage that took most of its budget.
     pub causes: MissCauses,
+    /// Answers whose `seq` named a sample the plant had not sent yet (or never sends): a
+    /// protocol violation of the controller's, which fails the run (docs/protocol.md, answers).
+    pub answers_for_unsent_samples: u64,
 }
 
 /// Where a missed sample's time went (the stage that used most of the deadline).
@@ -58,6 +61,7 @@ pub fn deadline_summary(records: &[PlantRecord], late: &[Option<ForceMsg>], dead
         bursts: 0,
         longest_burst: 0,
         causes: MissCauses::default(),
+        answers_for_unsent_samples: 0,
     };
     let mut burst = 0u64;
     let mut previous_missed_seq = None;

@@ -3,9 +3,11 @@
 
 use super::Hop;
 use anyhow::{Context, Result};
-use hdrhistogram::serialization::V2DeflateSerializer;
+use hdrhistogram::Histogram;
 use hdrhistogram::serialization::interval_log::{IntervalLogWriterBuilder, Tag};
+use hdrhistogram::serialization::{Deserializer, V2DeflateSerializer};
 use std::path::{Path, PathBuf};
+use std::time::Duration;
 
 /// Writes `path` through a temporary name and a rename.
 pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
@@ -34,9 +36,10 @@ pub fn write_json(path: &Path, report: &impl serde::Serialize) -> Result<()> {
     write_atomically(path, text.as_bytes())
 }
 
-/// One HdrHistogram interval log per hop, `<stem>.<hop>.hlog` beside `report_path`; returns
-/// the paths written.
-pub fn write_hlogs(report_path: &Path, hops: &[Hop], run_s: f64) -> Result<Vec<PathBuf>> {
+/// One HdrHistogram interval log per hop, `<stem>.<hop>.hlog` beside `report_path`: one
+/// interval per run.hlog_interval_s (1 s by default) from sample 0, each stamped with its start
+/// and length, so that a log reader shows latency over time; returns the paths written.
+pub fn write_hlogs(report_path: &Path, hops: &mut [Hop]) -> Result<Vec<PathBuf>> {
     let stem = report_path.with_extension("");
     let mut written = Vec::new();
     for hop in hops {
@@ -47,17 +50,30 @@ pub fn write_hlogs(report_path: &Path, hops: &[Hop], run_s: f64) -> Result<Vec<P
             let mut serializer = V2DeflateSerializer::new();
             let mut writer = IntervalLogWriterBuilder::new()
                 .add_comment(&format!("pendulum-hil hop {}: {} (values in ns)", hop.name, hop.description))
-                .with_start_time(std::time::SystemTime::now())
+                // The log starts at sample 0, on the wall clock (the intervals count from there).
+                .with_start_time(
+                    std::time::SystemTime::now()
+                        - Duration::from_nanos(
+                            hil_core::rt::now_ns().saturating_sub(hop.intervals.clock.start_ns.max(1)),
+                        ),
+                )
                 .begin_log_with(&mut bytes, &mut serializer)
                 .context("starting an interval log")?;
-            writer
-                .write_histogram(
-                    &hop.histogram,
-                    std::time::Duration::ZERO,
-                    std::time::Duration::from_secs_f64(run_s.max(0.0)),
-                    Tag::new(hop.name),
-                )
-                .map_err(|e| anyhow::anyhow!("writing the interval log: {e:?}"))?;
+            let interval_ns = hop.intervals.clock.interval_ns;
+            let mut deserializer = Deserializer::new();
+            for (index, compressed) in hop.intervals.finish() {
+                let histogram: Histogram<u64> = deserializer
+                    .deserialize(&mut compressed.as_slice())
+                    .map_err(|e| anyhow::anyhow!("reading back an interval: {e:?}"))?;
+                writer
+                    .write_histogram(
+                        &histogram,
+                        Duration::from_nanos(index * interval_ns),
+                        Duration::from_nanos(interval_ns),
+                        Tag::new(hop.name),
+                    )
+                    .map_err(|e| anyhow::anyhow!("writing the interval log: {e:?}"))?;
+            }
         }
         write_atomically(&path, &bytes)?;
         written.push(path);

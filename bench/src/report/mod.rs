@@ -12,7 +12,9 @@ mod safety;
 pub use can::CanSummary;
 pub use deadline::{DeadlineSummary, MissCauses, deadline_summary};
 pub use files::{replace_dir, write_atomically, write_hlogs, write_json};
-pub use hops::{Hop, HopSummary, can_hops, hops_from_records, sample_latencies_us, summarize};
+pub use hops::{
+    Hop, HopSummary, IntervalClock, Intervals, can_hops, hops_from_records, sample_latencies_us, summarize,
+};
 pub use render::render;
 pub use safety::{FaultReport, RunFacts, SafetySummary, fault_reports, safety_summary};
 
@@ -106,6 +108,25 @@ pub struct ReportHead {
     pub metrics: crate::metrics::Metrics,
     /// What closed the loop, and how its answers applied in time were computed.
     pub controller: ControllerSummary,
+    /// The signal that stopped the command, and in which phase (null: none did).
+    pub interruption: Option<Interruption>,
+}
+
+/// A signal (Ctrl-C, SIGTERM) that stopped a command, and where.
+#[derive(Serialize, Debug, Clone, PartialEq)]
+pub struct Interruption {
+    /// "SIGINT" or "SIGTERM".
+    pub signal: String,
+    /// "while measuring the host's floor", "while waiting for the processes to connect",
+    /// "during the run", "during the simulation".
+    pub phase: String,
+}
+
+impl Interruption {
+    /// The signal received so far, in `phase`.
+    pub fn now(phase: &str) -> Interruption {
+        Interruption { signal: crate::interrupt::signal_name().unwrap_or("SIGINT").into(), phase: phase.into() }
+    }
 }
 
 impl ReportHead {
@@ -125,6 +146,7 @@ impl ReportHead {
             control: crate::verdict::ControlVerdict::of(rows, config),
             metrics: crate::metrics::Metrics::of(rows, config.mpc.dt_s, config.run.fall_angle_rad),
             controller,
+            interruption: None,
         }
     }
 }

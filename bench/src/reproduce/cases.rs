@@ -115,5 +115,13 @@ pub fn policy_name(policy: OutputConstraints) -> &'static str {
 }
 
 pub fn simulate(config: &Config) -> Result<SimOutcome> {
-    sim::simulate(config, config.controller.kind)
+    interrupted_or(sim::simulate(config, config.controller.kind)?)
+}
+
+/// The simulation, or the interruption that cut it short (the experiments are then not written).
+pub fn interrupted_or(outcome: SimOutcome) -> Result<SimOutcome> {
+    if outcome.interrupted {
+        return Err(crate::interrupt::Interrupted { phase: "while reproducing the experiments".into() }.into());
+    }
+    Ok(outcome)
 }

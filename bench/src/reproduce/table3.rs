@@ -59,7 +59,11 @@ pub fn measure(options: &Options, progress: &indicatif::ProgressBar) -> Result<V
             for ((fast_path, solver), (run_ms, step_us)) in ways.into_iter().zip(timings.iter_mut()) {
                 let mut config = config.clone();
                 config.mpc.qp_solver = solver;
-                let outcome = sim::simulate_with(&config, hil_core::ControllerKind::Mpc, fast_path)?;
+                let outcome = super::cases::interrupted_or(sim::simulate_with(
+                    &config,
+                    hil_core::ControllerKind::Mpc,
+                    fast_path,
+                )?)?;
                 run_ms.push(outcome.wall.as_secs_f64() * 1e3);
                 let solve_ns: u64 = outcome.samples.iter().map(|s| s.solve_ns).sum();
                 step_us.push(solve_ns as f64 / 1e3 / outcome.samples.len().max(1) as f64);

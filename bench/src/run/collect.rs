@@ -32,7 +32,11 @@ pub fn collect(
     actions: &mut [Action],
     controller_cmd: Option<&str>,
 ) -> Collected {
-    let Supervised { mut records, end_ns, died, interrupted, broken, fell_seq } = supervised;
+    let Supervised { mut records, end_ns, died, interrupted, broken, fell_seq, unsent_answers } = supervised;
+    let controller_name = match controller_cmd {
+        Some(cmd) => format!("the controller `{cmd}`"),
+        None => "controller-proc".into(),
+    };
     if kind.on_can() {
         complete_can_records(config, kind, &mut records);
     }
@@ -45,19 +49,28 @@ pub fn collect(
     let samples = config.samples();
     let rows: Vec<Row> =
         got.iter().map(|r| Row { t_s: r.seq as f64 * config.mpc.dt_s, state: r.state, force_n: r.force_n }).collect();
-    let hops = hops(kind, got, bridge);
+    let clock = report::IntervalClock { start_ns, interval_ns: (config.run.hlog_interval_s * 1e9).round() as u64 };
+    let hops = hops(kind, got, bridge, clock);
     let outcome = match (died, interrupted) {
         (Some("controller-proc"), _) if controller_cmd.is_some() => {
             format!("the controller `{}` died", controller_cmd.unwrap_or_default())
         }
         (Some(name), _) => format!("{name} died"),
         (None, _) if broken.is_some() => format!("failed: {}", broken.as_deref().unwrap_or_default()),
-        (None, true) => "interrupted".into(),
-        (None, false) if fell_seq.is_some() => format!(
+        (None, Some(_)) => "interrupted".into(),
+        (None, None) if unsent_answers.0 > 0 => {
+            let (seq, at) = unsent_answers.1.unwrap_or_default();
+            format!(
+                "failed: {controller_name} answered seq {seq} at sample {at}, a sample never sent ({} such answers; \
+                 docs/protocol.md, answers)",
+                unsent_answers.0
+            )
+        }
+        (None, None) if fell_seq.is_some() => format!(
             "stopped: the pendulum fell at {:.3} s (run.stop_on_fall)",
             fell_seq.unwrap_or_default() as f64 * config.mpc.dt_s
         ),
-        (None, false) if got.len() >= samples => "completed".into(),
+        (None, None) if got.len() >= samples => "completed".into(),
         _ => "incomplete".into(),
     };
     // A signal never sent (its process was gone) is reported as not sent.
@@ -73,10 +86,15 @@ pub fn collect(
         controller_cmd,
         got.iter().filter(|r| r.missed == 0 && r.force.sent_ns != 0).map(|r| r.force.path),
     );
+    let mut head = report::ReportHead::of(mode_name(mode, kind, config), config, &rows, outcome, controller);
+    head.interruption = interrupted.map(|phase| report::Interruption::now(phase.name()));
     let report = RunReport {
-        head: report::ReportHead::of(mode_name(mode, kind, config), config, &rows, outcome, controller),
+        head,
         hops: hops.iter().map(report::summarize).collect(),
-        deadline: report::deadline_summary(got, answers, config.run.deadline_us),
+        deadline: report::DeadlineSummary {
+            answers_for_unsent_samples: unsent_answers.0,
+            ..report::deadline_summary(got, answers, config.run.deadline_us)
+        },
         processes: Vec::new(),
         rerun: Vec::new(),
         faults: fault_reports,
@@ -87,7 +105,10 @@ pub fn collect(
         config: config.clone(),
     };
     Collected {
-        ended_early: interrupted || broken.is_some() || (died.is_none() && fell_seq.is_none() && got.len() < samples),
+        ended_early: interrupted.is_some()
+            || unsent_answers.0 > 0
+            || broken.is_some()
+            || (died.is_none() && fell_seq.is_none() && got.len() < samples),
         report,
         rows,
         hops,
@@ -113,10 +134,15 @@ fn complete_can_records(config: &Config, kind: LoopKind, records: &mut Records) 
 }
 
 /// The hops measured in this loop.
-fn hops(kind: LoopKind, got: &[PlantRecord], bridge: &[BridgeRecord]) -> Vec<report::Hop> {
-    let mut hops = report::hops_from_records(got, kind.on_can());
+fn hops(
+    kind: LoopKind,
+    got: &[PlantRecord],
+    bridge: &[BridgeRecord],
+    clock: report::IntervalClock,
+) -> Vec<report::Hop> {
+    let mut hops = report::hops_from_records(got, kind.on_can(), clock);
     if kind.on_can() {
-        hops.extend(report::can_hops(got, bridge));
+        hops.extend(report::can_hops(got, bridge, clock));
     }
     if kind == LoopKind::CanExternal {
         // The drive's side of the bus is not observed: only the bridge's and controller's hops.

@@ -77,12 +77,27 @@ pub fn run(
 
     // The run.
     let mut actions = crate::faults::schedule(faults);
-    let run =
-        Run { config, mode, kind, run_id: &run_id, node: &node, services: &services, taps: &taps, commands: &commands };
+    let controller = match controller_cmd {
+        Some(cmd) => format!("the controller `{cmd}`"),
+        None => "controller-proc".into(),
+    };
+    let run = Run {
+        config,
+        mode,
+        kind,
+        run_id: &run_id,
+        node: &node,
+        services: &services,
+        taps: &taps,
+        commands: &commands,
+        controller: &controller,
+    };
     let supervised = supervise::supervise(&run, &mut procs, &mut actions);
 
-    // After the run, whatever happened: stop everyone, reap, remove the run folder.
-    stop_processes(&mut procs, &commands);
+    // After the run, whatever happened: stop everyone, reap, remove the run folder. Stopped by a
+    // signal before START, a process that never connected cannot hear STOP: it is killed soon.
+    let before_start = matches!(&supervised, Ok(s) if s.interrupted == Some(supervise::Phase::Connecting));
+    stop_processes(&mut procs, &commands, if before_start { Duration::from_millis(300) } else { EXIT_TIMEOUT });
     let _ = std::fs::remove_dir_all(&run_dir);
     // A process killed (by a fault, or for not stopping) leaves its ports behind.
     let _ = node.try_cleanup_dead_nodes();
@@ -103,6 +118,23 @@ pub fn run(
         hops: collected.hops,
         run_s: collected.run_s,
     })
+}
+
+/// The outcome of a run a signal stopped before it started anything (`phase` says when): its
+/// report has no sample, its outcome is "interrupted".
+pub fn not_started(
+    config: &Config,
+    mode: Mode,
+    kind: LoopKind,
+    faults: &[Fault],
+    controller_cmd: Option<&str>,
+    phase: &str,
+) -> RunOutcome {
+    let mut report = skeleton(config, mode, kind, faults, controller_cmd);
+    report.processes.clear();
+    report.head.outcome = "interrupted".into();
+    report.head.interruption = Some(report::Interruption::now(phase));
+    RunOutcome { report, rows: Vec::new(), hops: Vec::new(), run_s: 0.0, failed: true }
 }
 
 /// A run killed with -9 leaves its nodes' resources; removes them before creating ours.
@@ -207,8 +239,15 @@ pub fn skeleton(
     controller_cmd: Option<&str>,
 ) -> RunReport {
     let records = crate::loops::Records { start_ns: 0, plant: Vec::new(), bridge: Vec::new(), answers: Vec::new() };
-    let supervised =
-        supervise::Supervised { records, end_ns: 0, died: None, interrupted: false, broken: None, fell_seq: None };
+    let supervised = supervise::Supervised {
+        records,
+        end_ns: 0,
+        died: None,
+        interrupted: None,
+        broken: None,
+        fell_seq: None,
+        unsent_answers: (0, None),
+    };
     let mut actions = crate::faults::schedule(faults);
     let mut report = collect::collect(config, mode, kind, supervised, faults, &mut actions, controller_cmd).report;
     report.processes = processes(kind)
@@ -231,13 +270,13 @@ pub fn skeleton(
 }
 
 /// STOP to every process (one still stopped by a stall fault is let go first, so that it can
-/// hear it); those that do not exit within [`EXIT_TIMEOUT`] are killed. All are reaped.
-fn stop_processes(procs: &mut [Proc], commands: &Publisher<Ipc, Command, ()>) {
+/// hear it); those that do not exit within `timeout` are killed. All are reaped.
+fn stop_processes(procs: &mut [Proc], commands: &Publisher<Ipc, Command, ()>, timeout: Duration) {
     for p in procs.iter().filter(|p| p.ended.is_none()) {
         p.signal(libc::SIGCONT);
     }
     let _ = commands.send_copy(Command { kind: Command::STOP, start_ns: 0 });
-    let deadline = Instant::now() + EXIT_TIMEOUT;
+    let deadline = Instant::now() + timeout;
     for p in procs.iter_mut() {
         while !p.poll() && p.ended.is_none() && Instant::now() < deadline {
             std::thread::sleep(Duration::from_millis(2));

@@ -125,7 +125,8 @@ impl Proc {
                     (None, Some(sig)) => format!("killed by signal {sig}"),
                     _ => "ended".into(),
                 };
-                (text, Some((at_ns as f64 - start_ns as f64) * 1e-9))
+                // Before START (start_ns 0) there is no sample 0 to count from.
+                (text, (start_ns != 0).then_some((at_ns as f64 - start_ns as f64) * 1e-9))
             }
             None => ("still running".into(), None),
         };

@@ -58,6 +58,8 @@ pub struct Run<'a> {
     pub services: &'a RunServices,
     pub taps: &'a Taps,
     pub commands: &'a Publisher<Ipc, Command, ()>,
+    /// The controller as the messages name it: "controller-proc", or "the controller `CMD`".
+    pub controller: &'a str,
 }
 
 /// How the supervised part of a run went, and what it collected.
@@ -66,13 +68,34 @@ pub struct Supervised {
     pub end_ns: u64,
     /// The process that died during the run.
     pub died: Option<&'static str>,
-    /// Ctrl-C or SIGTERM.
-    pub interrupted: bool,
+    /// Ctrl-C or SIGTERM, and the phase it came in.
+    pub interrupted: Option<Phase>,
     /// A tap that failed, in words.
     pub broken: Option<String>,
     /// With run.stop_on_fall: the sample at which the pendulum fell (the run ended
     /// [`SAMPLES_AFTER_FALL`] samples later).
     pub fell_seq: Option<u64>,
+    /// Answers for samples never sent, and the first of them: (its seq, the sample the plant
+    /// was at).
+    pub unsent_answers: (u64, Option<(u64, u64)>),
+}
+
+/// Where in a run a signal stopped it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Phase {
+    /// Waiting for the processes (or an external controller) to connect.
+    Connecting,
+    /// Between START and the last sample.
+    Running,
+}
+
+impl Phase {
+    pub fn name(self) -> &'static str {
+        match self {
+            Phase::Connecting => "while waiting for the processes to connect",
+            Phase::Running => "during the run",
+        }
+    }
 }
 
 /// Samples recorded after a fall with run.stop_on_fall, the safe state's first moments.
@@ -81,7 +104,20 @@ pub const SAMPLES_AFTER_FALL: u64 = 3;
 /// Connects, starts and supervises the run until its last sample (or a death, an interrupt, a
 /// failed tap); `actions` get the times their signals were sent.
 pub fn supervise(run: &Run, procs: &mut [Proc], actions: &mut [Action]) -> Result<Supervised> {
-    wait_until_connected(run, procs)?;
+    if !wait_until_connected(run, procs)? {
+        // Interrupted before the loop started: nothing was measured, nobody needs a safe state.
+        let records = Records { start_ns: 0, plant: Vec::new(), bridge: Vec::new(), answers: Vec::new() };
+        let phase = Some(Phase::Connecting);
+        return Ok(Supervised {
+            records,
+            end_ns: 0,
+            died: None,
+            interrupted: phase,
+            broken: None,
+            fell_seq: None,
+            unsent_answers: (0, None),
+        });
+    }
     let start_ns = send_start(run, procs)?;
     let samples = run.config.samples();
     let mut records = Records {
@@ -90,20 +126,32 @@ pub fn supervise(run: &Run, procs: &mut [Proc], actions: &mut [Action]) -> Resul
         bridge: Vec::with_capacity(if run.kind.on_can() { 2 * samples + 16 } else { 0 }),
         answers: vec![None; samples],
     };
-    let mut watch = Watch::new(run);
+    let mut watch = Watch::new(run, start_ns);
+    let lockstep_timeout = Duration::from_secs_f64(run.config.run.lockstep_timeout_s);
     let mut broken = None;
-    let mut interrupted = false;
+    let mut interrupted = None;
     loop {
         // A tap that cannot receive (a publisher it cannot connect to) ends the run like a death:
         // safe state, then the report of what was measured so far.
         if let Err(why) = watch.drain(run, &mut records) {
             eprintln!("hil-bench: {why}; safe state, ending the run and reporting what was measured");
+            // The safe state is recorded for a few periods, as after a death.
             let _ = run.commands.send_copy(Command { kind: Command::SAFE, start_ns: 0 });
+            watch.safe_since.get_or_insert_with(Instant::now);
             broken = Some(why);
-            break;
         }
         if watch.recorded(run.kind, &records) >= samples {
             break;
+        }
+        // Lockstep has no deadline: a controller that stops answering (or answers another seq)
+        // would hang the run; it fails instead, naming the sample and what came.
+        if run.mode == Mode::Lockstep && broken.is_none() && watch.progress_at.elapsed() > lockstep_timeout {
+            let why = watch.lockstep_stall(run);
+            eprintln!("hil-bench: {why}; safe state, ending the run and reporting what was measured");
+            // The safe state is recorded for a few periods, as after a death.
+            let _ = run.commands.send_copy(Command { kind: Command::SAFE, start_ns: 0 });
+            watch.safe_since.get_or_insert_with(Instant::now);
+            broken = Some(why);
         }
         if watch.fall_recorded() {
             break;
@@ -114,10 +162,16 @@ pub fn supervise(run: &Run, procs: &mut [Proc], actions: &mut [Action]) -> Resul
         if watch.safe_state_recorded() {
             break;
         }
-        if run.node.wait(watch.poll).is_err() {
-            interrupted = true;
-            eprintln!("hil-bench: interrupted; stopping the run and reporting what was measured");
-            break;
+        let _ = run.node.wait(watch.poll);
+        // Ctrl-C or SIGTERM: the safe state first, recorded for a few periods as after a death.
+        if crate::interrupt::requested() && interrupted.is_none() {
+            interrupted = Some(Phase::Running);
+            eprintln!(
+                "hil-bench: {}; safe state, then stopping the run and reporting what was measured",
+                crate::interrupt::signal_name().unwrap_or("interrupted")
+            );
+            let _ = run.commands.send_copy(Command { kind: Command::SAFE, start_ns: 0 });
+            watch.safe_since.get_or_insert_with(Instant::now);
         }
         if run.mode == Mode::RealTime && now_ns() > start_ns + samples as u64 * watch.period_ns + 2_000_000_000 {
             eprintln!("hil-bench: the plant stopped reporting; ending the run");
@@ -131,11 +185,13 @@ pub fn supervise(run: &Run, procs: &mut [Proc], actions: &mut [Action]) -> Resul
     {
         broken.get_or_insert(why);
     }
-    Ok(Supervised { records, end_ns, died: watch.died, interrupted, broken, fell_seq: watch.fell_seq })
+    let unsent_answers = (watch.unsent_answers, watch.first_unsent);
+    Ok(Supervised { records, end_ns, died: watch.died, interrupted, broken, fell_seq: watch.fell_seq, unsent_answers })
 }
 
-/// Waits until every subscriber is connected: iceoryx2 drops what is sent before.
-fn wait_until_connected(run: &Run, procs: &mut [Proc]) -> Result<()> {
+/// Waits until every subscriber is connected: iceoryx2 drops what is sent before. False when
+/// a signal came first.
+fn wait_until_connected(run: &Run, procs: &mut [Proc]) -> Result<bool> {
     let missing = || match run.kind {
         LoopKind::Sil => run.services.missing_ports(2, 1, true, false),
         LoopKind::Can => run.services.missing_ports(3, 1, true, true),
@@ -145,6 +201,9 @@ fn wait_until_connected(run: &Run, procs: &mut [Proc]) -> Result<()> {
     let timeout = Duration::from_secs_f64(run.config.run.connect_timeout_s);
     let waiting_since = Instant::now();
     while !missing().is_empty() {
+        if crate::interrupt::requested() {
+            return Ok(false);
+        }
         for p in procs.iter_mut() {
             if p.poll() {
                 bail!("{} ended before connecting ({})", p.label(), p.summary(0, true).ended);
@@ -161,7 +220,7 @@ fn wait_until_connected(run: &Run, procs: &mut [Proc]) -> Result<()> {
         }
         std::thread::sleep(Duration::from_millis(1));
     }
-    Ok(())
+    Ok(true)
 }
 
 /// Sends START for sample 0 in 100 ms; returns its time.
@@ -223,10 +282,22 @@ struct Watch<'a> {
     /// The pendulum has fallen, the cart has stood at a stop (each an event, once).
     seen_fall: bool,
     seen_rail_end: bool,
+    /// When a sample was last recorded (or sample 0 was due): lockstep's progress.
+    progress_at: Instant,
+    /// Sample 0's time and the samples planned, for telling an answer for an unsent sample.
+    start_ns: u64,
+    samples: u64,
+    /// The newest answer's seq.
+    last_answer_seq: Option<u64>,
+    /// A sample has been recorded.
+    progress_recorded: bool,
+    unsent_answers: u64,
+    /// The first answer for an unsent sample: its seq, and the sample the plant was at.
+    first_unsent: Option<(u64, u64)>,
 }
 
 impl<'a> Watch<'a> {
-    fn new(run: &Run<'a>) -> Watch<'a> {
+    fn new(run: &Run<'a>, start_ns: u64) -> Watch<'a> {
         let period_ns = (run.config.mpc.dt_s * 1e9).round() as u64;
         // On CAN the drive's own watchdog may be what makes it safe (a dead bridge): record past it.
         let after_death = match run.kind {
@@ -250,7 +321,33 @@ impl<'a> Watch<'a> {
             next_start_ns: now_ns() + 100_000_000,
             seen_fall: false,
             seen_rail_end: false,
+            progress_at: Instant::now() + Duration::from_nanos(start_ns.saturating_sub(now_ns())),
+            start_ns,
+            samples: run.config.samples() as u64,
+            last_answer_seq: None,
+            progress_recorded: false,
+            unsent_answers: 0,
+            first_unsent: None,
         }
+    }
+
+    /// The sample the plant is at: the one after the newest recorded.
+    fn current_sample(&self, recorded_any: bool) -> u64 {
+        if recorded_any { self.last_seq + 1 } else { 0 }
+    }
+
+    /// Why a lockstep run stopped progressing: the sample awaited, and what the controller sent.
+    fn lockstep_stall(&self, run: &Run) -> String {
+        let awaited = self.current_sample(self.progress_recorded);
+        let answered = match self.last_answer_seq {
+            Some(seq) if seq != awaited => format!("; its last answer was for seq {seq}"),
+            Some(_) => "; its answer came but the plant did not go on".into(),
+            None => "; it sent no answer at all".into(),
+        };
+        format!(
+            "{} has not answered sample {awaited} within run.lockstep_timeout_s = {} s{answered}",
+            run.controller, run.config.run.lockstep_timeout_s
+        )
     }
 
     /// Takes what every tap holds.
@@ -259,10 +356,15 @@ impl<'a> Watch<'a> {
         drain(&run.taps.records, "plant record", |r| {
             records.plant.push(*r);
             self.last_seq = self.last_seq.max(r.seq);
+            self.progress_at = Instant::now();
+            self.progress_recorded = true;
             if stop_on_fall && self.fell_seq.is_none() && r.state[2].abs() > run.config.run.fall_angle_rad {
                 self.fell_seq = Some(r.seq);
-                // The plant of the shared-memory loop is safe already; on CAN the bridge is told.
-                let _ = run.commands.send_copy(Command { kind: Command::SAFE, start_ns: 0 });
+                // The plant of the shared-memory loop is safe already (and in lockstep a SAFE
+                // would end its waits for answers); on CAN the bridge is told.
+                if run.kind.on_can() {
+                    let _ = run.commands.send_copy(Command { kind: Command::SAFE, start_ns: 0 });
+                }
                 eprintln!("hil-bench: the pendulum fell at sample {}; safe state (run.stop_on_fall)", r.seq);
             }
             if let Some(live) = self.live {
@@ -278,7 +380,25 @@ impl<'a> Watch<'a> {
                 live.offer(&sample, self.geometry);
             }
         })?;
+        let (plant_at, mode) = (self.current_sample(self.progress_recorded), run.mode);
         drain(&run.taps.forces, "force", |f| {
+            self.last_answer_seq = Some(f.seq);
+            // A state is published at its sample's time at the earliest: an answer seen before
+            // that time (or beyond the run) cannot be for a state the plant sent. (In lockstep
+            // the plant waits for the right seq; a wrong one stalls it, and the timeout names it.)
+            let due_ns = self.start_ns.saturating_add(f.seq.saturating_mul(self.period_ns));
+            let unsent = f.seq >= self.samples || (mode == Mode::RealTime && now_ns() < due_ns);
+            if unsent {
+                self.unsent_answers += 1;
+                if self.first_unsent.is_none() {
+                    self.first_unsent = Some((f.seq, plant_at));
+                    eprintln!(
+                        "hil-bench: {} answered seq {}, a sample never sent (the plant was at sample {plant_at}): \
+                         a protocol violation (docs/protocol.md); the run will fail",
+                        run.controller, f.seq
+                    );
+                }
+            }
             if let Some(slot) = records.answers.get_mut(f.seq as usize) {
                 *slot = Some(*f);
             }

@@ -1,0 +1,228 @@
+//! Ctrl-C (SIGINT) and SIGTERM in every phase of a command: each stops within seconds, exits
+//! 128 + the signal's number, leaves no process behind and writes a report whose outcome is
+//! "interrupted" and whose `interruption` names the phase; an interrupted real-time run records
+//! the safe state. And lockstep cannot hang: a controller that answers the wrong seq, or stops
+//! answering, fails the run within run.lockstep_timeout_s, naming the sample. No timing is
+//! asserted beyond "within seconds".
+
+use hil_tests::{Reaped, bin, json, python, scratch, wait_for_start, workspace};
+use std::io::BufRead;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// Processes whose command line holds `marker`.
+fn processes_with(marker: &str) -> Vec<String> {
+    std::fs::read_dir("/proc")
+        .unwrap()
+        .flatten()
+        .filter_map(|e| std::fs::read(e.path().join("cmdline")).ok())
+        .map(|c| String::from_utf8_lossy(&c).replace('\0', " "))
+        .filter(|c| c.contains(marker))
+        .collect()
+}
+
+/// Signals `child`, then waits for it (at most 30 s); its exit code and how long it took.
+fn signal_and_wait(child: &mut std::process::Child, signal: i32) -> (Option<i32>, Duration) {
+    // SAFETY: signalling our own child.
+    assert_eq!(unsafe { libc::kill(child.id() as i32, signal) }, 0);
+    let sent = Instant::now();
+    while sent.elapsed() < Duration::from_secs(30) {
+        if let Some(status) = child.try_wait().unwrap() {
+            return (status.code(), sent.elapsed());
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    panic!("still running 30 s after the signal");
+}
+
+/// Reads `child`'s stderr until a line holds `what`; the rest is drained in a thread.
+fn wait_for_line(child: &mut std::process::Child, what: &str) -> std::thread::JoinHandle<String> {
+    let mut lines = std::io::BufReader::new(child.stderr.take().unwrap()).lines();
+    let mut seen = String::new();
+    for line in lines.by_ref() {
+        let line = line.unwrap();
+        seen.push_str(&line);
+        seen.push('\n');
+        if line.contains(what) {
+            break;
+        }
+    }
+    assert!(seen.contains(what), "never said {what:?}:\n{seen}");
+    std::thread::spawn(move || {
+        for line in lines.map_while(Result::ok) {
+            seen.push_str(&line);
+            seen.push('\n');
+        }
+        seen
+    })
+}
+
+fn spawn(args: &[&str]) -> Reaped {
+    Reaped(Command::new(bin("hil-bench")).args(args).stdout(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap())
+}
+
+#[test]
+fn ctrl_c_while_an_external_controller_connects_kills_it_and_reports() {
+    let dir = scratch("int-connect");
+    let report = dir.join("r.json");
+    let marker = "sleep 613.75";
+    let mut bench = spawn(&["run", "--controller-cmd", marker, "--report", report.to_str().unwrap()]);
+    let until = Instant::now() + Duration::from_secs(30);
+    while processes_with(marker).len() < 2 && Instant::now() < until {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    let (code, took) = signal_and_wait(&mut bench.0, libc::SIGINT);
+    assert_eq!(code, Some(130), "128 + SIGINT");
+    assert!(took < Duration::from_secs(5), "stopped {took:?} after the signal");
+    let r = json(&report);
+    assert_eq!(r["outcome"], "interrupted");
+    assert_eq!(r["interruption"]["signal"], "SIGINT");
+    assert!(r["interruption"]["phase"].as_str().unwrap().contains("connect"), "{}", r["interruption"]);
+    assert_eq!(r["samples_recorded"], 0);
+    assert_eq!(processes_with(marker), Vec::<String>::new(), "the controller's shell and its sleep are gone");
+}
+
+#[test]
+fn sigterm_while_the_floor_is_measured_reports_the_floor_so_far() {
+    let dir = scratch("int-floor");
+    let report = dir.join("r.json");
+    let mut bench = spawn(&["run", "--baseline", "60s", "--report", report.to_str().unwrap()]);
+    let rest = wait_for_line(&mut bench.0, "measuring the host's floor");
+    std::thread::sleep(Duration::from_millis(500));
+    let (code, took) = signal_and_wait(&mut bench.0, libc::SIGTERM);
+    let stderr = rest.join().unwrap();
+    assert_eq!(code, Some(143), "128 + SIGTERM: {stderr}");
+    assert!(took < Duration::from_secs(5), "stopped {took:?} after the signal");
+    let r = json(&report);
+    assert_eq!(r["outcome"], "interrupted");
+    assert!(r["interruption"]["phase"].as_str().unwrap().contains("floor"), "{}", r["interruption"]);
+    let wakeups = r["host_floor"]["cpus"][0]["wakeups"].as_u64().unwrap();
+    assert!((1..1200).contains(&wakeups), "the floor so far: {wakeups} of 1200 wake-ups");
+    assert!(r["processes"].as_array().unwrap().is_empty(), "no process was started");
+}
+
+#[test]
+fn an_interrupted_real_time_run_commands_and_records_the_safe_state() {
+    let dir = scratch("int-safe");
+    let (report, csv) = (dir.join("r.json"), dir.join("r.csv"));
+    let mut bench = spawn(&[
+        "run",
+        "--x0",
+        "0,0,0.3,0",
+        "--duration",
+        "30",
+        "--report",
+        report.to_str().unwrap(),
+        "--csv",
+        csv.to_str().unwrap(),
+    ]);
+    let rest = wait_for_start(&mut bench.0);
+    std::thread::sleep(Duration::from_millis(1000));
+    let (code, _) = signal_and_wait(&mut bench.0, libc::SIGINT);
+    let stderr = rest.join().unwrap();
+    assert_eq!(code, Some(130), "{stderr}");
+    let r = json(&report);
+    assert_eq!(r["outcome"], "interrupted");
+    assert_eq!(r["interruption"]["phase"], "during the run");
+    let safe_at = r["safety"]["safe_state_at_s"].as_f64().expect("the safe state is recorded");
+    let zero_from = r["safety"]["zero_force_from_s"].as_f64().expect("zero force from then on");
+    assert!(zero_from <= safe_at + 1e-9, "zero force from {zero_from} s, safe state at {safe_at} s");
+    let rows = hil_tests::csv_rows(&csv);
+    assert_eq!(rows.last().unwrap().force_n, 0.0, "the CSV ends at zero force");
+    assert!(r["processes"].as_array().unwrap().iter().all(|p| p["ended"] == "exited 0"), "{}", r["processes"]);
+}
+
+#[test]
+fn a_long_sim_stops_at_ctrl_c_with_what_it_simulated() {
+    let dir = scratch("int-sim");
+    let (report, csv) = (dir.join("r.json"), dir.join("r.csv"));
+    let mut bench =
+        spawn(&["sim", "--duration", "100000", "--report", report.to_str().unwrap(), "--csv", csv.to_str().unwrap()]);
+    std::thread::sleep(Duration::from_millis(1500));
+    let (code, took) = signal_and_wait(&mut bench.0, libc::SIGINT);
+    assert_eq!(code, Some(130));
+    assert!(took < Duration::from_secs(10), "stopped {took:?} after the signal");
+    let r = json(&report);
+    assert_eq!(r["outcome"], "interrupted");
+    assert_eq!(r["interruption"]["phase"], "during the simulation");
+    let recorded = r["samples_recorded"].as_u64().unwrap();
+    assert!(recorded > 0 && recorded < r["samples_planned"].as_u64().unwrap(), "{recorded} samples");
+    assert_eq!(hil_tests::csv_rows(&csv).len() as u64, recorded);
+}
+
+#[test]
+fn a_soak_started_with_sigint_ignored_still_stops_at_sigint() {
+    let dir = scratch("int-ignored");
+    let report = dir.join("r.json");
+    let mut command = Command::new(bin("hil-bench"));
+    command.args(["soak", "--duration", "30s", "--load", "0", "--report", report.to_str().unwrap()]);
+    // As a background job of a script: SIGINT arrives ignored.
+    // SAFETY: signal() is async-signal-safe; the closure runs between fork and exec.
+    unsafe {
+        use std::os::unix::process::CommandExt;
+        command.pre_exec(|| {
+            libc::signal(libc::SIGINT, libc::SIG_IGN);
+            Ok(())
+        });
+    }
+    let mut bench = Reaped(command.stdout(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap());
+    let rest = wait_for_line(&mut bench.0, "hil-bench soak:");
+    std::thread::sleep(Duration::from_millis(500));
+    let (code, took) = signal_and_wait(&mut bench.0, libc::SIGINT);
+    let stderr = rest.join().unwrap();
+    assert_eq!(code, Some(130), "{stderr}");
+    assert!(took < Duration::from_secs(10), "stopped {took:?} after the signal");
+    assert_eq!(json(&report)["outcome"], "interrupted");
+}
+
+fn run_wrong_seq(dir: &std::path::Path, name: &str, lockstep: bool, stop_at: Option<u32>) -> (Option<i32>, String) {
+    let report = dir.join(format!("{name}.json"));
+    let controller = format!("{} {}", python().display(), workspace().join("tests/controllers/wrong_seq.py").display());
+    let mut command = Command::new(bin("hil-bench"));
+    command.args(["run", "--duration", "3", "--set", "run.lockstep_timeout_s=1", "--controller-cmd", &controller]);
+    command.args(["--report", report.to_str().unwrap()]);
+    if lockstep {
+        command.arg("--lockstep");
+    }
+    if let Some(n) = stop_at {
+        command.env("HIL_STOP_ANSWERING_AT", n.to_string());
+    }
+    let out = command.output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr).to_string();
+    let r = json(&report);
+    (out.status.code(), format!("{}\n{stderr}", r))
+}
+
+#[test]
+fn lockstep_with_a_controller_that_answers_the_wrong_seq_fails_naming_it() {
+    let dir = scratch("wrong-seq");
+    let started = Instant::now();
+    let (code, text) = run_wrong_seq(&dir, "plus1000", true, None);
+    assert_eq!(code, Some(1), "{text}");
+    assert!(started.elapsed() < Duration::from_secs(60), "ended within the timeout and seconds");
+    assert!(text.contains("has not answered sample 0 within run.lockstep_timeout_s = 1 s"), "{text}");
+    assert!(text.contains("its last answer was for seq 1000"), "{text}");
+    assert!(text.contains("\"answers_for_unsent_samples\":1"), "counted: {text}");
+}
+
+#[test]
+fn lockstep_with_a_controller_that_falls_silent_fails_naming_the_sample_in_the_safe_state() {
+    let dir = scratch("silent");
+    let (code, text) = run_wrong_seq(&dir, "silent", true, Some(5));
+    assert_eq!(code, Some(1), "{text}");
+    assert!(text.contains("has not answered sample 5 within run.lockstep_timeout_s"), "{text}");
+    let r = json(&dir.join("silent.json"));
+    assert!(r["safety"]["safe_state_at_s"].as_f64().is_some(), "the safe state is recorded: {}", r["safety"]);
+    assert_eq!(r["deadline"]["answers_for_unsent_samples"], 0);
+}
+
+#[test]
+fn real_time_with_a_controller_that_answers_an_unsent_seq_counts_it_and_fails() {
+    let dir = scratch("unsent-rt");
+    let (code, text) = run_wrong_seq(&dir, "rt", false, None);
+    assert_eq!(code, Some(1), "{text}");
+    let r = json(&dir.join("rt.json"));
+    assert!(r["deadline"]["answers_for_unsent_samples"].as_u64().unwrap() >= 1, "{text}");
+    assert!(r["outcome"].as_str().unwrap().contains("answered seq 1000 at sample 0, a sample never sent"), "{text}");
+}
