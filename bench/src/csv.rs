@@ -16,7 +16,7 @@ pub struct Row {
     pub force_n: f64,
 }
 
-pub fn write_rows(out: &mut impl Write, rows: &[Row]) -> io::Result<()> {
+pub fn write_rows(out: &mut (impl Write + ?Sized), rows: &[Row]) -> io::Result<()> {
     writeln!(out, "{HEADER}")?;
     for r in rows {
         let [y, y_dot, theta, theta_dot] = r.state;
@@ -27,14 +27,8 @@ pub fn write_rows(out: &mut impl Write, rows: &[Row]) -> io::Result<()> {
 
 /// Writes the CSV to `path` through a temporary file and a rename, so no half-written file is
 /// ever left under the final name.
-pub fn write_file(path: &Path, rows: &[Row]) -> io::Result<()> {
-    let tmp = path.with_extension("csv.tmp");
-    {
-        let mut out = io::BufWriter::new(std::fs::File::create(&tmp)?);
-        write_rows(&mut out, rows)?;
-        out.flush()?;
-    }
-    std::fs::rename(&tmp, path)
+pub fn write_file(path: &Path, rows: &[Row]) -> anyhow::Result<()> {
+    crate::output::write(path, |out| write_rows(out, rows))
 }
 
 /// Reads a trajectory CSV written by [`write_rows`].

@@ -14,6 +14,7 @@ pub mod host_check;
 pub mod interrupt;
 pub mod loops;
 pub mod metrics;
+pub mod output;
 pub mod plan;
 pub mod plot;
 pub mod report;

@@ -195,7 +195,9 @@ fn bad_plans_are_refused_naming_the_case_and_the_key_before_anything_runs() {
     let dir = scratch("plan-bad");
     let out = dir.join("out");
     std::fs::create_dir_all(&out).unwrap();
+    // An earlier plan's results (its summary.json says so: `--out` replaces only such a folder).
     write(&out.join("kept"), "an earlier plan's results");
+    write(&out.join("summary.json"), "{}");
     let good = "[[case]]\nname = \"first\"\ncommand = \"sim\"\n";
     for (case, why) in [
         (

@@ -33,6 +33,7 @@ pub struct HostCheckArgs {
 /// What `host-check` checks before it measures anything: the duration, the rate, the loop's
 /// configuration and controller. The loop's configuration, and the duration per combination, s.
 pub fn prepare(args: &HostCheckArgs) -> Result<(Config, f64), UsageError> {
+    super::shared::check_outputs(&[("--write-config", args.write_config.as_deref())])?;
     let duration_s = duration_flag("--duration", &args.duration, "20s, 2s")?;
     if !(args.rate.is_finite() && args.rate > 0.0) {
         return Err(UsageError::Message(format!("--rate {}: a rate in Hz > 0", args.rate)));
@@ -45,6 +46,8 @@ pub fn prepare(args: &HostCheckArgs) -> Result<(Config, f64), UsageError> {
     ];
     sets.extend(args.config.sets.iter().cloned());
     let base = preset_or_file(&args.config, &sets)?;
+    // Each combination's floor is measured for the duration.
+    super::shared::check_floor_duration("--duration", &args.duration, duration_s, base.mpc.dt_s)?;
     check_controller(&base)?;
     Ok((base, duration_s))
 }

@@ -11,7 +11,8 @@ use std::path::PathBuf;
 pub struct ReproduceArgs {
     #[command(flatten)]
     pub config: ConfigArgs,
-    /// Folder for the results (replaced as a whole when the run succeeds).
+    /// Folder for the results (replaced as a whole when the run succeeds: a path that is not a
+    /// folder, or a folder that holds files but no report.md, is refused before anything runs).
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
     /// Plant model(s) to run every experiment with.
@@ -34,6 +35,7 @@ pub enum ModelArg {
 
 /// What `reproduce` checks before it simulates anything: the base configuration.
 pub fn prepare(args: &ReproduceArgs) -> Result<Config, UsageError> {
+    crate::output::check_out_dir("--out", &args.out, "report.md", &[])?;
     args.config.load(&[])
 }
 

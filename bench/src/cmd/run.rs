@@ -94,6 +94,7 @@ pub struct PreparedRun {
 /// What `run` checks before it starts anything: the configuration, the loop and mode, the faults,
 /// the controller, `--baseline`, the expectations.
 pub fn prepare(args: &RunArgs) -> Result<PreparedRun, UsageError> {
+    super::shared::check_outputs(&[("--csv", args.csv.as_deref()), ("--report", args.report.as_deref())])?;
     let mut sets = args.run.sets();
     if let Some(interface) = &args.can_if {
         sets.push(format!("can.interface={interface:?}"));
@@ -102,6 +103,7 @@ pub fn prepare(args: &RunArgs) -> Result<PreparedRun, UsageError> {
         sets.push(format!("run.hlog_interval_s={:?}", duration_flag("--hlog-interval", text, "1s, 100ms")?));
     }
     let config = args.config.load(&sets)?;
+    super::shared::check_some_samples(&config, args.run.duration.map(|d| d.to_string()).as_deref())?;
     let mode = if args.lockstep { crate::loops::Mode::Lockstep } else { crate::loops::Mode::RealTime };
     let kind = match (args.mode, args.drive) {
         (LoopArg::Sil, DriveArg::Emulator) => crate::loops::LoopKind::Sil,
@@ -127,7 +129,11 @@ pub fn prepare(args: &RunArgs) -> Result<PreparedRun, UsageError> {
                 "--baseline measures wake-ups against the deadline, and --lockstep has no deadline".into(),
             ));
         }
-        Some(text) => Some(duration_flag("--baseline", text, "5s, 2.5s")?),
+        Some(text) => {
+            let s = duration_flag("--baseline", text, "5s, 2.5s")?;
+            super::shared::check_floor_duration("--baseline", text, s, config.mpc.dt_s)?;
+            Some(s)
+        }
     };
     let mut skeleton = crate::run::skeleton(&config, mode, kind, &args.faults, external);
     skeleton.host_floor = baseline_s.map(|s| crate::floor::HostFloor::empty(&config, kind.on_can(), s));

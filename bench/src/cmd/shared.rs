@@ -76,6 +76,45 @@ pub enum ControllerArg {
     None,
 }
 
+/// Refuses a loop of no sample (a duration shorter than one control period), naming `--duration`
+/// when the user gave it, else the key.
+pub fn check_some_samples(config: &Config, duration_flag_given: Option<&str>) -> Result<(), UsageError> {
+    if config.samples() > 0 {
+        return Ok(());
+    }
+    let what = match duration_flag_given {
+        Some(text) => format!("--duration {text}"),
+        None => format!("run.duration_s = {}", config.run.duration_s),
+    };
+    Err(UsageError::Message(format!(
+        "{what}: shorter than one control period (mpc.dt_s = {} s): the loop would run no sample",
+        config.mpc.dt_s
+    )))
+}
+
+/// Refuses a measurement of the host's floor shorter than a second or than 20 periods: a few
+/// wake-ups say nothing of the host.
+pub fn check_floor_duration(flag: &str, text: &str, duration_s: f64, dt_s: f64) -> Result<(), UsageError> {
+    let least_s = (20.0 * dt_s).max(1.0);
+    if duration_s < least_s {
+        return Err(UsageError::Message(format!(
+            "{flag} {text}: the host's floor needs at least {least_s} s (1 s, and 20 periods of mpc.dt_s = {dt_s} s)"
+        )));
+    }
+    Ok(())
+}
+
+/// Refuses, before anything runs, an output flag whose path cannot be written (its folder missing
+/// or read-only, the path a folder): the measurement must not be lost after the run.
+pub fn check_outputs(outputs: &[(&str, Option<&std::path::Path>)]) -> Result<(), UsageError> {
+    for (flag, path) in outputs {
+        if let Some(path) = path {
+            crate::output::check(flag, path)?;
+        }
+    }
+    Ok(())
+}
+
 /// Refuses, before anything runs, a controller that cannot be built (exit 2, as a bad key):
 /// controller-proc's own explanation ([`controller_proc::explain`]), the one `BuiltIn::new` gives.
 pub fn check_controller(config: &Config) -> Result<(), UsageError> {

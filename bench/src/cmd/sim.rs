@@ -45,7 +45,9 @@ pub(crate) fn sim_reads(table: &str, key: &str) -> bool {
 
 /// What `sim` checks before it runs: the configuration, the controller, the expectations.
 pub fn prepare(args: &SimArgs) -> Result<Config, UsageError> {
+    super::shared::check_outputs(&[("--csv", args.csv.as_deref()), ("--report", args.report.as_deref())])?;
     let config = args.config.load(&args.run.sets())?;
+    super::shared::check_some_samples(&config, args.run.duration.map(|d| d.to_string()).as_deref())?;
     check_controller(&config)?;
     check_expectations(&args.expect, &sim::report(&config, &SimOutcome::empty()), "sim's report", args.list_paths)?;
     Ok(config)

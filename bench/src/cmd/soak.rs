@@ -48,6 +48,7 @@ pub struct SoakArgs {
 
 /// A soak's configuration (the 1 kHz preset unless --config) and duration, checked.
 pub fn prepare(args: &SoakArgs) -> Result<(Config, f64), UsageError> {
+    super::shared::check_outputs(&[("--csv", args.csv.as_deref()), ("--report", args.report.as_deref())])?;
     let duration_s = duration_flag("--duration", &args.duration, "10m, 60s")?;
     let mut sets = args.config.sets.clone();
     sets.push(format!("run.duration_s={duration_s:?}"));
@@ -55,6 +56,8 @@ pub fn prepare(args: &SoakArgs) -> Result<(Config, f64), UsageError> {
         sets.push(format!("run.hlog_interval_s={:?}", duration_flag("--hlog-interval", text, "1s, 100ms")?));
     }
     let config = preset_or_file(&args.config, &sets)?;
+    // The floor is measured for as long as the soak, up to 5 s.
+    super::shared::check_floor_duration("--duration", &args.duration, duration_s, config.mpc.dt_s)?;
     if args.controller_cmd.is_none() {
         check_controller(&config)?;
     }

@@ -9,7 +9,9 @@ pub struct TestArgs {
     /// The plan (TOML; see plans/acceptance.toml).
     #[arg(value_name = "PLAN.toml")]
     pub plan: PathBuf,
-    /// Folder for the results (replaced as a whole when the plan ends).
+    /// Folder for the results (replaced as a whole when the plan ends: a path that is not a folder,
+    /// a folder that holds files but no summary.json, `.`, a folder above it and the plan's own
+    /// folder are refused before anything runs).
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
     /// Also write a JUnit XML file (one testcase per case).
@@ -22,6 +24,9 @@ pub struct TestArgs {
 
 /// What `test` checks before the first case runs: the plan, every case as its command would.
 pub fn prepare(args: &TestArgs, check: CheckArgs) -> Result<crate::plan::Plan, crate::exit::UsageError> {
+    let plan_folder = args.plan.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(std::path::Path::new("."));
+    crate::output::check_out_dir("--out", &args.out, "summary.json", &[plan_folder])?;
+    super::shared::check_outputs(&[("--junit", args.junit.as_deref())])?;
     crate::plan::load(&args.plan, &args.only, check)
 }
 

@@ -9,11 +9,10 @@ use hdrhistogram::serialization::{Deserializer, V2DeflateSerializer};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-/// Writes `path` through a temporary name and a rename.
+/// Writes `path` whole or not at all (a file through a temporary name and a rename; a FIFO, a
+/// device or `-` straight into: crate::output).
 pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
-    let tmp = PathBuf::from(format!("{}.tmp", path.display()));
-    std::fs::write(&tmp, bytes).with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("renaming to {}", path.display()))
+    crate::output::write(path, |out| out.write_all(bytes))
 }
 
 /// Puts the finished folder `partial` in `out`'s place, so that `out` is never half written: the
@@ -40,7 +39,11 @@ pub fn write_json(path: &Path, report: &impl serde::Serialize) -> Result<()> {
 /// interval per run.hlog_interval_s (1 s by default) from sample 0, each stamped with its start
 /// and length, so that a log reader shows latency over time; returns the paths written.
 pub fn write_hlogs(report_path: &Path, hops: &mut [Hop]) -> Result<Vec<PathBuf>> {
-    let stem = report_path.with_extension("");
+    // Beside the report's file (a link's target); a report to a pipe or stdout has none.
+    let Some(stem) = crate::output::target(report_path)?.file().map(|f| f.with_extension("")) else {
+        eprintln!("hil-bench: {} is not a file: no .hlog files beside it", report_path.display());
+        return Ok(Vec::new());
+    };
     let mut written = Vec::new();
     for hop in hops {
         let path = PathBuf::from(format!("{}.{}.hlog", stem.display(), hop.name));

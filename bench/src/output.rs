@@ -1,0 +1,170 @@
+//! Where an output goes, and writing it without destroying what is at its path: a regular file
+//! (or a path that does not exist yet) is written under a temporary name beside it and renamed
+//! into place, so that it is whole or absent; a symlink is followed and its target treated so (the
+//! link stays); a FIFO, a character device or `-` (stdout) is written straight into, as a shell
+//! redirection would. Every output's folder is checked before anything runs.
+
+use crate::exit::UsageError;
+use anyhow::{Context, Result};
+use std::io::Write;
+use std::os::unix::fs::FileTypeExt;
+use std::path::{Path, PathBuf};
+
+/// What writing to a path means.
+#[derive(Debug, PartialEq, Eq)]
+pub enum Target {
+    /// A regular file, or nothing yet: through a temporary name and a rename.
+    File(PathBuf),
+    /// A FIFO or a character device: opened and written, never replaced.
+    Stream(PathBuf),
+    /// `-`.
+    Stdout,
+}
+
+impl Target {
+    /// The path a file beside this one would take its name from (None for a stream).
+    pub fn file(&self) -> Option<&Path> {
+        match self {
+            Target::File(path) => Some(path),
+            _ => None,
+        }
+    }
+}
+
+/// What `path` names once its symlinks are followed (a dangling link names its target).
+pub fn target(path: &Path) -> Result<Target> {
+    if path == Path::new("-") {
+        return Ok(Target::Stdout);
+    }
+    let mut path = path.to_path_buf();
+    for _ in 0..40 {
+        match std::fs::symlink_metadata(&path) {
+            Ok(m) if m.file_type().is_symlink() => {
+                let to = std::fs::read_link(&path).with_context(|| format!("reading the link {}", path.display()))?;
+                path = path.parent().map_or_else(|| to.clone(), |dir| dir.join(&to));
+            }
+            Ok(m) if m.is_dir() => anyhow::bail!("{} is a folder", path.display()),
+            Ok(m) if m.file_type().is_fifo() || m.file_type().is_char_device() => return Ok(Target::Stream(path)),
+            Ok(m) if m.file_type().is_block_device() || m.file_type().is_socket() => {
+                anyhow::bail!("{} is a block device or a socket, not a file", path.display())
+            }
+            _ => return Ok(Target::File(path)),
+        }
+    }
+    anyhow::bail!("{}: too many levels of symbolic links", path.display())
+}
+
+/// Refuses, before anything runs, an output `flag` cannot write to `path`: its folder is
+/// missing or not writable, or the path is a folder (exit 2, naming the flag).
+pub fn check(flag: &str, path: &Path) -> Result<(), UsageError> {
+    let refuse = |why: String| UsageError::Message(format!("{flag} {}: {why}", path.display()));
+    match target(path).map_err(|e| refuse(format!("{e:#}")))? {
+        Target::Stdout | Target::Stream(_) => Ok(()),
+        Target::File(file) => {
+            let folder = match file.parent() {
+                Some(dir) if !dir.as_os_str().is_empty() => dir.to_path_buf(),
+                _ => PathBuf::from("."),
+            };
+            if !folder.is_dir() {
+                return Err(refuse(format!("the folder {} does not exist", folder.display())));
+            }
+            let c = std::ffi::CString::new(folder.as_os_str().as_encoded_bytes()).map_err(|e| refuse(e.to_string()))?;
+            // SAFETY: a valid C string; access has no other precondition.
+            if unsafe { libc::access(c.as_ptr(), libc::W_OK | libc::X_OK) } != 0 {
+                return Err(refuse(format!("the folder {} is not writable", folder.display())));
+            }
+            Ok(())
+        }
+    }
+}
+
+/// Refuses, before anything runs, an output folder `flag` would replace as a whole when that would
+/// destroy something: a path that is not a folder, a folder holding files but not `marker` (so
+/// not an earlier output of the command), the current folder or one above it, or one of
+/// `forbidden` (the plan's own folder); and a folder whose parent (where the new one is made
+/// first) is missing or read-only.
+pub fn check_out_dir(flag: &str, path: &Path, marker: &str, forbidden: &[&Path]) -> Result<(), UsageError> {
+    let refuse = |why: String| UsageError::Message(format!("{flag} {}: {why}; nothing was run", path.display()));
+    if let Ok(m) = std::fs::symlink_metadata(path) {
+        if !m.is_dir() {
+            return Err(refuse("exists and is not a folder (it would be replaced by one)".into()));
+        }
+        let real = std::fs::canonicalize(path).map_err(|e| refuse(e.to_string()))?;
+        let cwd = std::env::current_dir().and_then(std::fs::canonicalize).map_err(|e| refuse(e.to_string()))?;
+        if cwd.starts_with(&real) {
+            return Err(refuse("is the current folder or one above it, which the results would replace".into()));
+        }
+        if forbidden.iter().any(|f| std::fs::canonicalize(f).is_ok_and(|f| f == real)) {
+            return Err(refuse("is the plan's own folder, which the results would replace".into()));
+        }
+        let holds_files = std::fs::read_dir(&real).map_err(|e| refuse(e.to_string()))?.next().is_some();
+        if holds_files && !real.join(marker).exists() {
+            return Err(refuse(format!(
+                "holds files but no {marker}, so it is not an earlier output of this command, and it would be replaced"
+            )));
+        }
+    }
+    let parent = match path.parent() {
+        Some(dir) if !dir.as_os_str().is_empty() => dir.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    check(flag, &parent.join("x"))
+        .map_err(|_| refuse(format!("its folder {} is missing or not writable", parent.display())))
+}
+
+/// Writes what `fill` writes to `path`, as [`target`] says (a file whole or not at all).
+pub fn write(path: &Path, fill: impl FnOnce(&mut dyn Write) -> std::io::Result<()>) -> Result<()> {
+    match target(path)? {
+        Target::Stdout => {
+            let mut out = std::io::stdout().lock();
+            fill(&mut out).and_then(|()| out.flush()).context("writing to stdout")
+        }
+        Target::Stream(stream) => {
+            let file = std::fs::OpenOptions::new()
+                .write(true)
+                .open(&stream)
+                .with_context(|| format!("opening {}", stream.display()))?;
+            let mut out = std::io::BufWriter::new(file);
+            fill(&mut out).and_then(|()| out.flush()).with_context(|| format!("writing {}", stream.display()))
+        }
+        Target::File(file) => {
+            let tmp = PathBuf::from(format!("{}.tmp-{}", file.display(), std::process::id()));
+            let written = std::fs::File::create(&tmp).and_then(|f| {
+                let mut out = std::io::BufWriter::new(f);
+                fill(&mut out)?;
+                out.into_inner().map_err(|e| e.into_error())?.sync_data()
+            });
+            if let Err(e) = written {
+                let _ = std::fs::remove_file(&tmp);
+                return Err(e).with_context(|| format!("writing {}", tmp.display()));
+            }
+            std::fs::rename(&tmp, &file).with_context(|| format!("renaming to {}", file.display()))
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_symlink_is_followed_and_a_fifo_or_device_is_a_stream() {
+        let dir = std::env::temp_dir().join(format!("hil-output-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let real = dir.join("real.csv");
+        let link = dir.join("link.csv");
+        let _ = std::fs::remove_file(&link);
+        std::os::unix::fs::symlink("real.csv", &link).unwrap();
+        assert_eq!(target(&link).unwrap(), Target::File(real.clone()), "a dangling link names its target");
+        write(&link, |w| w.write_all(b"x\n")).unwrap();
+        assert!(std::fs::symlink_metadata(&link).unwrap().file_type().is_symlink(), "the link stays");
+        assert_eq!(std::fs::read(&real).unwrap(), b"x\n");
+        assert_eq!(target(Path::new("/dev/null")).unwrap(), Target::Stream(PathBuf::from("/dev/null")));
+        write(Path::new("/dev/null"), |w| w.write_all(b"into the void")).unwrap();
+        assert!(std::fs::metadata("/dev/null").unwrap().file_type().is_char_device(), "/dev/null stays a device");
+        assert_eq!(target(Path::new("-")).unwrap(), Target::Stdout);
+        assert!(check("--csv", &dir.join("missing/x.csv")).unwrap_err().to_string().contains("does not exist"));
+        assert!(check("--csv", &dir).unwrap_err().to_string().contains("is a folder"));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

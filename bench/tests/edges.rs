@@ -1,0 +1,153 @@
+//! The command line keeps its word at the edges: an output never destroys what is at its path (a
+//! symlink is followed, a FIFO or a device is written into, a folder that is not an earlier
+//! output is not replaced), an output that cannot be written is refused before anything runs, and
+//! a loop of no sample or a floor of a few wake-ups is refused by name.
+
+use std::os::unix::fs::FileTypeExt;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::time::{Duration, Instant};
+
+fn hil_bench(args: &[&str]) -> Output {
+    let out = Command::new(env!("CARGO_BIN_EXE_hil-bench")).args(args).output().expect("hil-bench runs");
+    eprintln!(
+        "$ hil-bench {}\nstatus: {}\nstdout:\n{}\nstderr:\n{}",
+        args.join(" "),
+        out.status,
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("hil-edges-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn p(path: &Path) -> &str {
+    path.to_str().unwrap()
+}
+
+#[test]
+fn a_csv_to_a_symlink_writes_its_target_and_the_link_stays() {
+    let dir = scratch("symlink");
+    let (target, link) = (dir.join("target.csv"), dir.join("link.csv"));
+    std::os::unix::fs::symlink(&target, &link).unwrap();
+    let out = hil_bench(&["sim", "--duration", "1", "--csv", p(&link)]);
+    assert!(out.status.success());
+    assert!(std::fs::symlink_metadata(&link).unwrap().file_type().is_symlink(), "the link is still a link");
+    let text = std::fs::read_to_string(&target).unwrap();
+    assert!(text.starts_with("t,y,y_dot,theta,theta_dot,u\n") && text.lines().count() == 21, "{text}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_report_to_a_fifo_reaches_its_reader_and_the_fifo_stays() {
+    let dir = scratch("fifo");
+    let fifo = dir.join("report.fifo");
+    let c = std::ffi::CString::new(p(&fifo)).unwrap();
+    // SAFETY: a valid path; mkfifo has no other precondition.
+    assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
+    let reader = {
+        let fifo = fifo.clone();
+        std::thread::spawn(move || std::fs::read_to_string(fifo).unwrap())
+    };
+    let out = hil_bench(&["sim", "--duration", "1", "--report", p(&fifo)]);
+    assert!(out.status.success());
+    let read = reader.join().unwrap();
+    let report: serde_json::Value = serde_json::from_str(&read).expect("the reader got the whole report");
+    assert_eq!(report["samples_recorded"], 20);
+    assert!(std::fs::metadata(&fifo).unwrap().file_type().is_fifo(), "still a FIFO");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_csv_to_dev_null_leaves_the_device_a_device() {
+    let out = hil_bench(&["sim", "--duration", "1", "--csv", "/dev/null", "--report", "/dev/null"]);
+    assert!(out.status.success());
+    assert!(std::fs::metadata("/dev/null").unwrap().file_type().is_char_device(), "/dev/null is a device still");
+}
+
+#[test]
+fn an_output_into_a_missing_folder_is_refused_before_the_run() {
+    let dir = scratch("missing");
+    for (flag, file) in [("--csv", "nodir/x.csv"), ("--report", "nodir2/r.json")] {
+        let path = dir.join(file);
+        let started = Instant::now();
+        let out = hil_bench(&["run", "--duration", "30", flag, p(&path)]);
+        assert_eq!(out.status.code(), Some(2));
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(stderr.contains(flag) && stderr.contains("does not exist"), "{stderr}");
+        assert!(started.elapsed() < Duration::from_secs(20), "refused before the 30 s run");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn test_out_onto_a_file_or_a_foreign_folder_or_the_current_one_is_refused_and_nothing_is_deleted() {
+    let dir = scratch("test-out");
+    let (plans, work) = (dir.join("plans"), dir.join("work"));
+    std::fs::create_dir_all(&plans).unwrap();
+    std::fs::create_dir_all(&work).unwrap();
+    let plan = plans.join("plan.toml");
+    std::fs::write(&plan, "[[case]]\nname = \"one\"\ncommand = \"sim\"\nduration_s = 0.5\n").unwrap();
+    let file = dir.join("results");
+    std::fs::write(&file, "keep me").unwrap();
+    let foreign = dir.join("photos");
+    std::fs::create_dir_all(&foreign).unwrap();
+    std::fs::write(foreign.join("holiday.jpg"), "keep me too").unwrap();
+    for (out_dir, why) in [
+        (p(&file).to_string(), "not a folder"),
+        (p(&foreign).to_string(), "no summary.json"),
+        (".".to_string(), "current folder"),
+        ("..".to_string(), "current folder or one above"),
+        ("/".to_string(), "current folder or one above"),
+        (p(&dir).to_string(), "current folder or one above"),
+        (p(&plans).to_string(), "plan's own folder"),
+    ] {
+        let out = Command::new(env!("CARGO_BIN_EXE_hil-bench"))
+            .args(["test", p(&plan), "--out", &out_dir])
+            .current_dir(&work)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "--out {out_dir}: {stderr}");
+        assert!(stderr.contains(why) && stderr.contains("nothing was run"), "--out {out_dir}: {stderr}");
+    }
+    assert_eq!(std::fs::read_to_string(&file).unwrap(), "keep me");
+    assert_eq!(std::fs::read_to_string(foreign.join("holiday.jpg")).unwrap(), "keep me too");
+    // An earlier output is replaced, as before.
+    let results = dir.join("out");
+    for _ in 0..2 {
+        assert!(hil_bench(&["test", p(&plan), "--out", p(&results)]).status.success());
+    }
+    assert!(results.join("summary.json").exists());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn no_sample_and_a_floor_of_a_few_wakeups_are_refused_by_name() {
+    let cases: &[(&[&str], &[&str])] = &[
+        (&["sim", "--duration", "0.01"], &["--duration 0.01", "shorter than one control period", "mpc.dt_s = 0.05"]),
+        (&["run", "--duration", "0.01"], &["--duration 0.01", "no sample"]),
+        (&["run", "--baseline", "0s"], &["--baseline 0s", "at least 1 s"]),
+        (
+            &["run", "--baseline", "10s", "--set", "mpc.dt_s=1", "--controller", "none"],
+            &["--baseline 10s", "at least 20 s"],
+        ),
+        (&["run", "--baseline", "0.5s", "--set", "mpc.dt_s=0.001"], &["--baseline 0.5s", "at least 1 s"]),
+        (&["soak", "--duration", "0.5s"], &["--duration 0.5s", "at least 1 s"]),
+        (&["host-check", "--duration", "100ms"], &["--duration 100ms", "at least 1 s"]),
+    ];
+    for (args, needles) in cases {
+        let out = hil_bench(args);
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        for needle in *needles {
+            assert!(stderr.contains(needle), "{args:?}: no {needle:?} in {stderr}");
+        }
+    }
+}
