@@ -152,7 +152,10 @@ fn lookup<'a>(mut value: &'a Value, path: &[String]) -> Option<&'a Value> {
             Value::Object(map) => map.get(segment)?,
             Value::Array(items) => match segment.parse::<usize>() {
                 Ok(index) => items.get(index)?,
-                Err(_) => items.iter().find(|item| item_name(item) == Some(segment.as_str()))?,
+                Err(_) => items
+                    .iter()
+                    .find(|item| item_name(item) == Some(segment.as_str()))
+                    .or_else(|| items.iter().find(|item| same_fault(item, segment)))?,
             },
             _ => return None,
         };
@@ -164,6 +167,17 @@ fn lookup<'a>(mut value: &'a Value, path: &[String]) -> Option<&'a Value> {
 /// or the path is malformed.
 pub(crate) fn lookup_dotted<'a>(value: &'a Value, path: &str) -> Option<&'a Value> {
     lookup(value, &split_path(path).ok()?)
+}
+
+/// A fault found as the user typed it: `delay:controller=2ms@1s..3s` is the report's
+/// `delay:controller=0.002s@1s..3s`, `nan:controller@2s` its `force:controller=NaN@2s..`: both
+/// parse to the same fault (compared in canonical form, where NaN equals NaN).
+fn same_fault(item: &Value, segment: &str) -> bool {
+    let canonical = |text: &str| text.parse::<hil_core::fault::Fault>().ok().map(|f| f.to_string());
+    match (item.get("spec").and_then(Value::as_str).and_then(canonical), canonical(segment)) {
+        (Some(a), Some(b)) => a == b,
+        _ => false,
+    }
 }
 
 fn item_name(item: &Value) -> Option<&str> {
@@ -389,5 +403,18 @@ mod tests {
             assert_eq!(e.validate(&report(), "r"), Ok(()), "{path}");
         }
         assert_eq!(edit_distance("kitten", "sitting"), 3);
+    }
+
+    #[test]
+    fn a_fault_is_found_as_typed_and_in_the_report_s_form() {
+        let report = json!({ "faults": [
+            { "spec": "delay:controller=0.002s@1s..3s", "misses": 0 },
+            { "spec": "force:controller=NaN@2s..2.5s", "made_zero": 10 },
+        ] });
+        let check = |text: &str| text.parse::<Expectation>().unwrap().check(&report).holds;
+        assert!(check(r#"faults."delay:controller=2ms@1s..3s".misses == 0"#), "as typed");
+        assert!(check(r#"faults."delay:controller=0.002s@1s..3s".misses == 0"#), "as the report writes it");
+        assert!(check(r#"faults."nan:controller@2s..2.5s".made_zero == 10"#), "nan: is a force of NaN");
+        assert!(!check(r#"faults."delay:controller=3ms@1s..3s".misses == 0"#), "another fault is not found");
     }
 }

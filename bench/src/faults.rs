@@ -46,7 +46,7 @@ pub fn check(faults: &[Fault], kind: LoopKind, mode: Mode, config: &Config) -> R
 pub fn check_external(faults: &[Fault], command: &str) -> Result<(), String> {
     match faults.iter().find(|f| f.target() == Target::Controller && f.injected_by_target()) {
         Some(fault) => Err(format!(
-            "--fault {fault}: controller-proc injects this fault into its own answers, and the controller is              `{command}` (--controller-cmd); kill:controller and stall:controller act on it"
+            "--fault {fault}: controller-proc injects this fault into its own answers, and the controller is `{command}` (--controller-cmd); kill:controller and stall:controller act on it"
         )),
         None => Ok(()),
     }

@@ -197,7 +197,7 @@ pub fn render(rows: &[Row], config: &Config, interrupted: bool) -> String {
 pub fn config_with(base: &Config, knobs: Knobs) -> String {
     let mut config = base.clone();
     knobs.apply(&mut config);
-    config.to_toml_string()
+    config.to_editable_toml_string()
 }
 
 #[cfg(test)]

@@ -151,3 +151,65 @@ fn no_sample_and_a_floor_of_a_few_wakeups_are_refused_by_name() {
         }
     }
 }
+
+#[test]
+fn a_saved_configuration_runs_with_another_period() {
+    let dir = scratch("saved-config");
+    let saved = hil_bench(&["config"]);
+    assert!(saved.status.success());
+    let file = dir.join("full.toml");
+    std::fs::write(&file, &saved.stdout).unwrap();
+    let text = String::from_utf8_lossy(&saved.stdout);
+    assert!(text.contains("# deadline_us = 25000.0  (follows mpc.dt_s"), "{text}");
+    let out = hil_bench(&["sim", "--config", p(&file), "--set", "mpc.dt_s=0.01", "--duration", "1"]);
+    assert!(out.status.success(), "a saved file runs at another period");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_configuration_file_that_is_not_one_is_refused_by_size_at_once() {
+    let started = Instant::now();
+    let out = hil_bench(&["config", "--config", "/dev/zero"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("larger than 1024 KiB"));
+    assert!(started.elapsed() < Duration::from_secs(20));
+}
+
+#[test]
+fn a_plan_with_an_empty_name_or_an_exit_code_beyond_255_is_refused() {
+    let dir = scratch("plan-keys");
+    let plan = dir.join("plan.toml");
+    for (case, why) in [
+        ("name = \"\"\ncommand = \"sim\"\n", "`name` is empty"),
+        ("name = \"x\"\ncommand = \"sim\"\nexit_code = 300\n", "exit_code = 300: an exit status is 0-255"),
+    ] {
+        std::fs::write(&plan, format!("[[case]]\n{case}")).unwrap();
+        let out = hil_bench(&["test", p(&plan), "--out", p(&dir.join("out"))]);
+        assert_eq!(out.status.code(), Some(2), "{case}");
+        assert!(String::from_utf8_lossy(&out.stderr).contains(why), "{case}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn reproduce_says_that_x0_and_the_duration_have_no_effect() {
+    let dir = scratch("reproduce-sets");
+    let out = hil_bench(&[
+        "reproduce",
+        "--quick",
+        "--model",
+        "lagrange",
+        "--set",
+        "run.duration_s=3",
+        "--set",
+        "plant.x0=[0,0,0.1,0]",
+        "--out",
+        p(&dir.join("r")),
+    ]);
+    assert!(out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    for key in ["run.duration_s=3 has no effect", "plant.x0=[0,0,0.1,0] has no effect", "set their own x0, duration"] {
+        assert!(stderr.contains(key), "no {key:?} in {stderr}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

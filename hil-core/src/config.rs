@@ -284,8 +284,8 @@ impl Config {
     pub fn load(file: Option<&Path>, sets: &[String]) -> Result<Config, ConfigError> {
         let mut layered = Layered::default_layer();
         if let Some(path) = file {
-            let text = std::fs::read_to_string(path)
-                .map_err(|e| ConfigError::Io { path: path.display().to_string(), message: e.to_string() })?;
+            let text = read_limited(path, MAX_FILE_BYTES)
+                .map_err(|message| ConfigError::Io { path: path.display().to_string(), message })?;
             layered.overlay_text(&text, &path.display().to_string())?;
         }
         for arg in sets {
@@ -325,6 +325,30 @@ impl Config {
     /// The configuration as TOML text, loadable by `Config::load`.
     pub fn to_toml_string(&self) -> String {
         toml::to_string(self).expect("the configuration serializes to TOML")
+    }
+
+    /// As [`Config::to_toml_string`], for a person to keep and edit (`hil-bench config`): a key
+    /// that follows `mpc.dt_s` and holds the value it follows to is written as a comment saying
+    /// so, so that the saved file run with another period keeps following it; one set to
+    /// another value is written as a key. Loading the file gives this configuration again.
+    pub fn to_editable_toml_string(&self) -> String {
+        let mut out = String::new();
+        let mut section = String::new();
+        for line in self.to_toml_string().lines() {
+            if let Some(name) = line.strip_prefix('[').and_then(|l| l.strip_suffix(']')) {
+                section = name.to_string();
+            }
+            let follows = line.split_once(" = ").and_then(|(key, value)| {
+                let derived = derived_default(&section, key, self.mpc.dt_s)?;
+                (value.parse::<f64>().ok() == Some(derived)).then_some(key)
+            });
+            match follows {
+                Some(key) => out.push_str(&format!("# {line}  (follows mpc.dt_s; uncomment to fix {key})")),
+                None => out.push_str(line),
+            }
+            out.push('\n');
+        }
+        out
     }
 
     /// Checks every value against its allowed range.
@@ -518,6 +542,22 @@ impl Config {
     pub fn samples(&self) -> usize {
         (self.run.duration_s / self.mpc.dt_s).round() as usize
     }
+}
+
+/// The largest configuration file read, bytes: a configuration is a few KiB, and a path to
+/// `/dev/zero` or a log file must be refused, not read until the kernel kills the reader.
+pub const MAX_FILE_BYTES: u64 = 1 << 20;
+
+/// A text file of at most `limit` bytes; the error says why not.
+pub fn read_limited(path: &Path, limit: u64) -> Result<String, String> {
+    use std::io::Read;
+    let file = std::fs::File::open(path).map_err(|e| e.to_string())?;
+    let mut bytes = Vec::new();
+    file.take(limit + 1).read_to_end(&mut bytes).map_err(|e| e.to_string())?;
+    if bytes.len() as u64 > limit {
+        return Err(format!("larger than {} KiB: not a configuration", limit / 1024));
+    }
+    String::from_utf8(bytes).map_err(|_| "not UTF-8 text".to_string())
 }
 
 fn check(key: &str, value: f64, ok: bool, allowed: &str) -> Result<(), ConfigError> {
@@ -782,6 +822,26 @@ mod tests {
         assert_eq!(fixed.run.deadline_us, 20_000.0);
         // The effective configuration written out reads back equal.
         assert_eq!(Config::from_toml_str(&derived.to_toml_string()).unwrap(), derived);
+    }
+
+    /// `hil-bench config > full.toml` run with another period: the derived keys were written as
+    /// comments, so they follow the new period; one set by the user stays a key and stays fixed.
+    #[test]
+    fn a_saved_configuration_follows_another_period_and_keeps_what_was_set() {
+        let saved = Config::default().to_editable_toml_string();
+        assert!(saved.contains("# deadline_us = 25000.0  (follows mpc.dt_s"), "{saved}");
+        assert_eq!(Config::from_toml_str(&saved).unwrap(), Config::default(), "it reads back equal");
+        let dir = std::env::temp_dir().join(format!("hil-editable-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("full.toml");
+        std::fs::write(&file, &saved).unwrap();
+        let faster = Config::load(Some(&file), &["mpc.dt_s=0.001".into()]).unwrap();
+        assert_eq!((faster.run.deadline_us, faster.run.predictive_spin_us), (500.0, 200.0));
+        let fixed = load(&["run.deadline_us=20000"]).unwrap().to_editable_toml_string();
+        std::fs::write(&file, &fixed).unwrap();
+        assert!(fixed.lines().any(|l| l == "deadline_us = 20000.0"), "a value the user set stays a key");
+        assert_eq!(Config::load(Some(&file), &["mpc.dt_s=0.04".into()]).unwrap().run.deadline_us, 20_000.0);
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     /// Overrides change what they name and nothing else: keys of every type (integers, booleans,

@@ -326,6 +326,7 @@ fn ctrl_c_stops_the_plan_after_the_current_case_and_still_writes_the_summary() {
     let mut bench = hil_tests::Reaped(
         std::process::Command::new(hil_tests::bin("hil-bench"))
             .args(["test", plan.to_str().unwrap(), "--out", out.to_str().unwrap(), "--junit", junit.to_str().unwrap()])
+            .stdout(std::process::Stdio::piped())
             .spawn()
             .unwrap(),
     );
@@ -352,4 +353,11 @@ fn ctrl_c_stops_the_plan_after_the_current_case_and_still_writes_the_summary() {
     );
     let xml = std::fs::read_to_string(&junit).unwrap();
     assert!(xml.contains("<testcase name=\"second\"") && xml.contains("not run: the plan was interrupted"), "{xml}");
+    // The console, summary.md and the JUnit XML count the same: 2 cases, 1 passed, 1 not run.
+    let mut console = String::new();
+    std::io::Read::read_to_string(&mut bench.0.stdout.take().unwrap(), &mut console).unwrap();
+    let counts = "2 cases: 1 passed, 0 failed, 0 skipped; interrupted, 1 not run";
+    assert!(console.contains(counts), "console: {console}");
+    assert!(summary.contains(counts), "summary.md: {summary}");
+    assert!(xml.contains("tests=\"2\" failures=\"0\" errors=\"0\" skipped=\"1\""), "{xml}");
 }

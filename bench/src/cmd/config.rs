@@ -1,4 +1,5 @@
-//! `hil-bench config`: the effective configuration (embedded default, --config, --set) as TOML.
+//! `hil-bench config`: the effective configuration (embedded default, --config, --set) as TOML a
+//! person can keep and edit (the keys that follow `mpc.dt_s` as comments).
 
 use super::shared::ConfigArgs;
 
@@ -8,6 +9,7 @@ pub fn prepare(args: &ConfigArgs) -> Result<hil_core::Config, crate::exit::Usage
 }
 
 pub fn run(args: &ConfigArgs) -> anyhow::Result<()> {
-    print!("{}", prepare(args)?.to_toml_string());
+    // Keys that follow mpc.dt_s are written as comments: a saved file keeps following the period.
+    print!("{}", prepare(args)?.to_editable_toml_string());
     Ok(())
 }

@@ -42,9 +42,17 @@ pub fn prepare(args: &ReproduceArgs) -> Result<Config, UsageError> {
 pub fn run(args: &ReproduceArgs) -> anyhow::Result<()> {
     use hil_core::PlantModel;
     let base = prepare(args)?;
+    // Each experiment sets its own X0, its duration (the paper's 10 s), the MPC and --model's
+    // plant model over the base: those keys have no effect.
+    let reads = |table: &str, key: &str| match table {
+        "plant" => !matches!(key, "x0" | "model"),
+        "mpc" => true,
+        _ => (table, key) == ("run", "fall_angle_rad"),
+    };
     args.config.warn_unread(
-        super::sim::sim_reads,
-        "reproduce simulates in one process: it reads [plant], [mpc], run.duration_s and run.fall_angle_rad",
+        reads,
+        "reproduce's experiments set their own x0, duration (the paper's 10 s), controller (the MPC) and plant \
+         model (--model): it reads [plant] but x0 and model, [mpc] and run.fall_angle_rad",
     );
     let models = match args.model {
         ModelArg::Lagrange => vec![PlantModel::Lagrange],

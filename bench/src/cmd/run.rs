@@ -95,7 +95,7 @@ pub struct PreparedRun {
 /// the controller, `--baseline`, the expectations.
 pub fn prepare(args: &RunArgs) -> Result<PreparedRun, UsageError> {
     super::shared::check_outputs(&[("--csv", args.csv.as_deref()), ("--report", args.report.as_deref())])?;
-    let mut sets = args.run.sets();
+    let mut sets = args.run.sets()?;
     if let Some(interface) = &args.can_if {
         sets.push(format!("can.interface={interface:?}"));
     }
@@ -103,7 +103,7 @@ pub fn prepare(args: &RunArgs) -> Result<PreparedRun, UsageError> {
         sets.push(format!("run.hlog_interval_s={:?}", duration_flag("--hlog-interval", text, "1s, 100ms")?));
     }
     let config = args.config.load(&sets)?;
-    super::shared::check_some_samples(&config, args.run.duration.map(|d| d.to_string()).as_deref())?;
+    super::shared::check_some_samples(&config, args.run.duration.as_deref())?;
     let mode = if args.lockstep { crate::loops::Mode::Lockstep } else { crate::loops::Mode::RealTime };
     let kind = match (args.mode, args.drive) {
         (LoopArg::Sil, DriveArg::Emulator) => crate::loops::LoopKind::Sil,

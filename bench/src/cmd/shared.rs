@@ -37,10 +37,10 @@ pub struct LoopArgs {
     /// anticlockwise), angular velocity rad/s [default: plant.x0, 0,0,0.8,0].
     #[arg(long, value_name = "Y,Y_DOT,THETA,THETA_DOT", allow_hyphen_values = true)]
     pub x0: Option<String>,
-    /// Duration, s: simulated time for `sim`, wall-clock time for `run` [default:
-    /// run.duration_s, 10].
-    #[arg(long, value_name = "SECONDS", allow_hyphen_values = true)]
-    pub duration: Option<f64>,
+    /// Duration: simulated time for `sim`, wall-clock time for `run`; seconds, or with a unit
+    /// (10, 10s, 1.5m, 500ms) [default: run.duration_s, 10].
+    #[arg(long, value_name = "TIME", allow_hyphen_values = true)]
+    pub duration: Option<String>,
     /// The controller (sets controller.kind): the paper's MPC, the LQR of [controller], or none
     /// (u = 0 N, for open-loop checks) [default: controller.kind, mpc].
     #[arg(long, value_enum)]
@@ -49,13 +49,13 @@ pub struct LoopArgs {
 
 impl LoopArgs {
     /// The flags as `--set` overrides.
-    pub fn sets(&self) -> Vec<String> {
+    pub fn sets(&self) -> Result<Vec<String>, UsageError> {
         let mut sets = Vec::new();
         if let Some(x0) = &self.x0 {
             sets.push(format!("plant.x0=[{x0}]"));
         }
-        if let Some(d) = self.duration {
-            sets.push(format!("run.duration_s={d:?}"));
+        if let Some(text) = &self.duration {
+            sets.push(format!("run.duration_s={:?}", duration_flag("--duration", text, "10, 10s, 1.5m")?));
         }
         if let Some(controller) = self.controller {
             let kind = match controller {
@@ -65,7 +65,7 @@ impl LoopArgs {
             };
             sets.push(format!("controller.kind={kind}"));
         }
-        sets
+        Ok(sets)
     }
 }
 
@@ -96,6 +96,9 @@ pub fn check_some_samples(config: &Config, duration_flag_given: Option<&str>) ->
 /// wake-ups say nothing of the host.
 pub fn check_floor_duration(flag: &str, text: &str, duration_s: f64, dt_s: f64) -> Result<(), UsageError> {
     let least_s = (20.0 * dt_s).max(1.0);
+    if duration_s.is_nan() || duration_s > 86_400.0 {
+        return Err(UsageError::Message(format!("{flag} {text}: the host's floor is measured for at most a day")));
+    }
     if duration_s < least_s {
         return Err(UsageError::Message(format!(
             "{flag} {text}: the host's floor needs at least {least_s} s (1 s, and 20 periods of mpc.dt_s = {dt_s} s)"
@@ -217,7 +220,12 @@ pub fn preset_or_file(args: &ConfigArgs, sets: &[String]) -> Result<Config, hil_
 }
 
 /// A time flag's value in seconds; the error names the flag, the value and examples.
+/// A bare number is seconds (its range is the key's it sets); a number with a unit (s, ms, us,
+/// m) is read as a fault's times are, up to a day.
 pub fn duration_flag(flag: &str, text: &str, examples: &str) -> Result<f64, UsageError> {
+    if let Ok(seconds) = text.trim().parse::<f64>() {
+        return Ok(seconds);
+    }
     hil_core::fault::duration_s(text)
         .map_err(|why| UsageError::Message(format!("{flag} {text}: {why} (e.g. {examples})")))
 }

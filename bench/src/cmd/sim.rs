@@ -39,15 +39,15 @@ pub struct SimArgs {
 }
 
 /// What the one-process closed loop reads: the plant, the controller and the duration.
-pub(crate) fn sim_reads(table: &str, key: &str) -> bool {
+fn sim_reads(table: &str, key: &str) -> bool {
     matches!(table, "plant" | "mpc" | "controller") || matches!((table, key), ("run", "duration_s" | "fall_angle_rad"))
 }
 
 /// What `sim` checks before it runs: the configuration, the controller, the expectations.
 pub fn prepare(args: &SimArgs) -> Result<Config, UsageError> {
     super::shared::check_outputs(&[("--csv", args.csv.as_deref()), ("--report", args.report.as_deref())])?;
-    let config = args.config.load(&args.run.sets())?;
-    super::shared::check_some_samples(&config, args.run.duration.map(|d| d.to_string()).as_deref())?;
+    let config = args.config.load(&args.run.sets()?)?;
+    super::shared::check_some_samples(&config, args.run.duration.as_deref())?;
     check_controller(&config)?;
     check_expectations(&args.expect, &sim::report(&config, &SimOutcome::empty()), "sim's report", args.list_paths)?;
     Ok(config)
@@ -88,13 +88,22 @@ fn summary(config: &Config, outcome: &SimOutcome, report: &crate::report::SimRep
     let duration_s = rows.len() as f64 * m.dt_s;
     let tail_from_s = metrics::TAIL_FROM * duration_s;
     let mut s = String::new();
+    let x0: Vec<String> = p.x0.iter().map(|&v| readable(v)).collect();
     let _ = writeln!(
         s,
-        "sim: model {:?}, mu {}, Np {}, Nc {}, dt {} s, u_max {} N, outputs {:?}, x0 {:?}, {} s ({} samples), controller {:?}",
-        p.model, p.mu, m.np, m.nc, m.dt_s, m.u_max_n, m.output_constraints, p.x0, duration_s, rows.len(),
-        config.controller.kind
-    )
-    .map(|_| ());
+        "sim: model {}, mu {}, Np {}, Nc {}, dt {} s, u_max {} N, outputs {}, x0 [{}], {} s ({} samples), controller {}",
+        toml_name(&p.model),
+        readable(p.mu),
+        m.np,
+        m.nc,
+        readable(m.dt_s),
+        readable(m.u_max_n),
+        toml_name(&m.output_constraints),
+        x0.join(", "),
+        readable(duration_s),
+        rows.len(),
+        toml_name(&config.controller.kind)
+    );
     if let Some(k) = outcome.lqr_gain {
         let _ = writeln!(
             s,
@@ -116,8 +125,10 @@ fn summary(config: &Config, outcome: &SimOutcome, report: &crate::report::SimRep
     );
     let _ = writeln!(
         s,
-        "  fluctuation, peak-to-peak over {tail_from_s:.1}-{duration_s:.1} s: y {:.3e} m, theta {:.3e} rad, u {:.3e} N",
-        metrics.ptp_y_m, metrics.ptp_theta_rad, metrics.ptp_u_n
+        "  fluctuation, peak-to-peak over {tail_from_s:.1}-{duration_s:.1} s: y {} m, theta {} rad, u {} N",
+        readable(metrics.ptp_y_m),
+        readable(metrics.ptp_theta_rad),
+        readable(metrics.ptp_u_n)
     );
     if config.controller.kind == hil_core::ControllerKind::Mpc {
         qp_summary(&mut s, outcome);
@@ -166,5 +177,44 @@ fn qp_summary(s: &mut String, outcome: &SimOutcome) {
                 iterations[iterations.len() - 1]
             );
         }
+    }
+}
+
+/// A configuration value's name as the TOML file spells it (`lagrange`, `off`, `mpc`).
+fn toml_name(value: &impl serde::Serialize) -> String {
+    serde_json::to_value(value).ok().and_then(|v| v.as_str().map(str::to_string)).unwrap_or_default()
+}
+
+/// A number as a person reads it: four significant digits between 1e-3 and 1e5 (0.03174, 4.45,
+/// 1311), otherwise in exponent form (1e308, 2.5e-7); integers as they are.
+fn readable(v: f64) -> String {
+    let magnitude = v.abs();
+    if v == v.trunc() && magnitude < 1e6 {
+        format!("{v}")
+    } else if (1e-3..1e5).contains(&magnitude) {
+        let decimals = (3 - magnitude.log10().floor() as i32).max(0) as usize;
+        let text = format!("{v:.decimals$}");
+        // Trailing zeros say nothing here: 4.450 is 4.45.
+        if text.contains('.') { text.trim_end_matches('0').trim_end_matches('.').to_string() } else { text }
+    } else {
+        format!("{v:e}")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn numbers_and_names_read_as_a_person_writes_them() {
+        assert_eq!(readable(4.450), "4.45");
+        assert_eq!(readable(1e308), "1e308");
+        assert_eq!(readable(0.05), "0.05");
+        assert_eq!(readable(0.031742), "0.03174");
+        assert_eq!(readable(500.0), "500");
+        assert_eq!(readable(2.5e-7), "2.5e-7");
+        assert_eq!(readable(0.0), "0");
+        assert_eq!(toml_name(&hil_core::PlantModel::Lagrange), "lagrange");
+        assert_eq!(toml_name(&hil_core::ControllerKind::Mpc), "mpc");
     }
 }

@@ -57,7 +57,7 @@ pub fn prepare(args: &SoakArgs) -> Result<(Config, f64), UsageError> {
     }
     let config = preset_or_file(&args.config, &sets)?;
     // The floor is measured for as long as the soak, up to 5 s.
-    super::shared::check_floor_duration("--duration", &args.duration, duration_s, config.mpc.dt_s)?;
+    super::shared::check_floor_duration("--duration", &args.duration, floor_s(duration_s), config.mpc.dt_s)?;
     if args.controller_cmd.is_none() {
         check_controller(&config)?;
     }

@@ -36,19 +36,21 @@ pub fn run(args: &TestArgs, check: CheckArgs) -> anyhow::Result<()> {
     let progress = super::shared::progress_bar(plan.cases.len() as u64, "cases");
     let result = crate::plan::run(&plan, &args.out, args.junit.as_deref(), &progress)?;
     progress.finish_and_clear();
+    // The same counts as summary.md and the JUnit XML: every case of the plan, those not run apart.
+    let not_run = plan.cases.len() - result.cases.len();
     println!(
         "{} cases: {} passed, {} failed, {} skipped{} in {:.1} s; wrote {}{}",
         plan.cases.len(),
         result.passed,
         result.failed,
         result.skipped,
-        if result.interrupted { ", interrupted" } else { "" },
+        if result.interrupted { format!("; interrupted, {not_run} not run") } else { String::new() },
         result.time_s,
         args.out.join("summary.md").display(),
         args.junit.as_ref().map_or_else(String::new, |j| format!(" and {}", j.display()))
     );
     if result.exit_code() != 0 {
-        return Err(crate::plan::PlanFailed { failed: result.failed, interrupted: result.interrupted }.into());
+        return Err(crate::plan::PlanFailed { failed: result.failed, not_run, interrupted: result.interrupted }.into());
     }
     Ok(())
 }

@@ -21,9 +21,14 @@ pub type CheckArgs<'a> = &'a dyn Fn(&[String]) -> Result<Option<Config>, String>
 
 /// A plan with a failed case, or interrupted: exit status 1.
 #[derive(Debug, thiserror::Error)]
-#[error("{failed} cases failed{}", if *interrupted { " (interrupted)" } else { "" })]
+#[error(
+    "{}",
+    if *interrupted { format!("interrupted: {not_run} cases not run, {failed} failed") } else { format!("{failed} cases failed") }
+)]
 pub struct PlanFailed {
     pub failed: usize,
+    /// Cases an interrupt left unrun.
+    pub not_run: usize,
     pub interrupted: bool,
 }
 
@@ -149,7 +154,8 @@ impl PlanResult {
 /// the command would before it runs. `only`: the names (or slugs) of the cases to keep.
 pub fn load(path: &Path, only: &[String], check: CheckArgs) -> Result<Plan, UsageError> {
     let bad = |what: String| UsageError::Message(format!("{}: {what}", path.display()));
-    let text = std::fs::read_to_string(path).map_err(|e| bad(format!("cannot read it: {e}")))?;
+    let text = hil_core::config::read_limited(path, hil_core::config::MAX_FILE_BYTES)
+        .map_err(|e| bad(format!("cannot read it: {e}")))?;
     let mut table: toml::Table = text.parse().map_err(|e: toml::de::Error| bad(e.message().to_string()))?;
     let defaults = match table.remove("defaults") {
         Some(value) => keys_of(value).map_err(|e| bad(format!("[defaults]: {e}")))?,
@@ -216,6 +222,14 @@ fn case_of(name: &str, defaults: &CaseKeys, own: CaseKeys, check: CheckArgs) -> 
     let requires = own.requires.or(defaults.requires.clone());
     let timeout_s = own.timeout_s.or(defaults.timeout_s);
     let exit_code = own.exit_code.or(defaults.exit_code).unwrap_or(0);
+    if name.trim().is_empty() {
+        return Err(
+            "`name` is empty: a case needs a name (its folder and its JUnit testcase are named after it)".into()
+        );
+    }
+    if !(0..=255).contains(&exit_code) {
+        return Err(format!("exit_code = {exit_code}: an exit status is 0-255"));
+    }
 
     let only_for = |key: &str, given: bool, commands: &[&str]| -> Result<(), String> {
         if given && !commands.contains(&command.as_str()) {
@@ -295,12 +309,13 @@ fn case_of(name: &str, defaults: &CaseKeys, own: CaseKeys, check: CheckArgs) -> 
     })
 }
 
-/// A case's folder name: its name in lower case, runs of anything but letters and digits as `-`.
+/// A case's folder name: its name in lower case, runs of anything but letters and digits (of any
+/// script: "Café ünïcode" is `café-ünïcode`) as `-`.
 pub fn slug(name: &str) -> String {
     let mut slug = String::new();
     for c in name.chars() {
-        if c.is_ascii_alphanumeric() {
-            slug.push(c.to_ascii_lowercase());
+        if c.is_alphanumeric() {
+            slug.extend(c.to_lowercase());
         } else if !slug.is_empty() && !slug.ends_with('-') {
             slug.push('-');
         }
@@ -320,5 +335,6 @@ mod tests {
         assert_eq!(slug("nominal 20 Hz from 0.3 rad"), "nominal-20-hz-from-0-3-rad");
         assert_eq!(slug("  Stall: controller!"), "stall-controller");
         assert_eq!(slug("***"), "case");
+        assert_eq!(slug("Café ünïcode ✓"), "café-ünïcode");
     }
 }

@@ -7,7 +7,7 @@ pub fn summary_markdown(result: &PlanResult, plan: &Plan) -> String {
     let mut s = format!(
         "# hil-bench test {}\n\n{} cases: {} passed, {} failed, {} skipped{}, in {:.1} s.\n\n",
         result.plan,
-        result.cases.len(),
+        plan.cases.len(),
         result.passed,
         result.failed,
         result.skipped,

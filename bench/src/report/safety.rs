@@ -162,7 +162,7 @@ impl RunFacts<'_> {
         let (config, safety) = (self.config, self.safety);
         let when = |s: Option<f64>| s.map_or("never".to_string(), |s| format!("at {s:.3} s"));
         let safety_words = format!(
-            "force timeout {}, safe state {}, zero force from {}",
+            "force timeout {}, safe state {}, zero force {}",
             when(safety.force_timeout_at_s),
             when(safety.safe_state_at_s),
             when(safety.zero_force_from_s)

@@ -72,9 +72,7 @@ pub fn computation_verdict(table: &[TimingRow]) -> Verdict {
     let increasing = |v: &Option<Vec<f64>>| v.as_ref().is_some_and(|v| v.windows(2).all(|w| w[1] > w[0]));
     let by_nc = series(&[(15, 2), (15, 5), (15, 8)]);
     let by_np = series(&[(10, 5), (15, 5), (20, 5)]);
-    let show = |v: &Option<Vec<f64>>| {
-        v.as_ref().map_or("missing".into(), |v| v.iter().map(|m| format!("{m:.2}")).collect::<Vec<_>>().join(" < "))
-    };
+    let show = |v: &Option<Vec<f64>>| v.as_ref().map_or("missing".into(), |v| ordered(v));
     Verdict {
         holds: increasing(&by_nc) && increasing(&by_np),
         evidence: format!(
@@ -83,6 +81,23 @@ pub fn computation_verdict(table: &[TimingRow]) -> Verdict {
             show(&by_np)
         ),
     }
+}
+
+/// The figures with the relation that holds between each two (`<`, `>`, or `≈` within 1 %):
+/// "53.32 < 82.64 > 61.20".
+fn ordered(values: &[f64]) -> String {
+    let mut text = values.first().map_or(String::new(), |v| format!("{v:.2}"));
+    for w in values.windows(2) {
+        let relation = if (w[1] - w[0]).abs() <= 0.01 * w[0].abs().max(w[1].abs()) {
+            "≈"
+        } else if w[1] > w[0] {
+            "<"
+        } else {
+            ">"
+        };
+        text.push_str(&format!(" {relation} {:.2}", w[1]));
+    }
+    text
 }
 
 /// The verdicts' section of the report: per model the conclusions judged from its curves, then
@@ -189,5 +204,12 @@ mod tests {
         assert!(computation_verdict(&growing).holds);
         let flat_in_np = [row(15, 2, 1.0), row(15, 5, 2.0), row(15, 8, 3.0), row(10, 5, 2.0), row(20, 5, 2.5)];
         assert!(!computation_verdict(&flat_in_np).holds);
+    }
+
+    #[test]
+    fn the_relations_printed_are_the_ones_that_hold() {
+        assert_eq!(ordered(&[458.44, 241.82, 498.16]), "458.44 > 241.82 < 498.16");
+        assert_eq!(ordered(&[100.0, 100.5, 150.0]), "100.00 ≈ 100.50 < 150.00");
+        assert_eq!(ordered(&[]), "");
     }
 }

@@ -210,12 +210,16 @@ fn wait_until_connected(run: &Run, procs: &mut [Proc]) -> Result<bool> {
             }
         }
         if waiting_since.elapsed() > timeout {
-            let names: Vec<String> = procs.iter().map(Proc::label).collect();
+            // The controller's own ports missing: it is the one at fault, not the others.
+            let missing_now = missing();
+            let controller_at_fault = missing_now.iter().any(|m| m.starts_with("the controller's"));
+            let names: Vec<String> =
+                procs.iter().filter(|p| !controller_at_fault || p.name == "controller-proc").map(Proc::label).collect();
             bail!(
                 "{} did not connect within run.connect_timeout_s = {} s (missing: {})",
                 names.join(", "),
                 run.config.run.connect_timeout_s,
-                missing().join(", ")
+                missing_now.join(", ")
             );
         }
         std::thread::sleep(Duration::from_millis(1));
@@ -226,7 +230,7 @@ fn wait_until_connected(run: &Run, procs: &mut [Proc]) -> Result<bool> {
 /// Sends START for sample 0 in 100 ms; returns its time.
 fn send_start(run: &Run, procs: &[Proc]) -> Result<u64> {
     let start_ns = now_ns() + 100_000_000;
-    let names: Vec<&str> = procs.iter().map(|p| p.name).collect();
+    let names: Vec<String> = procs.iter().map(Proc::label).collect();
     eprintln!("hil-bench: run {}: {} connected; sample 0 in 100 ms", run.run_id, names.join(", "));
     run.commands
         .send_copy(Command { kind: Command::START, start_ns })
