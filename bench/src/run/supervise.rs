@@ -135,10 +135,9 @@ pub fn supervise(run: &Run, procs: &mut [Proc], actions: &mut [Action]) -> Resul
         // safe state, then the report of what was measured so far.
         if let Err(why) = watch.drain(run, &mut records) {
             eprintln!("hil-bench: {why}; safe state, ending the run and reporting what was measured");
-            // The safe state is recorded for a few periods, as after a death.
             let _ = run.commands.send_copy(Command { kind: Command::SAFE, start_ns: 0 });
-            watch.safe_since.get_or_insert_with(Instant::now);
             broken = Some(why);
+            break;
         }
         if watch.recorded(run.kind, &records) >= samples {
             break;
@@ -148,9 +147,11 @@ pub fn supervise(run: &Run, procs: &mut [Proc], actions: &mut [Action]) -> Resul
         if run.mode == Mode::Lockstep && broken.is_none() && watch.progress_at.elapsed() > lockstep_timeout {
             let why = watch.lockstep_stall(run);
             eprintln!("hil-bench: {why}; safe state, ending the run and reporting what was measured");
-            // The safe state is recorded for a few periods, as after a death.
+            // The safe state is recorded for a few periods, as after a death, and at least one
+            // sample of it (a loaded machine's plant may take longer than those periods).
             let _ = run.commands.send_copy(Command { kind: Command::SAFE, start_ns: 0 });
             watch.safe_since.get_or_insert_with(Instant::now);
+            watch.await_safe_record = true;
             broken = Some(why);
         }
         if watch.fall_recorded() {
@@ -172,6 +173,7 @@ pub fn supervise(run: &Run, procs: &mut [Proc], actions: &mut [Action]) -> Resul
             );
             let _ = run.commands.send_copy(Command { kind: Command::SAFE, start_ns: 0 });
             watch.safe_since.get_or_insert_with(Instant::now);
+            watch.await_safe_record = true;
         }
         if run.mode == Mode::RealTime && now_ns() > start_ns + samples as u64 * watch.period_ns + 2_000_000_000 {
             eprintln!("hil-bench: the plant stopped reporting; ending the run");
@@ -295,6 +297,10 @@ struct Watch<'a> {
     last_answer_seq: Option<u64>,
     /// A sample has been recorded.
     progress_recorded: bool,
+    /// After SAFE for a stalled lockstep controller or a signal: end only once a sample of the
+    /// safe state is recorded (bounded), and whether one was.
+    await_safe_record: bool,
+    safe_recorded: bool,
     unsent_answers: u64,
     /// The first answer for an unsent sample: its seq, and the sample the plant was at.
     first_unsent: Option<(u64, u64)>,
@@ -330,6 +336,8 @@ impl<'a> Watch<'a> {
             samples: run.config.samples() as u64,
             last_answer_seq: None,
             progress_recorded: false,
+            await_safe_record: false,
+            safe_recorded: false,
             unsent_answers: 0,
             first_unsent: None,
         }
@@ -359,6 +367,7 @@ impl<'a> Watch<'a> {
         let stop_on_fall = run.config.run.stop_on_fall;
         drain(&run.taps.records, "plant record", |r| {
             records.plant.push(*r);
+            self.safe_recorded |= r.safe != 0;
             self.last_seq = self.last_seq.max(r.seq);
             self.progress_at = Instant::now();
             self.progress_recorded = true;
@@ -441,7 +450,11 @@ impl<'a> Watch<'a> {
 
     /// After a death, a few periods of the safe state have been recorded.
     fn safe_state_recorded(&self) -> bool {
-        self.safe_since.is_some_and(|since| since.elapsed() > self.safe_for)
+        // Told to wait for a record of the safe state: until one came, or 5 s more at most.
+        let waited = |since: Instant| {
+            !self.await_safe_record || self.safe_recorded || since.elapsed() > self.safe_for + Duration::from_secs(5)
+        };
+        self.safe_since.is_some_and(|since| since.elapsed() > self.safe_for && waited(since))
     }
 }
 
