@@ -1,18 +1,9 @@
 //! `hil-bench` as a user runs it: the built binary, its exit status and its output.
 
-use std::process::{Command, Output};
+use std::process::Output;
 
-fn hil_bench(args: &[&str]) -> Output {
-    let out = Command::new(env!("CARGO_BIN_EXE_hil-bench")).args(args).output().expect("hil-bench runs");
-    eprintln!(
-        "$ hil-bench {}\nstatus: {}\nstdout:\n{}\nstderr:\n{}",
-        args.join(" "),
-        out.status,
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out
-}
+mod common;
+use common::hil_bench;
 
 fn stderr(out: &Output) -> String {
     String::from_utf8_lossy(&out.stderr).into_owned()

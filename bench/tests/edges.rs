@@ -5,20 +5,11 @@
 
 use std::os::unix::fs::FileTypeExt;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Command;
 use std::time::{Duration, Instant};
 
-fn hil_bench(args: &[&str]) -> Output {
-    let out = Command::new(env!("CARGO_BIN_EXE_hil-bench")).args(args).output().expect("hil-bench runs");
-    eprintln!(
-        "$ hil-bench {}\nstatus: {}\nstdout:\n{}\nstderr:\n{}",
-        args.join(" "),
-        out.status,
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out
-}
+mod common;
+use common::hil_bench;
 
 fn scratch(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("hil-edges-{name}-{}", std::process::id()));

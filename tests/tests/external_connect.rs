@@ -2,18 +2,7 @@
 //! command, and leaves no process and no iceoryx2 file behind. (Alone in its test binary: the
 //! namespace is compared before and after, with no other test's run beside it.)
 
-use hil_tests::{hil_bench, namespace_files};
-
-/// Processes whose command line holds `marker`.
-fn processes_with(marker: &str) -> Vec<String> {
-    std::fs::read_dir("/proc")
-        .unwrap()
-        .flatten()
-        .filter_map(|e| std::fs::read(e.path().join("cmdline")).ok())
-        .map(|c| String::from_utf8_lossy(&c).replace('\0', " "))
-        .filter(|c| c.contains(marker))
-        .collect()
-}
+use hil_tests::{hil_bench, namespace_files, processes_with};
 
 #[test]
 fn a_controller_that_never_connects_fails_naming_it_and_leaves_nothing_behind() {

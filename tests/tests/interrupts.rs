@@ -5,21 +5,10 @@
 //! answering, fails the run within run.lockstep_timeout_s, naming the sample. No timing is
 //! asserted beyond "within seconds".
 
-use hil_tests::{Reaped, bin, json, python, scratch, wait_for_start, workspace};
+use hil_tests::{Reaped, bin, json, processes_with, python, scratch, wait_for_start, workspace};
 use std::io::BufRead;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
-
-/// Processes whose command line holds `marker`.
-fn processes_with(marker: &str) -> Vec<String> {
-    std::fs::read_dir("/proc")
-        .unwrap()
-        .flatten()
-        .filter_map(|e| std::fs::read(e.path().join("cmdline")).ok())
-        .map(|c| String::from_utf8_lossy(&c).replace('\0', " "))
-        .filter(|c| c.contains(marker))
-        .collect()
-}
 
 /// Signals `child`, then waits for it (at most 30 s); its exit code and how long it took.
 fn signal_and_wait(child: &mut std::process::Child, signal: i32) -> (Option<i32>, Duration) {
