@@ -18,17 +18,95 @@ pub struct Row {
 
 pub fn write_rows(out: &mut (impl Write + ?Sized), rows: &[Row]) -> io::Result<()> {
     writeln!(out, "{HEADER}")?;
-    for r in rows {
-        let [y, y_dot, theta, theta_dot] = r.state;
-        writeln!(out, "{},{y},{y_dot},{theta},{theta_dot},{}", r.t_s, r.force_n)?;
-    }
-    Ok(())
+    write_batch(out, rows)
 }
 
 /// Writes the CSV to `path` through a temporary file and a rename, so no half-written file is
 /// ever left under the final name.
 pub fn write_file(path: &Path, rows: &[Row]) -> anyhow::Result<()> {
     crate::output::write(path, |out| write_rows(out, rows))
+}
+
+/// A trajectory CSV written as its rows come, by a thread of its own (a disk that stalls never
+/// holds up whoever pushes the rows), in batches; under its final name only once finished
+/// (crate::output::Streamed). Its memory is a few batches, whatever the run's length.
+pub struct Stream {
+    batch: Vec<Row>,
+    to_writer: Option<std::sync::mpsc::SyncSender<Vec<Row>>>,
+    /// Batches the writer has emptied, for reuse.
+    spare: std::sync::mpsc::Receiver<Vec<Row>>,
+    writer: Option<std::thread::JoinHandle<anyhow::Result<()>>>,
+}
+
+/// Rows per batch, and batches queued before [`Stream::push`] waits for the writer.
+const BATCH_ROWS: usize = 4096;
+const BATCHES_QUEUED: usize = 16;
+
+impl Stream {
+    /// Opens `path` (an error now, not at the end) and writes the header.
+    pub fn open(path: &Path) -> anyhow::Result<Stream> {
+        use anyhow::Context;
+        let mut out = crate::output::Streamed::open(path)?;
+        writeln!(out, "{HEADER}").with_context(|| format!("writing {}", out.writing().display()))?;
+        let (to_writer, batches) = std::sync::mpsc::sync_channel::<Vec<Row>>(BATCHES_QUEUED);
+        let (give_back, spare) = std::sync::mpsc::sync_channel(BATCHES_QUEUED + 2);
+        let writer = std::thread::Builder::new()
+            .name("csv writer".into())
+            .spawn(move || {
+                let mut failed = None;
+                for mut batch in batches {
+                    // After an error the rows are still taken (whoever pushes never waits on a
+                    // broken disk), and the error is the result.
+                    if failed.is_none()
+                        && let Err(e) = write_batch(&mut out, &batch)
+                    {
+                        failed = Some(e);
+                    }
+                    batch.clear();
+                    let _ = give_back.try_send(batch);
+                }
+                match failed {
+                    Some(e) => Err(e).with_context(|| format!("writing {}", out.writing().display())),
+                    None => out.commit(),
+                }
+            })
+            .context("starting the CSV writer")?;
+        Ok(Stream { batch: Vec::with_capacity(BATCH_ROWS), to_writer: Some(to_writer), spare, writer: Some(writer) })
+    }
+
+    pub fn push(&mut self, row: Row) {
+        self.batch.push(row);
+        if self.batch.len() >= BATCH_ROWS {
+            self.send();
+        }
+    }
+
+    fn send(&mut self) {
+        let next = self.spare.try_recv().unwrap_or_else(|_| Vec::with_capacity(BATCH_ROWS));
+        let full = std::mem::replace(&mut self.batch, next);
+        if let Some(to_writer) = &self.to_writer {
+            let _ = to_writer.send(full);
+        }
+    }
+
+    /// Writes what is left and puts the file under its name.
+    pub fn finish(mut self) -> anyhow::Result<()> {
+        self.send();
+        self.to_writer = None;
+        match self.writer.take().map(std::thread::JoinHandle::join) {
+            Some(Ok(result)) => result,
+            Some(Err(_)) => anyhow::bail!("the CSV writer panicked"),
+            None => Ok(()),
+        }
+    }
+}
+
+fn write_batch(out: &mut (impl Write + ?Sized), rows: &[Row]) -> io::Result<()> {
+    for r in rows {
+        let [y, y_dot, theta, theta_dot] = r.state;
+        writeln!(out, "{},{y},{y_dot},{theta},{theta_dot},{}", r.t_s, r.force_n)?;
+    }
+    Ok(())
 }
 
 /// Reads a trajectory CSV written by [`write_rows`].

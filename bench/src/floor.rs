@@ -55,30 +55,49 @@ pub fn combined_rate(shares: &[f64]) -> f64 {
     1.0 - shares.iter().map(|p| 1.0 - p).product::<f64>()
 }
 
-/// The summary of one thread's lateness samples (ns).
-pub fn summarize(
-    process: &str,
-    cpu: Option<usize>,
-    mut lateness_ns: Vec<u64>,
-    deadline_us: f64,
-    refused: Vec<String>,
-) -> CpuFloor {
-    lateness_ns.sort_unstable();
-    let n = lateness_ns.len();
-    let late = lateness_ns.iter().filter(|&&l| l as f64 > deadline_us * 1e3).count() as u64;
-    let lateness_us: Vec<f64> = lateness_ns.iter().map(|&l| l as f64 / 1e3).collect();
-    // Nothing measured (the report's skeleton) reads as 0, not NaN.
-    let q = |q: f64| if n == 0 { 0.0 } else { crate::metrics::quantile(&lateness_us, q) };
+/// One timer thread's wake-up lateness, ns, counted as it comes (constant memory, whatever the
+/// floor's length): an HdrHistogram (3 significant digits), the exact largest, the late ones.
+pub struct Lateness {
+    histogram: hdrhistogram::Histogram<u64>,
+    max_ns: u64,
+    late: u64,
+    deadline_ns: u64,
+}
+
+impl Lateness {
+    pub fn new(deadline_us: f64) -> Lateness {
+        Lateness {
+            histogram: hdrhistogram::Histogram::new_with_bounds(1, 3_600_000_000_000, 3).expect("valid bounds"),
+            max_ns: 0,
+            late: 0,
+            deadline_ns: (deadline_us * 1e3) as u64,
+        }
+    }
+
+    pub fn record(&mut self, lateness_ns: u64) {
+        self.histogram.saturating_record(lateness_ns);
+        self.max_ns = self.max_ns.max(lateness_ns);
+        self.late += u64::from(lateness_ns > self.deadline_ns);
+    }
+}
+
+/// The summary of one thread's wake-ups.
+pub fn summarize(process: &str, cpu: Option<usize>, lateness: &Lateness, refused: Vec<String>) -> CpuFloor {
+    let h = &lateness.histogram;
+    let n = h.len();
+    // Nothing measured (the report's skeleton) reads as 0, not NaN; a percentile is its bucket's
+    // highest value, never above the exact largest.
+    let q = |q: f64| if n == 0 { 0.0 } else { h.value_at_quantile(q).min(lateness.max_ns) as f64 / 1e3 };
     CpuFloor {
         name: process.into(),
         cpu,
-        wakeups: n as u64,
-        late,
-        late_share: if n == 0 { 0.0 } else { late as f64 / n as f64 },
+        wakeups: n,
+        late: lateness.late,
+        late_share: if n == 0 { 0.0 } else { lateness.late as f64 / n as f64 },
         p50_us: q(0.5),
         p99_us: q(0.99),
         p999_us: q(0.999),
-        max_us: q(1.0),
+        max_us: lateness.max_ns as f64 / 1e3,
         refused,
     }
 }
@@ -102,22 +121,22 @@ pub fn measure(config: &Config, can: bool, duration_s: f64) -> HostFloor {
     let period_ns = (config.mpc.dt_s * 1e9).round() as u64;
     let wakeups = ((duration_s * 1e9) as u64 / period_ns.max(1)).max(1) as usize;
     let start_ns = now_ns() + 50_000_000;
+    let deadline_us = config.run.deadline_us;
     let threads: Vec<_> = loop_threads(config, can)
         .into_iter()
         .map(|(process, request)| {
             let handle = std::thread::Builder::new()
                 .name(format!("floor-{process}"))
-                .spawn(move || timer_thread(&request, start_ns, period_ns, wakeups))
+                .spawn(move || timer_thread(&request, start_ns, period_ns, wakeups, deadline_us))
                 .expect("a timer thread starts");
             (process, request.cpu, handle)
         })
         .collect();
-    let deadline_us = config.run.deadline_us;
     let cpus: Vec<CpuFloor> = threads
         .into_iter()
         .map(|(process, cpu, handle)| {
-            let (lateness, refused) = handle.join().unwrap_or_default();
-            summarize(process, cpu, lateness, deadline_us, refused)
+            let (lateness, refused) = handle.join().unwrap_or_else(|_| (Lateness::new(deadline_us), Vec::new()));
+            summarize(process, cpu, &lateness, refused)
         })
         .collect();
     let shares: Vec<f64> = cpus.iter().map(|c| rate_estimate(c.late, c.wakeups)).collect();
@@ -136,7 +155,9 @@ impl HostFloor {
     pub fn empty(config: &Config, can: bool, duration_s: f64) -> HostFloor {
         let cpus = loop_threads(config, can)
             .into_iter()
-            .map(|(process, request)| summarize(process, request.cpu, Vec::new(), config.run.deadline_us, Vec::new()))
+            .map(|(process, request)| {
+                summarize(process, request.cpu, &Lateness::new(config.run.deadline_us), Vec::new())
+            })
             .collect();
         HostFloor {
             duration_s,
@@ -180,9 +201,15 @@ impl HostFloor {
     }
 }
 
-/// One bare timer thread with the loop process's knobs: its lateness per wake-up (ns) and the
-/// knobs refused.
-fn timer_thread(request: &RtRequest, start_ns: u64, period_ns: u64, wakeups: usize) -> (Vec<u64>, Vec<String>) {
+/// One bare timer thread with the loop process's knobs: its wake-ups' lateness and the knobs
+/// refused.
+fn timer_thread(
+    request: &RtRequest,
+    start_ns: u64,
+    period_ns: u64,
+    wakeups: usize,
+    deadline_us: f64,
+) -> (Lateness, Vec<String>) {
     // Per-thread knobs only (timer slack, pinning, SCHED_FIFO: what a process keeps across exec,
     // and what applies to the calling thread); memory locking is the process's, hil-bench's own.
     hil_core::rt::apply_inheritable(request);
@@ -196,7 +223,7 @@ fn timer_thread(request: &RtRequest, start_ns: u64, period_ns: u64, wakeups: usi
         }
         started => started.and_then(Result::ok),
     };
-    let mut lateness = Vec::with_capacity(wakeups);
+    let mut lateness = Lateness::new(deadline_us);
     for k in 0..wakeups as u64 {
         // Ctrl-C ends the measurement within a period: the floor is then of the wake-ups so far.
         if crate::interrupt::requested() {
@@ -204,7 +231,7 @@ fn timer_thread(request: &RtRequest, start_ns: u64, period_ns: u64, wakeups: usi
         }
         let due_ns = start_ns + k * period_ns;
         sleep_until_ns(due_ns);
-        lateness.push(now_ns().saturating_sub(due_ns));
+        lateness.record(now_ns().saturating_sub(due_ns));
     }
     drop(spinner);
     (lateness, refused)
@@ -217,15 +244,23 @@ mod tests {
     #[test]
     fn late_share_and_percentiles_of_synthetic_wakeups() {
         // 1000 wake-ups: 990 at 10 µs, 7 at 400 µs, 3 at 800 µs; deadline 500 µs.
+        let of = |samples: &[u64], deadline_us: f64| {
+            let mut lateness = Lateness::new(deadline_us);
+            samples.iter().for_each(|&ns| lateness.record(ns));
+            lateness
+        };
         let mut samples = vec![10_000u64; 990];
         samples.extend([400_000; 7]);
         samples.extend([800_000; 3]);
-        let c = summarize("plant-proc", Some(0), samples, 500.0, Vec::new());
+        let c = summarize("plant-proc", Some(0), &of(&samples, 500.0), Vec::new());
         assert_eq!((c.wakeups, c.late), (1000, 3));
         assert!((c.late_share - 0.003).abs() < 1e-15);
-        assert_eq!((c.p50_us, c.p99_us, c.p999_us, c.max_us), (10.0, 10.0, 800.0, 800.0));
-        let c = summarize("x", None, vec![5_000, 1_000, 3_000, 2_000], 2.5, Vec::new());
-        assert_eq!((c.p50_us, c.max_us, c.late), (2.0, 5.0, 2));
+        // Percentiles to the histogram's 3 significant digits; the largest exact.
+        let close = |got: f64, want: f64| (got - want).abs() <= want * 1e-3;
+        assert!(close(c.p50_us, 10.0) && close(c.p99_us, 10.0) && close(c.p999_us, 800.0), "{c:?}");
+        assert_eq!(c.max_us, 800.0);
+        let c = summarize("x", None, &of(&[5_000, 1_000, 3_000, 2_000], 2.5), Vec::new());
+        assert!(close(c.p50_us, 2.0) && c.max_us == 5.0 && c.late == 2, "{c:?}");
     }
 
     #[test]

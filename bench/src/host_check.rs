@@ -104,7 +104,7 @@ pub fn measure(base: &Config, knobs: Knobs, duration_s: f64) -> Result<Row> {
     let outcome = if crate::interrupt::requested() {
         crate::run::not_started(&config, Mode::RealTime, LoopKind::Sil, &[], None, "while measuring the host's floor")
     } else {
-        crate::run::run(&config, Mode::RealTime, LoopKind::Sil, &[], &[], None)?
+        crate::run::run(&config, Mode::RealTime, LoopKind::Sil, &[], &[], None, crate::run::Outputs::default())?
     };
     let r = &outcome.report;
     floor.compare(r.deadline.misses, r.head.samples_recorded);

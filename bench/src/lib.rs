@@ -23,4 +23,5 @@ pub mod run;
 pub mod sim;
 pub mod soak;
 pub mod traces;
+pub mod trajectory;
 pub mod verdict;

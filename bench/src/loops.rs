@@ -1,7 +1,4 @@
-//! What every part of a run agrees on: how the plant is paced, which loop runs, and the records
-//! hil-bench collected from the run's channels.
-
-use hil_core::messages::{BridgeRecord, ForceMsg, PlantRecord};
+//! What every part of a run agrees on: how the plant is paced and which loop runs.
 
 /// How `run` paces the plant.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -25,17 +22,4 @@ impl LoopKind {
     pub fn on_can(self) -> bool {
         self != LoopKind::Sil
     }
-}
-
-/// What hil-bench's taps took off the run's channels.
-pub struct Records {
-    /// When sample 0 was due, ns (CLOCK_MONOTONIC).
-    pub start_ns: u64,
-    /// The plant's record of each sample (in the CAN loop, with the controller's force filled
-    /// in; with a real drive, made from the bridge's states).
-    pub plant: Vec<PlantRecord>,
-    /// can-bridge's records (CAN loop only).
-    pub bridge: Vec<BridgeRecord>,
-    /// The controller's answers, by sample number, as the force tap saw them.
-    pub answers: Vec<Option<ForceMsg>>,
 }

@@ -24,18 +24,7 @@ impl Metrics {
     /// The figures of `rows` (one per control sample of `dt_s`): the run lasts until the last
     /// row's sample ends.
     pub fn of(rows: &[Row], dt_s: f64, fall_angle_rad: f64) -> Metrics {
-        let duration_s = rows.last().map_or(0.0, |r| r.t_s + dt_s);
-        let tail_from_s = TAIL_FROM * duration_s;
-        Metrics {
-            settling_s: settling_time_s(rows, SettleBand::default()),
-            max_abs_y_m: max_abs(rows, |r| r.state[0]),
-            max_abs_theta_rad: max_abs(rows, |r| r.state[2]),
-            max_abs_u_n: max_abs(rows, |r| r.force_n),
-            ptp_y_m: peak_to_peak(rows, tail_from_s, |r| r.state[0]),
-            ptp_theta_rad: peak_to_peak(rows, tail_from_s, |r| r.state[2]),
-            ptp_u_n: peak_to_peak(rows, tail_from_s, |r| r.force_n),
-            fell: rows.iter().any(|r| r.state[2].abs() > fall_angle_rad),
-        }
+        crate::trajectory::TrajectoryStats::of(rows, dt_s, fall_angle_rad, 0.0).metrics()
     }
 }
 

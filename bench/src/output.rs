@@ -114,31 +114,101 @@ pub fn check_out_dir(flag: &str, path: &Path, marker: &str, forbidden: &[&Path])
 
 /// Writes what `fill` writes to `path`, as [`target`] says (a file whole or not at all).
 pub fn write(path: &Path, fill: impl FnOnce(&mut dyn Write) -> std::io::Result<()>) -> Result<()> {
-    match target(path)? {
-        Target::Stdout => {
-            let mut out = std::io::stdout().lock();
-            fill(&mut out).and_then(|()| out.flush()).context("writing to stdout")
-        }
-        Target::Stream(stream) => {
-            let file = std::fs::OpenOptions::new()
-                .write(true)
-                .open(&stream)
-                .with_context(|| format!("opening {}", stream.display()))?;
-            let mut out = std::io::BufWriter::new(file);
-            fill(&mut out).and_then(|()| out.flush()).with_context(|| format!("writing {}", stream.display()))
-        }
-        Target::File(file) => {
-            let tmp = PathBuf::from(format!("{}.tmp-{}", file.display(), std::process::id()));
-            let written = std::fs::File::create(&tmp).and_then(|f| {
-                let mut out = std::io::BufWriter::new(f);
-                fill(&mut out)?;
-                out.into_inner().map_err(|e| e.into_error())?.sync_data()
-            });
-            if let Err(e) = written {
-                let _ = std::fs::remove_file(&tmp);
-                return Err(e).with_context(|| format!("writing {}", tmp.display()));
+    let mut out = Streamed::open(path)?;
+    if let Err(e) = fill(&mut out) {
+        return Err(e).with_context(|| format!("writing {}", out.writing().display()));
+    }
+    out.commit()
+}
+
+/// An output written as it comes (a long run's CSV, its .hlog files), buffered: a file under a
+/// temporary name beside it until [`Streamed::commit`] renames it into place (dropped
+/// uncommitted, the temporary file is removed); a FIFO, a device or stdout written straight into.
+pub struct Streamed {
+    sink: Sink,
+}
+
+enum Sink {
+    Stdout(std::io::BufWriter<std::io::Stdout>),
+    Stream(std::io::BufWriter<std::fs::File>, PathBuf),
+    /// The temporary file, its path and the final one.
+    File(Option<std::io::BufWriter<std::fs::File>>, PathBuf, PathBuf),
+}
+
+impl Streamed {
+    pub fn open(path: &Path) -> Result<Streamed> {
+        let sink = match target(path)? {
+            Target::Stdout => Sink::Stdout(std::io::BufWriter::new(std::io::stdout())),
+            Target::Stream(stream) => {
+                let file = std::fs::OpenOptions::new()
+                    .write(true)
+                    .open(&stream)
+                    .with_context(|| format!("opening {}", stream.display()))?;
+                Sink::Stream(std::io::BufWriter::new(file), stream)
             }
-            std::fs::rename(&tmp, &file).with_context(|| format!("renaming to {}", file.display()))
+            Target::File(file) => {
+                let tmp = PathBuf::from(format!("{}.tmp-{}", file.display(), std::process::id()));
+                let f = std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
+                Sink::File(Some(std::io::BufWriter::with_capacity(64 * 1024, f)), tmp, file)
+            }
+        };
+        Ok(Streamed { sink })
+    }
+
+    /// What is being written: the temporary file, the stream, or `-`.
+    pub fn writing(&self) -> &Path {
+        match &self.sink {
+            Sink::Stdout(_) => Path::new("-"),
+            Sink::Stream(_, path) | Sink::File(_, path, _) => path,
+        }
+    }
+
+    /// Flushes, and puts a file under its final name.
+    pub fn commit(mut self) -> Result<()> {
+        match &mut self.sink {
+            Sink::Stdout(out) => out.flush().context("writing to stdout"),
+            Sink::Stream(out, path) => out.flush().with_context(|| format!("writing {}", path.display())),
+            Sink::File(out, tmp, file) => {
+                let synced = match out.take() {
+                    Some(out) => out.into_inner().map_err(|e| e.into_error()).and_then(|f| f.sync_data()),
+                    None => Ok(()),
+                };
+                let done = synced.with_context(|| format!("writing {}", tmp.display())).and_then(|()| {
+                    std::fs::rename(&tmp, &file).with_context(|| format!("renaming to {}", file.display()))
+                });
+                if done.is_err() {
+                    let _ = std::fs::remove_file(&tmp);
+                }
+                done
+            }
+        }
+    }
+}
+
+impl Write for Streamed {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        match &mut self.sink {
+            Sink::Stdout(out) => out.write(buf),
+            Sink::Stream(out, _) | Sink::File(Some(out), _, _) => out.write(buf),
+            Sink::File(None, _, _) => Err(std::io::Error::other("written after its commit")),
+        }
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        match &mut self.sink {
+            Sink::Stdout(out) => out.flush(),
+            Sink::Stream(out, _) | Sink::File(Some(out), _, _) => out.flush(),
+            Sink::File(None, _, _) => Ok(()),
+        }
+    }
+}
+
+impl Drop for Streamed {
+    fn drop(&mut self) {
+        // Not committed (an error on the way): the temporary file goes, the old file stays.
+        if let Sink::File(out @ Some(_), tmp, _) = &mut self.sink {
+            drop(out.take());
+            let _ = std::fs::remove_file(tmp);
         }
     }
 }

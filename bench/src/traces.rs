@@ -1,7 +1,8 @@
 //! What `sim`, `reproduce` and `run` hand the Rerun recorder: their trajectories as columns,
 //! their live samples, and the geometry to draw.
 
-use crate::sim::SimOutcome;
+use crate::csv::Row;
+use crate::sim::{SampleInfo, SimOutcome};
 use hil_core::Config;
 use hil_core::messages::PlantRecord;
 use recorder::{CartPole, Sample, Trace};
@@ -15,24 +16,69 @@ pub fn geometry(config: &Config) -> CartPole {
 pub fn trace_of_sim(outcome: &SimOutcome) -> Trace {
     let mut trace = Trace::default();
     for (row, info) in outcome.rows.iter().zip(&outcome.samples) {
-        trace.t_s.push(row.t_s);
-        trace.state.push(row.state);
-        trace.u_n.push(row.force_n);
-        trace.u_applied_n.push(row.force_n);
-        trace.friction_n.push([info.friction.coulomb_n, info.friction.viscous_n, info.friction.normal_n]);
-        if crate::sim::computed(info) {
-            trace.solve_us.push(info.solve_ns as f64 / 1e3);
-            trace.path.push(f64::from(info.path));
-            trace.iterations.push(f64::from(info.iterations));
-        }
+        push_sample(&mut trace, row, info);
     }
-    // Without a controller there are no solve columns at all (not a column of zeros).
+    without_empty_solves(trace)
+}
+
+fn push_sample(trace: &mut Trace, row: &Row, info: &SampleInfo) {
+    trace.t_s.push(row.t_s);
+    trace.state.push(row.state);
+    trace.u_n.push(row.force_n);
+    trace.u_applied_n.push(row.force_n);
+    trace.friction_n.push([info.friction.coulomb_n, info.friction.viscous_n, info.friction.normal_n]);
+    if crate::sim::computed(info) {
+        trace.solve_us.push(info.solve_ns as f64 / 1e3);
+        trace.path.push(f64::from(info.path));
+        trace.iterations.push(f64::from(info.iterations));
+    }
+}
+
+/// Without a controller there are no solve columns at all (not a column of zeros).
+fn without_empty_solves(mut trace: Trace) -> Trace {
     if trace.solve_us.len() != trace.t_s.len() {
         trace.solve_us.clear();
         trace.path.clear();
         trace.iterations.clear();
     }
     trace
+}
+
+/// A simulation's trace sent as it is computed, a chunk of columns at a time (a simulation of
+/// any length in bounded memory; the recorder's queue waits for a file).
+pub struct SimTrace {
+    recorder: recorder::Recorder,
+    geometry: CartPole,
+    chunk: Trace,
+}
+
+/// Samples per chunk.
+const CHUNK_SAMPLES: usize = 10_000;
+
+impl SimTrace {
+    pub fn new(recorder: recorder::Recorder, config: &Config) -> SimTrace {
+        SimTrace { recorder, geometry: geometry(config), chunk: Trace::default() }
+    }
+
+    pub fn push(&mut self, row: &Row, info: &SampleInfo) {
+        push_sample(&mut self.chunk, row, info);
+        if self.chunk.t_s.len() >= CHUNK_SAMPLES {
+            self.send();
+        }
+    }
+
+    fn send(&mut self) {
+        let chunk = without_empty_solves(std::mem::take(&mut self.chunk));
+        if !chunk.t_s.is_empty() {
+            self.recorder.trace("", chunk, self.geometry);
+        }
+    }
+
+    /// Sends the last chunk and closes the recording (crate::traces::finish_batch).
+    pub fn finish(mut self) -> anyhow::Result<()> {
+        self.send();
+        finish_batch(self.recorder)
+    }
 }
 
 /// The settled part of a run to zoom into: the paper's 6-10 s for its 10 s runs, the last 40 %

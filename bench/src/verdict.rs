@@ -24,28 +24,8 @@ pub struct ControlVerdict {
 
 impl ControlVerdict {
     pub fn of(rows: &[Row], config: &Config) -> ControlVerdict {
-        let fall_angle_rad = config.run.fall_angle_rad;
-        let rail_m = config.plant.rail_half_length_m;
-        let fell_at_s = rows.iter().find(|r| r.state[2].abs() > fall_angle_rad).map(|r| r.t_s);
-        // The plant puts a cart that reaches a stop exactly on it.
-        let rail_end_at_s =
-            (rail_m > 0.0).then(|| rows.iter().find(|r| r.state[0].abs() >= rail_m)).flatten().map(|r| r.t_s);
-        let max_abs = |i: usize| rows.iter().map(|r| r.state[i].abs()).fold(0.0, f64::max);
-        let mut summary = match fell_at_s {
-            Some(t) => format!("pendulum fell at {t:.2} s"),
-            None => "pendulum held".to_string(),
-        };
-        if let Some(t) = rail_end_at_s {
-            summary.push_str(&format!("; cart at the rail end from {t:.2} s"));
-        }
-        ControlVerdict {
-            held: fell_at_s.is_none(),
-            fell_at_s,
-            rail_end_at_s,
-            max_abs_theta_rad: max_abs(2),
-            max_abs_y_m: max_abs(0),
-            summary,
-        }
+        let (fall_angle_rad, rail_m) = (config.run.fall_angle_rad, config.plant.rail_half_length_m);
+        crate::trajectory::TrajectoryStats::of(rows, config.mpc.dt_s, fall_angle_rad, rail_m).verdict()
     }
 
     /// The verdict line of a printed report.

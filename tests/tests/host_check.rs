@@ -1,6 +1,6 @@
 //! `hil-bench host-check`: every combination of knobs measured, the best marked, and a
-//! configuration written that validates and runs. About two minutes: `.ci/run` runs it once
-//! (`cargo test --test host_check -- --ignored`), not in the under-load round.
+//! configuration written that validates and runs. About two minutes: tests/long/run runs it
+//! once, beside the other long tests, not in the under-load round.
 
 use hil_tests::{hil_bench, scratch};
 

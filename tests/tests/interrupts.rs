@@ -126,8 +126,9 @@ fn an_interrupted_real_time_run_commands_and_records_the_safe_state() {
 fn a_long_sim_stops_at_ctrl_c_with_what_it_simulated() {
     let dir = scratch("int-sim");
     let (report, csv) = (dir.join("r.json"), dir.join("r.csv"));
+    // 2e7 samples at 20 Hz: a sim that once asked for all its rows' memory up front.
     let mut bench =
-        spawn(&["sim", "--duration", "100000", "--report", report.to_str().unwrap(), "--csv", csv.to_str().unwrap()]);
+        spawn(&["sim", "--duration", "1e6", "--report", report.to_str().unwrap(), "--csv", csv.to_str().unwrap()]);
     std::thread::sleep(Duration::from_millis(1500));
     let (code, took) = signal_and_wait(&mut bench.0, libc::SIGINT);
     assert_eq!(code, Some(130));
@@ -138,6 +139,57 @@ fn a_long_sim_stops_at_ctrl_c_with_what_it_simulated() {
     let recorded = r["samples_recorded"].as_u64().unwrap();
     assert!(recorded > 0 && recorded < r["samples_planned"].as_u64().unwrap(), "{recorded} samples");
     assert_eq!(hil_tests::csv_rows(&csv).len() as u64, recorded);
+}
+
+/// A run of a million seconds at 1 kHz (a billion samples) starts with the memory of any other
+/// and, interrupted, writes what it measured and leaves no process, run folder or .tmp file.
+#[test]
+fn a_million_second_run_at_1khz_interrupted_writes_its_report_and_leaves_nothing_behind() {
+    let dir = scratch("int-long");
+    let (report, csv) = (dir.join("r.json"), dir.join("r.csv"));
+    let config = workspace().join("configs/1khz.toml");
+    let mut bench = spawn(&[
+        "run",
+        "--config",
+        config.to_str().unwrap(),
+        "--duration",
+        "1e6",
+        "--report",
+        report.to_str().unwrap(),
+        "--csv",
+        csv.to_str().unwrap(),
+    ]);
+    let rest = wait_for_start(&mut bench.0);
+    std::thread::sleep(Duration::from_millis(2500));
+    let (code, took) = signal_and_wait(&mut bench.0, libc::SIGINT);
+    let stderr = rest.join().unwrap();
+    assert_eq!(code, Some(130), "{stderr}");
+    assert!(took < Duration::from_secs(10), "stopped {took:?} after the signal");
+    let r = json(&report);
+    assert_eq!(r["outcome"], "interrupted", "{stderr}");
+    assert_eq!(r["samples_planned"], 1_000_000_000u64);
+    let recorded = r["samples_recorded"].as_u64().unwrap();
+    assert!(recorded > 100, "{recorded} samples in 2.5 s at 1 kHz");
+    assert_eq!(hil_tests::csv_rows(&csv).len() as u64, recorded, "the CSV holds every sample recorded");
+    assert!(r["safety"]["safe_state_at_s"].as_f64().is_some(), "the safe state recorded: {}", r["safety"]);
+    let hlog = std::fs::read_to_string(dir.join("r.solve.hlog")).unwrap();
+    assert!(hlog.lines().filter(|l| l.starts_with("Tag=solve,")).count() >= 2, "intervals so far:\n{hlog}");
+    for p in r["processes"].as_array().unwrap() {
+        let pid = p["pid"].as_i64().unwrap() as i32;
+        // SAFETY: signal 0 only asks whether the process exists.
+        assert_ne!(unsafe { libc::kill(pid, 0) }, 0, "{} (pid {pid}) is still there", p["name"]);
+    }
+    // "hil-bench: run <id>: plant-proc (pid ..), ... connected; sample 0 in 100 ms"
+    let started = stderr.lines().find(|l| l.contains("connected; sample 0")).unwrap();
+    let id = started.split("run ").nth(1).and_then(|rest| rest.split(':').next()).unwrap();
+    assert!(id.contains('-'), "a run id: {started}");
+    assert!(!std::env::temp_dir().join(format!("hil-bench-{id}")).exists(), "the run folder of {id} is gone");
+    let left: Vec<_> = std::fs::read_dir(&*dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|name| name.contains(".tmp"))
+        .collect();
+    assert!(left.is_empty(), "temporary files left: {left:?}");
 }
 
 #[test]

@@ -169,7 +169,9 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         // Stopped while the floor was measured: nothing started; the report says so.
         crate::run::not_started(&config, mode, kind, &args.faults, external, "while measuring the host's floor")
     } else {
-        crate::run::run(&config, mode, kind, &args.rerun.sinks, &args.faults, external)?
+        let stem = super::shared::hlog_stem(args.report.as_deref())?;
+        let outputs = crate::run::Outputs { csv: args.csv.as_deref(), hlog_stem: stem.as_deref() };
+        crate::run::run(&config, mode, kind, &args.rerun.sinks, &args.faults, external, outputs)?
     };
     if let Some(mut floor) = floor {
         floor.compare(outcome.report.deadline.misses, outcome.report.head.samples_recorded);

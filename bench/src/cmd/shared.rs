@@ -193,18 +193,23 @@ pub fn judge_expectations(expect: &[crate::expect::Expectation], report: &impl s
 #[error("the run did not complete: {0}")]
 pub struct RunFailed(pub String);
 
-/// Writes a run's CSV and report (with its .hlog files) where asked, and prints the report.
+/// The .hlog files' stem beside `--report`'s file (none without one, or for a stream).
+pub fn hlog_stem(report: Option<&std::path::Path>) -> anyhow::Result<Option<std::path::PathBuf>> {
+    Ok(report.map(crate::report::hlog_stem).transpose()?.flatten())
+}
+
+/// Writes a run's report where asked (its CSV and .hlog files were written as it went; a run
+/// that never started gets a CSV of no row), and prints the report.
 pub fn write_outputs(
     outcome: &mut crate::run::RunOutcome,
     csv: Option<&std::path::Path>,
     report: Option<&std::path::Path>,
 ) -> anyhow::Result<()> {
-    if let Some(path) = csv {
-        csv::write_file(path, &outcome.rows).with_context(|| format!("writing {}", path.display()))?;
+    if let Some(path) = csv.filter(|_| !outcome.streamed) {
+        csv::write_file(path, &[]).with_context(|| format!("writing {}", path.display()))?;
     }
     if let Some(path) = report {
         crate::report::write_json(path, &outcome.report)?;
-        crate::report::write_hlogs(path, &mut outcome.hops)?;
     }
     print!("{}", crate::report::render(&outcome.report));
     Ok(())

@@ -5,7 +5,7 @@ use super::shared::{ConfigArgs, LoopArgs, RerunArgs, check_controller, check_exp
 use crate::csv;
 use crate::exit::UsageError;
 use crate::metrics::{self, SettleBand};
-use crate::sim::{self, SimOutcome};
+use crate::sim::{self, SimStats, SimTotals};
 use anyhow::Context;
 use clap::Args;
 use hil_core::Config;
@@ -49,7 +49,8 @@ pub fn prepare(args: &SimArgs) -> Result<Config, UsageError> {
     let config = args.config.load(&args.run.sets()?)?;
     super::shared::check_some_samples(&config, args.run.duration.as_deref())?;
     check_controller(&config)?;
-    check_expectations(&args.expect, &sim::report(&config, &SimOutcome::empty()), "sim's report", args.list_paths)?;
+    let skeleton = sim::report(&config, &SimStats::new(&config), &SimTotals::empty());
+    check_expectations(&args.expect, &skeleton, "sim's report", args.list_paths)?;
     Ok(config)
 }
 
@@ -59,34 +60,52 @@ pub fn run(args: &SimArgs) -> anyhow::Result<()> {
         return Ok(());
     }
     args.config.warn_unread(sim_reads, "sim reads [plant], [mpc], [controller], run.duration_s and run.fall_angle_rad");
-    let outcome = sim::simulate(&config, config.controller.kind)?;
-    if let Some(path) = &args.csv {
-        csv::write_file(path, &outcome.rows).with_context(|| format!("writing {}", path.display()))?;
+    // Everything is written as the samples come: a simulation of any length in constant memory.
+    let mut csv = args.csv.as_deref().map(csv::Stream::open).transpose()?;
+    let mut trace = match args.rerun.sinks.is_empty() {
+        true => None,
+        false => {
+            let rec = recorder::Recorder::open("sim", &args.rerun.sinks)?;
+            rec.layout("", crate::traces::settled_window_s(&config), false);
+            Some(crate::traces::SimTrace::new(rec, &config))
+        }
+    };
+    let mut stats = SimStats::new(&config);
+    let totals = sim::simulate_each(&config, config.controller.kind, true, &mut |row, info| {
+        stats.push(row, info);
+        if let Some(csv) = &mut csv {
+            csv.push(*row);
+        }
+        if let Some(trace) = &mut trace {
+            trace.push(row, info);
+        }
+    })?;
+    if let (Some(csv), Some(path)) = (csv, &args.csv) {
+        csv.finish().with_context(|| format!("writing {}", path.display()))?;
     }
-    let report = sim::report(&config, &outcome);
+    let report = sim::report(&config, &stats, &totals);
     if let Some(path) = &args.report {
         crate::report::write_json(path, &report)?;
     }
-    if !args.rerun.sinks.is_empty() {
-        let rec = recorder::Recorder::open("sim", &args.rerun.sinks)?;
-        rec.layout("", crate::traces::settled_window_s(&config), false);
-        rec.trace("", crate::traces::trace_of_sim(&outcome), crate::traces::geometry(&config));
-        crate::traces::finish_batch(rec)?;
+    if let Some(trace) = trace {
+        trace.finish()?;
     }
-    print!("{}", summary(&config, &outcome, &report));
-    if outcome.interrupted {
+    print!("{}", summary(&config, &stats, &totals, &report));
+    if totals.interrupted {
         return Err(crate::interrupt::Interrupted { phase: "during the simulation".into() }.into());
     }
     judge_expectations(&args.expect, &report)
 }
 
 /// The summary `sim` prints: the figures of its report, and the MPC's path counts.
-fn summary(config: &Config, outcome: &SimOutcome, report: &crate::report::SimReport) -> String {
+fn summary(config: &Config, stats: &SimStats, totals: &SimTotals, report: &crate::report::SimReport) -> String {
     use std::fmt::Write;
-    let rows = &outcome.rows;
+    let samples = stats.trajectory.rows();
     let (p, m) = (&config.plant, &config.mpc);
-    let duration_s = rows.len() as f64 * m.dt_s;
-    let tail_from_s = metrics::TAIL_FROM * duration_s;
+    let duration_s = samples as f64 * m.dt_s;
+    // The fluctuation's window is the planned run's last 40 %.
+    let planned_s = config.samples() as f64 * m.dt_s;
+    let (tail_from_s, tail_to_s) = (metrics::TAIL_FROM * planned_s, planned_s);
     let mut s = String::new();
     let x0: Vec<String> = p.x0.iter().map(|&v| readable(v)).collect();
     let _ = writeln!(
@@ -101,10 +120,10 @@ fn summary(config: &Config, outcome: &SimOutcome, report: &crate::report::SimRep
         toml_name(&m.output_constraints),
         x0.join(", "),
         readable(duration_s),
-        rows.len(),
+        samples,
         toml_name(&config.controller.kind)
     );
-    if let Some(k) = outcome.lqr_gain {
+    if let Some(k) = totals.lqr_gain {
         let _ = writeln!(
             s,
             "  LQR gain K           [{:.6}, {:.6}, {:.6}, {:.6}] (u = -K x; lqr_q {:?}, lqr_r {})",
@@ -125,13 +144,13 @@ fn summary(config: &Config, outcome: &SimOutcome, report: &crate::report::SimRep
     );
     let _ = writeln!(
         s,
-        "  fluctuation, peak-to-peak over {tail_from_s:.1}-{duration_s:.1} s: y {} m, theta {} rad, u {} N",
+        "  fluctuation, peak-to-peak over {tail_from_s:.1}-{tail_to_s:.1} s: y {} m, theta {} rad, u {} N",
         readable(metrics.ptp_y_m),
         readable(metrics.ptp_theta_rad),
         readable(metrics.ptp_u_n)
     );
     if config.controller.kind == hil_core::ControllerKind::Mpc {
-        qp_summary(&mut s, outcome);
+        qp_summary(&mut s, stats, totals);
     }
     // `none` computes nothing: its zero solve times are no line.
     for path in report.solve.iter().filter(|p| p.count > 0 && p.name != ForceMsg::path_name(ForceMsg::PATH_NONE)) {
@@ -147,14 +166,14 @@ fn summary(config: &Config, outcome: &SimOutcome, report: &crate::report::SimRep
             path.count
         );
     }
-    let _ = writeln!(s, "  wall time            {:.2} ms", outcome.wall.as_secs_f64() * 1e3);
+    let _ = writeln!(s, "  wall time            {:.2} ms", totals.wall.as_secs_f64() * 1e3);
     s
 }
 
 /// The MPC's part of the summary: steps by QP path, iterations and solve times.
-fn qp_summary(s: &mut String, outcome: &SimOutcome) {
+fn qp_summary(s: &mut String, stats: &SimStats, totals: &SimTotals) {
     use std::fmt::Write;
-    let c = outcome.counts;
+    let c = totals.counts;
     let _ = writeln!(
         s,
         "  QP steps             fast {}, active-set {}, clarabel {} (outputs dropped {}), failed {}; \
@@ -165,17 +184,8 @@ fn qp_summary(s: &mut String, outcome: &SimOutcome) {
         (ForceMsg::PATH_ACTIVE_SET, "rows added and dropped"),
         (ForceMsg::PATH_CLARABEL, "summed over a step's solves"),
     ] {
-        let mut iterations: Vec<f64> =
-            outcome.samples.iter().filter(|i| i.path == path).map(|i| i.iterations as f64).collect();
-        if !iterations.is_empty() {
-            iterations.sort_by(f64::total_cmp);
-            let _ = writeln!(
-                s,
-                "  {:<10} iterations p50 {}  max {} ({what})",
-                ForceMsg::path_name(path),
-                metrics::quantile(&iterations, 0.5),
-                iterations[iterations.len() - 1]
-            );
+        if let Some((p50, max)) = stats.iterations(path) {
+            let _ = writeln!(s, "  {:<10} iterations p50 {p50}  max {max} ({what})", ForceMsg::path_name(path));
         }
     }
 }

@@ -94,7 +94,10 @@ pub fn run(args: &SoakArgs) -> anyhow::Result<()> {
         let phase = "while measuring the host's floor";
         Ok(crate::run::not_started(&config, mode, kind, &[], args.controller_cmd.as_deref(), phase))
     } else {
-        crate::run::run(&config, mode, kind, &[], &[], args.controller_cmd.as_deref())
+        super::shared::hlog_stem(args.report.as_deref()).and_then(|stem| {
+            let outputs = crate::run::Outputs { csv: args.csv.as_deref(), hlog_stem: stem.as_deref() };
+            crate::run::run(&config, mode, kind, &[], &[], args.controller_cmd.as_deref(), outputs)
+        })
     };
     let mips = load.stop();
     let mut outcome = outcome?;

@@ -30,47 +30,100 @@ pub struct CanSummary {
     pub drive_watchdog_at_s: Option<f64>,
 }
 
-impl CanSummary {
-    pub fn new(interface: &str, bridge: &[BridgeRecord], plant: &[PlantRecord], start_ns: u64) -> CanSummary {
-        let at = |ns: u64| (ns as f64 - start_ns as f64) * 1e-9;
-        let counters = bridge
-            .iter()
-            .rev()
-            .find(|b| b.kind == BridgeRecord::EVENT_EXIT || b.kind == BridgeRecord::STATE)
-            .map_or(BusCounters::default(), |b| b.counters);
-        let events = bridge
-            .iter()
-            .filter_map(|b| {
-                let what = match b.kind {
-                    BridgeRecord::EVENT_FORCE_TIMEOUT => "no force within can.force_timeout_s: zero torque, drive idle",
-                    BridgeRecord::EVENT_DRIVE_FAULT => "drive fault or bus off: zero torque, drive idle",
-                    BridgeRecord::EVENT_STOPPED => "stopped: zero torque, drive idle",
-                    _ => return None,
-                };
-                Some((at(b.from_ns), what.to_string()))
-            })
-            .collect();
-        let watchdog = plant.iter().find(|r| r.axis_error & 0x800 != 0).map(|r| at(r.scheduled_ns));
+/// Safety events of the bridge the report lists at most (the rest are counted).
+pub const EVENTS_KEPT: usize = 1000;
+
+/// What can-bridge saw and did, fed record by record, in constant memory.
+#[derive(Default)]
+pub struct CanStats {
+    start_ns: u64,
+    /// The bridge's last counters (its exit record's, or its latest state's).
+    pub counters: BusCounters,
+    exited: bool,
+    states_published: u64,
+    torque_frames: u64,
+    forces_clamped: u64,
+    events: Vec<(f64, String)>,
+    events_not_kept: u64,
+    drive_watchdog_at_s: Option<f64>,
+}
+
+impl CanStats {
+    pub fn new(start_ns: u64) -> CanStats {
+        CanStats { start_ns, ..CanStats::default() }
+    }
+
+    fn at(&self, ns: u64) -> f64 {
+        (ns as f64 - self.start_ns as f64) * 1e-9
+    }
+
+    pub fn bridge(&mut self, b: &BridgeRecord) {
+        match b.kind {
+            BridgeRecord::EVENT_EXIT => {
+                self.counters = b.counters;
+                self.exited = true;
+            }
+            // After its exit record no state changes its final counts.
+            BridgeRecord::STATE => {
+                self.states_published += 1;
+                if !self.exited {
+                    self.counters = b.counters;
+                }
+            }
+            BridgeRecord::TORQUE => {
+                self.torque_frames += 1;
+                self.forces_clamped += u64::from(b.force_flags & hil_core::safety::CLAMPED != 0);
+            }
+            _ => {}
+        }
+        let what = match b.kind {
+            BridgeRecord::EVENT_FORCE_TIMEOUT => "no force within can.force_timeout_s: zero torque, drive idle",
+            BridgeRecord::EVENT_DRIVE_FAULT => "drive fault or bus off: zero torque, drive idle",
+            BridgeRecord::EVENT_STOPPED => "stopped: zero torque, drive idle",
+            _ => return,
+        };
+        if self.events.len() < EVENTS_KEPT {
+            self.events.push((self.at(b.from_ns), what.to_string()));
+        } else {
+            self.events_not_kept += 1;
+        }
+    }
+
+    /// The bridge's exit record has come (its final counters).
+    pub fn exited(&self) -> bool {
+        self.exited
+    }
+
+    /// One of the drive emulator's records.
+    pub fn record(&mut self, r: &PlantRecord) {
+        if r.axis_error & 0x800 != 0 && self.drive_watchdog_at_s.is_none() {
+            self.drive_watchdog_at_s = Some(self.at(r.scheduled_ns));
+        }
+    }
+
+    pub fn finish(&self, interface: &str) -> CanSummary {
+        let c = &self.counters;
+        let mut events = self.events.clone();
+        if let (true, Some(&(last_s, _))) = (self.events_not_kept > 0, self.events.last()) {
+            events.push((last_s, format!("and {} more events after this one, not listed", self.events_not_kept)));
+        }
         CanSummary {
             interface: interface.into(),
-            frames_used: counters.used,
-            frames_unknown_id: counters.unknown_id,
-            frames_wrong_length: counters.wrong_length,
-            frames_non_finite: counters.non_finite,
-            injected_dropped_rx: counters.injected_dropped_rx,
-            injected_dropped_tx: counters.injected_dropped_tx,
-            injected_corrupted: counters.injected_corrupted,
-            frames_wrong_format: counters.wrong_format,
-            error_frames: counters.error_frames,
-            bus_off: counters.bus_off,
-            states_published: bridge.iter().filter(|b| b.kind == BridgeRecord::STATE).count() as u64,
-            torque_frames: bridge.iter().filter(|b| b.kind == BridgeRecord::TORQUE).count() as u64,
-            forces_clamped: bridge
-                .iter()
-                .filter(|b| b.kind == BridgeRecord::TORQUE && b.force_flags & hil_core::safety::CLAMPED != 0)
-                .count() as u64,
+            frames_used: c.used,
+            frames_unknown_id: c.unknown_id,
+            frames_wrong_length: c.wrong_length,
+            frames_non_finite: c.non_finite,
+            injected_dropped_rx: c.injected_dropped_rx,
+            injected_dropped_tx: c.injected_dropped_tx,
+            injected_corrupted: c.injected_corrupted,
+            frames_wrong_format: c.wrong_format,
+            error_frames: c.error_frames,
+            bus_off: c.bus_off,
+            states_published: self.states_published,
+            torque_frames: self.torque_frames,
+            forces_clamped: self.forces_clamped,
             events,
-            drive_watchdog_at_s: watchdog,
+            drive_watchdog_at_s: self.drive_watchdog_at_s,
         }
     }
 }

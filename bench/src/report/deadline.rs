@@ -16,8 +16,10 @@ pub struct DeadlineSummary {
     pub worst_lateness_us: f64,
     /// Misses whose answer never reached the plant at all.
     pub never_answered: u64,
-    /// The first missed sample numbers.
+    /// The first missed sample numbers (at most 1000).
     pub first_missed_seqs: Vec<u64>,
+    /// The misses whose answers came latest (at most 100), the latest first.
+    pub worst_misses: Vec<LateSample>,
     /// Runs of consecutive missed samples, and the longest: one long stall of the host makes a
     /// long run, scattered misses many short ones.
     pub bursts: u64,
@@ -48,64 +50,125 @@ pub struct MissCauses {
     pub applied_late: u64,
 }
 
-/// Deadline misses from the records; `late` holds answers seen by hil-bench's tap, by seq.
-pub fn deadline_summary(records: &[PlantRecord], late: &[Option<ForceMsg>], deadline_us: f64) -> DeadlineSummary {
-    let deadline_ns = (deadline_us * 1e3) as u64;
-    let mut summary = DeadlineSummary {
-        deadline_us,
-        misses: 0,
-        rate: 0.0,
-        worst_lateness_us: 0.0,
-        never_answered: 0,
-        first_missed_seqs: Vec::new(),
-        bursts: 0,
-        longest_burst: 0,
-        causes: MissCauses::default(),
-        answers_for_unsent_samples: 0,
-    };
-    let mut burst = 0u64;
-    let mut previous_missed_seq = None;
-    for r in records.iter().filter(|r| r.missed != 0) {
+/// A missed sample whose answer came late, and by how much (the report's worst ones).
+#[derive(Serialize, Debug, Clone, Copy, PartialEq)]
+pub struct LateSample {
+    pub seq: u64,
+    /// Its answer's lateness beyond the deadline (sent, or on CAN applied), µs.
+    pub lateness_us: f64,
+}
+
+/// The first missed samples the report lists, and the worst.
+pub const FIRST_MISSES_KEPT: usize = 1000;
+pub const WORST_MISSES_KEPT: usize = 100;
+
+/// Deadline misses counted sample by sample, in constant memory: counters, bursts, the first
+/// [`FIRST_MISSES_KEPT`] missed samples and the [`WORST_MISSES_KEPT`] latest answers.
+pub struct DeadlineStats {
+    deadline_ns: u64,
+    summary: DeadlineSummary,
+    samples: u64,
+    burst: u64,
+    previous_missed_seq: Option<u64>,
+    /// The latest answers so far, as (lateness ns, seq), the least late first out.
+    worst: std::collections::BinaryHeap<std::cmp::Reverse<(u64, u64)>>,
+}
+
+impl DeadlineStats {
+    pub fn new(deadline_us: f64) -> DeadlineStats {
+        DeadlineStats {
+            deadline_ns: (deadline_us * 1e3) as u64,
+            summary: DeadlineSummary {
+                deadline_us,
+                misses: 0,
+                rate: 0.0,
+                worst_lateness_us: 0.0,
+                never_answered: 0,
+                first_missed_seqs: Vec::new(),
+                worst_misses: Vec::new(),
+                bursts: 0,
+                longest_burst: 0,
+                causes: MissCauses::default(),
+                answers_for_unsent_samples: 0,
+            },
+            samples: 0,
+            burst: 0,
+            previous_missed_seq: None,
+            worst: std::collections::BinaryHeap::with_capacity(WORST_MISSES_KEPT + 1),
+        }
+    }
+
+    /// One sample's record, with the answer hil-bench's tap saw for it (if any).
+    pub fn push(&mut self, r: &PlantRecord, answer: Option<&ForceMsg>) {
+        self.samples += 1;
+        if r.missed == 0 {
+            return;
+        }
+        let summary = &mut self.summary;
         summary.misses += 1;
-        if summary.first_missed_seqs.len() < 10 {
+        if summary.first_missed_seqs.len() < FIRST_MISSES_KEPT {
             summary.first_missed_seqs.push(r.seq);
         }
-        burst = if previous_missed_seq.is_some_and(|p: u64| p + 1 == r.seq) { burst + 1 } else { 1 };
-        summary.bursts += u64::from(burst == 1);
-        summary.longest_burst = summary.longest_burst.max(burst);
-        previous_missed_seq = Some(r.seq);
+        self.burst = if self.previous_missed_seq.is_some_and(|p| p + 1 == r.seq) { self.burst + 1 } else { 1 };
+        summary.bursts += u64::from(self.burst == 1);
+        summary.longest_burst = summary.longest_burst.max(self.burst);
+        self.previous_missed_seq = Some(r.seq);
         let c = &mut summary.causes;
         // A drive applies a late torque when it comes (CAN loop): its lateness is known exactly.
         if r.applied_ns != 0 {
-            let lateness_ns = r.applied_ns.saturating_sub(r.scheduled_ns + deadline_ns);
-            summary.worst_lateness_us = summary.worst_lateness_us.max(lateness_ns as f64 / 1e3);
             c.applied_late += 1;
-            continue;
+            self.late(r.seq, r.applied_ns.saturating_sub(r.scheduled_ns + self.deadline_ns));
+            return;
         }
-        match late.get(r.seq as usize).copied().flatten() {
+        match answer {
             Some(f) => {
-                let lateness_ns = f.sent_ns.saturating_sub(r.scheduled_ns + deadline_ns);
-                summary.worst_lateness_us = summary.worst_lateness_us.max(lateness_ns as f64 / 1e3);
+                let lateness_ns = f.sent_ns.saturating_sub(r.scheduled_ns + self.deadline_ns);
                 if lateness_ns == 0 {
                     c.answer_found_late += 1;
-                    continue;
+                } else {
+                    let stages = [
+                        (r.woke_ns.saturating_sub(r.scheduled_ns), &mut c.plant_woke_late),
+                        (f.received_ns.saturating_sub(f.sampled_ns), &mut c.state_to_controller),
+                        (f.step_ns(), &mut c.solve),
+                        (f.sent_ns.saturating_sub(f.received_ns + f.step_ns()), &mut c.controller_send),
+                    ];
+                    if let Some((_, count)) = stages.into_iter().max_by_key(|(ns, _)| *ns) {
+                        *count += 1;
+                    }
                 }
-                let stages = [
-                    (r.woke_ns.saturating_sub(r.scheduled_ns), &mut c.plant_woke_late),
-                    (f.received_ns.saturating_sub(f.sampled_ns), &mut c.state_to_controller),
-                    (f.step_ns(), &mut c.solve),
-                    (f.sent_ns.saturating_sub(f.received_ns + f.step_ns()), &mut c.controller_send),
-                ];
-                if let Some((_, count)) = stages.into_iter().max_by_key(|(ns, _)| *ns) {
-                    *count += 1;
-                }
+                self.late(r.seq, lateness_ns);
             }
             None => c.never_answered += 1,
         }
     }
-    summary.never_answered = summary.causes.never_answered;
-    summary.rate = if records.is_empty() { 0.0 } else { summary.misses as f64 / records.len() as f64 };
-    summary
+
+    fn late(&mut self, seq: u64, lateness_ns: u64) {
+        self.summary.worst_lateness_us = self.summary.worst_lateness_us.max(lateness_ns as f64 / 1e3);
+        self.worst.push(std::cmp::Reverse((lateness_ns, seq)));
+        if self.worst.len() > WORST_MISSES_KEPT {
+            self.worst.pop();
+        }
+    }
+
+    pub fn finish(self) -> DeadlineSummary {
+        let mut summary = self.summary;
+        summary.never_answered = summary.causes.never_answered;
+        summary.rate = if self.samples == 0 { 0.0 } else { summary.misses as f64 / self.samples as f64 };
+        let mut worst: Vec<(u64, u64)> = self.worst.into_iter().map(|std::cmp::Reverse(w)| w).collect();
+        worst.sort_by(|a, b| b.cmp(a));
+        summary.worst_misses =
+            worst.into_iter().map(|(ns, seq)| LateSample { seq, lateness_us: ns as f64 / 1e3 }).collect();
+        summary
+    }
+}
+
+/// Deadline misses from records in hand; `late` holds answers seen by hil-bench's tap, by seq.
+pub fn deadline_summary(records: &[PlantRecord], late: &[Option<ForceMsg>], deadline_us: f64) -> DeadlineSummary {
+    let mut stats = DeadlineStats::new(deadline_us);
+    for r in records {
+        stats.push(r, late.get(r.seq as usize).and_then(Option::as_ref));
+    }
+    stats.finish()
 }
 
 #[cfg(test)]
@@ -168,5 +231,31 @@ mod tests {
         assert_eq!(d.never_answered, 1);
         // Sample 5 was sent 5 + 5 + 1 + 900 µs after it was due: 411 µs past the 500 µs deadline.
         assert!((d.worst_lateness_us - 411.0).abs() < 1e-9, "{}", d.worst_lateness_us);
+        assert_eq!(d.worst_misses.first().map(|w| w.seq), Some(5), "the latest answer first");
+        let seqs: Vec<u64> = d.worst_misses.iter().map(|w| w.seq).collect();
+        assert_eq!(seqs.len(), 5, "every miss with an answer, {seqs:?}");
+    }
+
+    /// The first 1000 and the worst 100 of many misses, whatever their number.
+    #[test]
+    fn the_lists_of_misses_stay_bounded_and_keep_the_worst() {
+        let mut stats = DeadlineStats::new(500.0);
+        for seq in 0..100_000u64 {
+            let (record, answer) = sample(seq, seq % 3 == 0, 5, Some((5, 1, 1 + (seq * 7919) % 10_000)));
+            stats.push(&record, answer.as_ref());
+        }
+        let d = stats.finish();
+        assert_eq!(d.misses, 33_334);
+        assert_eq!(d.first_missed_seqs.len(), FIRST_MISSES_KEPT);
+        assert_eq!(d.first_missed_seqs[..3], [0, 3, 6]);
+        assert_eq!(d.worst_misses.len(), WORST_MISSES_KEPT);
+        // Brute force: the 100 latest of all the misses' answers.
+        let mut all: Vec<f64> = (0..100_000u64)
+            .filter(|s| s % 3 == 0)
+            .map(|s| ((5 + 5 + 1 + 1 + (s * 7919) % 10_000) as f64 - 500.0).max(0.0))
+            .collect();
+        all.sort_by(|a, b| b.total_cmp(a));
+        let kept: Vec<f64> = d.worst_misses.iter().map(|w| w.lateness_us).collect();
+        assert_eq!(kept, all[..WORST_MISSES_KEPT]);
     }
 }

@@ -2,11 +2,16 @@
 //! their percentiles for the report.
 
 use hdrhistogram::Histogram;
+use hdrhistogram::serialization::V2DeflateSerializer;
+use hdrhistogram::serialization::interval_log::{IntervalLogWriterBuilder, Tag};
 use hil_core::messages::{BridgeRecord, PlantRecord};
 use serde::Serialize;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
 
 /// One hop of the loop and the latencies measured on it, ns: over the whole run, and per
-/// interval of [`Intervals::interval_ns`] (for the .hlog files: latency over time).
+/// interval of the clock's `interval_ns` (its .hlog file, written as each interval ends: latency
+/// over time).
 pub struct Hop {
     /// Short name (JSON key, .hlog tag).
     pub name: &'static str,
@@ -25,28 +30,47 @@ pub struct IntervalClock {
     pub interval_ns: u64,
 }
 
-/// A hop's latencies interval by interval: the current interval's histogram, and each finished
-/// one compressed (V2 deflate: what HdrHistogram's log readers expect), a few hundred bytes.
+/// A hop's latencies interval by interval: the current interval's histogram, each finished one
+/// appended to the hop's interval log (none without a report file: then nothing is kept).
 pub struct Intervals {
     pub clock: IntervalClock,
     /// The current interval's index (from sample 0) and its histogram.
     index: u64,
     current: Histogram<u64>,
-    /// Finished intervals: index, compressed histogram.
-    pub finished: Vec<(u64, Vec<u8>)>,
+    log: Option<IntervalLog>,
+    /// Intervals written.
+    pub written: u64,
 }
 
-/// A latency histogram from 1 ns to an hour, 3 significant digits.
+/// A hop's .hlog file, as it is written: HdrHistogram's interval-log format, each interval
+/// compressed (V2 deflate: what HdrHistogram's log readers in Java, Python and Go expect).
+struct IntervalLog {
+    out: crate::output::Streamed,
+    serializer: V2DeflateSerializer,
+    path: PathBuf,
+    /// The hop's name, each interval's tag.
+    tag: &'static str,
+    /// The first write that failed (the run goes on; the file is then not committed).
+    failed: Option<String>,
+}
+
+/// A latency histogram from 1 ns to an hour, 3 significant digits, its memory (264 KiB) touched
+/// now: a run's memory is then the same after a minute and after a day, however its tail grows.
 fn histogram() -> Histogram<u64> {
-    Histogram::new_with_bounds(1, 3_600_000_000_000, 3).expect("valid bounds")
+    let mut h = Histogram::new_with_bounds(1, 3_600_000_000_000, 3).expect("valid bounds");
+    h.reset();
+    h
 }
 
 impl Intervals {
     fn new(clock: IntervalClock) -> Intervals {
-        Intervals { clock, index: 0, current: histogram(), finished: Vec::new() }
+        Intervals { clock, index: 0, current: histogram(), log: None, written: 0 }
     }
 
     fn record(&mut self, at_ns: u64, value_ns: u64) {
+        if self.log.is_none() {
+            return;
+        }
         // Records come in time order; one out of order stays in the current interval.
         let index = at_ns.saturating_sub(self.clock.start_ns) / self.clock.interval_ns.max(1);
         if index > self.index {
@@ -56,23 +80,32 @@ impl Intervals {
         self.current.saturating_record(value_ns);
     }
 
-    /// Compresses the current interval into `finished` (an empty one is left out).
+    /// Appends the current interval to the log (an empty one is left out).
     fn close(&mut self) {
-        if self.current.is_empty() {
+        let Some(log) = self.log.as_mut().filter(|_| !self.current.is_empty()) else {
             return;
-        }
-        let mut bytes = Vec::new();
-        let mut serializer = hdrhistogram::serialization::V2DeflateSerializer::new();
-        if hdrhistogram::serialization::Serializer::serialize(&mut serializer, &self.current, &mut bytes).is_ok() {
-            self.finished.push((self.index, bytes));
+        };
+        let interval_ns = self.clock.interval_ns;
+        if log.failed.is_none() {
+            let tag = Tag::new(log.tag);
+            let written = IntervalLogWriterBuilder::new()
+                .begin_log_with(&mut log.out, &mut log.serializer)
+                .map_err(|e| e.to_string())
+                .and_then(|mut w| {
+                    w.write_histogram(
+                        &self.current,
+                        Duration::from_nanos(self.index * interval_ns),
+                        Duration::from_nanos(interval_ns),
+                        tag,
+                    )
+                    .map_err(|e| e.to_string())
+                });
+            match written {
+                Ok(()) => self.written += 1,
+                Err(e) => log.failed = Some(e),
+            }
         }
         self.current.reset();
-    }
-
-    /// Every interval, the current one closed.
-    pub fn finish(&mut self) -> &[(u64, Vec<u8>)] {
-        self.close();
-        &self.finished
     }
 }
 
@@ -89,6 +122,145 @@ impl Hop {
             self.intervals.record(at_ns, value_ns);
         }
     }
+
+    /// Starts this hop's interval log at `path` (`<stem>.<hop>.hlog`), its header written now.
+    fn open_log(&mut self, path: PathBuf) -> anyhow::Result<()> {
+        use anyhow::Context;
+        let mut out = crate::output::Streamed::open(&path)?;
+        let mut serializer = V2DeflateSerializer::new();
+        let clock = self.intervals.clock;
+        IntervalLogWriterBuilder::new()
+            .add_comment(&format!("pendulum-hil hop {}: {} (values in ns)", self.name, self.description))
+            // The log starts at sample 0, on the wall clock (the intervals count from there).
+            .with_start_time(
+                std::time::SystemTime::now()
+                    - Duration::from_nanos(hil_core::rt::now_ns().saturating_sub(clock.start_ns.max(1))),
+            )
+            .begin_log_with(&mut out, &mut serializer)
+            .with_context(|| format!("starting the interval log {}", path.display()))?;
+        self.intervals.log = Some(IntervalLog { out, serializer, path, tag: self.name, failed: None });
+        Ok(())
+    }
+
+    /// Closes the current interval and puts the log under its name; returns its path.
+    fn finish_log(&mut self) -> anyhow::Result<Option<PathBuf>> {
+        self.intervals.close();
+        let Some(log) = self.intervals.log.take() else {
+            return Ok(None);
+        };
+        if let Some(why) = log.failed {
+            anyhow::bail!("writing {}: {why}", log.path.display());
+        }
+        log.out.commit()?;
+        Ok(Some(log.path))
+    }
+}
+
+/// The hops of a loop, fed sample by sample: the shared-memory loop's ([`SPANS`]), and on CAN the
+/// bus's own.
+pub struct HopSet {
+    pub hops: Vec<Hop>,
+    can: bool,
+}
+
+/// The CAN loop's own hops: name and what is measured.
+const CAN_SPANS: [(&str, &str); 4] = [
+    ("can_encoder_to_bridge", "plant sampled -> its first encoder frame received by can-bridge (kernel stamp)"),
+    ("can_force_to_frame", "force received by can-bridge -> its Set_Input_Torque frame written"),
+    ("can_frame_to_drive", "torque frame written (bridge) -> received by the drive (kernel stamp)"),
+    ("can_drive_read", "torque frame received (kernel stamp) -> read and applied by the drive"),
+];
+
+/// The hops a real drive's loop does not observe: the drive's side of the bus.
+const NOT_SEEN_WITH_A_REAL_DRIVE: [&str; 4] =
+    ["plant_wakeup_lateness", "can_encoder_to_bridge", "can_frame_to_drive", "can_drive_read"];
+
+impl HopSet {
+    /// The hops of the shared-memory loop (`can` false) or of the CAN loop (`real_drive`: only
+    /// what this host sees of it).
+    pub fn new(can: bool, real_drive: bool, clock: IntervalClock) -> HopSet {
+        let mut hops: Vec<Hop> = SPANS
+            .iter()
+            .map(|&(name, description)| {
+                // In the CAN loop the state is "sampled" where can-bridge received the pair's
+                // first encoder frame, and sent where the bridge published it.
+                let description = if can && name == "state_publish" {
+                    "encoder frame received (bridge, kernel stamp) -> state published by can-bridge"
+                } else {
+                    description
+                };
+                Hop::new(name, description, clock)
+            })
+            .collect();
+        if can {
+            hops.extend(CAN_SPANS.iter().map(|&(name, description)| Hop::new(name, description, clock)));
+        }
+        if real_drive {
+            hops.retain(|h| !NOT_SEEN_WITH_A_REAL_DRIVE.contains(&h.name));
+        }
+        HopSet { hops, can }
+    }
+
+    /// Writes each hop's intervals to `<stem>.<hop>.hlog` as they end.
+    pub fn open_logs(&mut self, stem: &Path) -> anyhow::Result<()> {
+        for hop in &mut self.hops {
+            hop.open_log(PathBuf::from(format!("{}.{}.hlog", stem.display(), hop.name)))?;
+        }
+        Ok(())
+    }
+
+    fn hop(&mut self, name: &str) -> Option<&mut Hop> {
+        self.hops.iter_mut().find(|h| h.name == name)
+    }
+
+    /// One sample's record (in the CAN loop with the controller's force filled in, and the
+    /// bridge's record of the torque frame the drive applied).
+    pub fn record(&mut self, r: &PlantRecord, torque: Option<&BridgeRecord>) {
+        let spans = spans(r);
+        // The shared hops come first, in SPANS' order (a real drive's loop lacks the lateness,
+        // the last of them).
+        for (i, (from_ns, to_ns)) in spans.into_iter().enumerate() {
+            if let Some(hop) = self.hops.get_mut(i).filter(|h| h.name == SPANS[i].0) {
+                hop.record(r.scheduled_ns, from_ns, to_ns);
+            }
+        }
+        if !self.can || r.missed != 0 || r.torque_frame_index == 0 {
+            return;
+        }
+        if let Some(hop) = self.hop("can_encoder_to_bridge") {
+            hop.record(r.scheduled_ns, r.woke_ns, r.force.sampled_ns);
+        }
+        if let (Some(t), Some(hop)) = (torque, self.hop("can_frame_to_drive")) {
+            hop.record(r.scheduled_ns, t.to_ns, r.torque_frame_rx_ns);
+        }
+        if let Some(hop) = self.hop("can_drive_read") {
+            hop.record(r.scheduled_ns, r.torque_frame_rx_ns, r.applied_ns);
+        }
+    }
+
+    /// One torque frame can-bridge wrote.
+    pub fn torque(&mut self, t: &BridgeRecord) {
+        if let Some(hop) = self.hop("can_force_to_frame") {
+            hop.record(t.from_ns, t.from_ns, t.to_ns);
+        }
+    }
+
+    /// Closes every interval log and puts it under its name; returns the paths written.
+    pub fn finish_logs(&mut self) -> anyhow::Result<Vec<PathBuf>> {
+        let mut written = Vec::new();
+        for hop in &mut self.hops {
+            written.extend(hop.finish_log()?);
+        }
+        Ok(written)
+    }
+}
+
+/// The hops of the shared-memory loop filled from records in hand.
+pub fn hops_from_records(records: &[PlantRecord], can: bool, clock: IntervalClock) -> Vec<Hop> {
+    let mut set = HopSet::new(can, false, clock);
+    records.iter().for_each(|r| set.record(r, None));
+    set.hops.truncate(SPANS.len());
+    set.hops
 }
 
 /// Summary of one hop, µs.
@@ -103,29 +275,6 @@ pub struct HopSummary {
     pub p99_us: f64,
     pub p999_us: f64,
     pub max_us: f64,
-}
-
-/// The hops of the loop, filled from the plant's records (with `force` filled in by hil-bench
-/// for the CAN loop). In the CAN loop the state is "sampled" where can-bridge received the
-/// pair's first encoder frame, and sent where the bridge published it.
-pub fn hops_from_records(records: &[PlantRecord], can: bool, clock: IntervalClock) -> Vec<Hop> {
-    let mut hops: Vec<Hop> = SPANS
-        .iter()
-        .map(|&(name, description)| {
-            let description = if can && name == "state_publish" {
-                "encoder frame received (bridge, kernel stamp) -> state published by can-bridge"
-            } else {
-                description
-            };
-            Hop::new(name, description, clock)
-        })
-        .collect();
-    for r in records {
-        for (hop, (from_ns, to_ns)) in hops.iter_mut().zip(spans(r)) {
-            hop.record(r.scheduled_ns, from_ns, to_ns);
-        }
-    }
-    hops
 }
 
 /// The shared-memory loop's hops: name and what is measured.
@@ -171,34 +320,6 @@ pub fn sample_latencies_us(r: &PlantRecord) -> recorder::Latencies {
         }
     }
     latencies
-}
-
-/// The CAN loop's own hops: `records` with `force` filled in, and can-bridge's torque records.
-pub fn can_hops(records: &[PlantRecord], torques: &[BridgeRecord], clock: IntervalClock) -> Vec<Hop> {
-    let mut to_bridge = Hop::new(
-        "can_encoder_to_bridge",
-        "plant sampled -> its first encoder frame received by can-bridge (kernel stamp)",
-        clock,
-    );
-    let mut force_to_frame =
-        Hop::new("can_force_to_frame", "force received by can-bridge -> its Set_Input_Torque frame written", clock);
-    let mut frame_to_drive =
-        Hop::new("can_frame_to_drive", "torque frame written (bridge) -> received by the drive (kernel stamp)", clock);
-    let mut drive_read =
-        Hop::new("can_drive_read", "torque frame received (kernel stamp) -> read and applied by the drive", clock);
-    for t in torques.iter().filter(|t| t.kind == BridgeRecord::TORQUE) {
-        force_to_frame.record(t.from_ns, t.from_ns, t.to_ns);
-    }
-    for r in records.iter().filter(|r| r.missed == 0 && r.torque_frame_index > 0) {
-        to_bridge.record(r.scheduled_ns, r.woke_ns, r.force.sampled_ns);
-        if let Some(t) =
-            torques.iter().find(|t| t.kind == BridgeRecord::TORQUE && t.torque_frame_index == r.torque_frame_index)
-        {
-            frame_to_drive.record(r.scheduled_ns, t.to_ns, r.torque_frame_rx_ns);
-        }
-        drive_read.record(r.scheduled_ns, r.torque_frame_rx_ns, r.applied_ns);
-    }
-    vec![to_bridge, force_to_frame, frame_to_drive, drive_read]
 }
 
 pub fn summarize(hop: &Hop) -> HopSummary {

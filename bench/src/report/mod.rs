@@ -9,14 +9,12 @@ mod hops;
 mod render;
 mod safety;
 
-pub use can::CanSummary;
-pub use deadline::{DeadlineSummary, MissCauses, deadline_summary};
-pub use files::{replace_dir, write_atomically, write_hlogs, write_json};
-pub use hops::{
-    Hop, HopSummary, IntervalClock, Intervals, can_hops, hops_from_records, sample_latencies_us, summarize,
-};
+pub use can::{CanStats, CanSummary};
+pub use deadline::{DeadlineStats, DeadlineSummary, LateSample, MissCauses, deadline_summary};
+pub use files::{hlog_stem, replace_dir, write_atomically, write_json};
+pub use hops::{Hop, HopSet, HopSummary, IntervalClock, Intervals, hops_from_records, sample_latencies_us, summarize};
 pub use render::render;
-pub use safety::{FaultReport, RunFacts, SafetySummary, fault_reports, safety_summary};
+pub use safety::{FaultReport, FaultStats, RunFacts, SafetyStats, SafetySummary};
 
 use hil_core::Config;
 use serde::Serialize;
@@ -45,6 +43,9 @@ pub struct ProcessSummary {
     /// cpu_s as a share of life_s, % of one CPU: at most 100 for a single thread (the spinner of
     /// run.keep_cpu_awake is a second thread and adds up to 100).
     pub cpu_percent: Option<f64>,
+    /// Its peak resident memory while hil-bench watched it (VmHWM, read every second and at
+    /// the end of the run), KiB; null when never read.
+    pub max_rss_kib: Option<u64>,
 }
 
 /// The controller of a run.
@@ -64,6 +65,14 @@ impl ControllerSummary {
     /// The controller of a run of `config` (`command`: an external one's), with the paths of
     /// the answers it counts.
     pub fn new(config: &Config, command: Option<&str>, paths: impl Iterator<Item = u32>) -> ControllerSummary {
+        let mut counts = PathCounter::default();
+        paths.for_each(|path| counts.count(path));
+        ControllerSummary::of(config, command, &counts)
+    }
+
+    /// The controller of a run of `config` (`command`: an external one's), with its answers'
+    /// paths counted.
+    pub fn of(config: &Config, command: Option<&str>, counted: &PathCounter) -> ControllerSummary {
         use hil_core::ControllerKind;
         use hil_core::messages::ForceMsg;
         let own: &[u32] = match (command, config.controller.kind) {
@@ -76,8 +85,8 @@ impl ControllerSummary {
         };
         let mut counts: std::collections::BTreeMap<String, u64> =
             own.iter().map(|&code| (ForceMsg::path_name(code).to_string(), 0)).collect();
-        for path in paths {
-            *counts.entry(ForceMsg::path_name(path).to_string()).or_insert(0) += 1;
+        for (name, count) in &counted.0 {
+            *counts.entry(name.to_string()).or_insert(0) += count;
         }
         let kind = match command {
             Some(_) => "external",
@@ -88,6 +97,17 @@ impl ControllerSummary {
             },
         };
         ControllerSummary { kind: kind.into(), command: command.map(str::to_string), paths: counts }
+    }
+}
+
+/// Answers counted by the name of their path (a bounded map: the names are few, whatever codes
+/// a controller stamps).
+#[derive(Default, Debug, Clone)]
+pub struct PathCounter(std::collections::BTreeMap<&'static str, u64>);
+
+impl PathCounter {
+    pub fn count(&mut self, path: u32) {
+        *self.0.entry(hil_core::messages::ForceMsg::path_name(path)).or_insert(0) += 1;
     }
 }
 
@@ -110,6 +130,8 @@ pub struct ReportHead {
     pub controller: ControllerSummary,
     /// The signal that stopped the command, and in which phase (null: none did).
     pub interruption: Option<Interruption>,
+    /// hil-bench's own peak resident memory when the report was made (VmHWM), KiB.
+    pub bench_max_rss_kib: u64,
 }
 
 /// A signal (Ctrl-C, SIGTERM) that stopped a command, and where.
@@ -130,25 +152,31 @@ impl Interruption {
 }
 
 impl ReportHead {
-    /// The head of a report of `config`'s loop whose trajectory is `rows`.
+    /// The head of a report of `config`'s loop whose trajectory's figures are `trajectory`.
     pub fn of(
         mode: String,
         config: &Config,
-        rows: &[crate::csv::Row],
+        trajectory: &crate::trajectory::TrajectoryStats,
         outcome: String,
         controller: ControllerSummary,
     ) -> ReportHead {
         ReportHead {
             mode,
             samples_planned: config.samples() as u64,
-            samples_recorded: rows.len() as u64,
+            samples_recorded: trajectory.rows(),
             outcome,
-            control: crate::verdict::ControlVerdict::of(rows, config),
-            metrics: crate::metrics::Metrics::of(rows, config.mpc.dt_s, config.run.fall_angle_rad),
+            control: trajectory.verdict(),
+            metrics: trajectory.metrics(),
             controller,
             interruption: None,
+            bench_max_rss_kib: own_max_rss_kib(),
         }
     }
+}
+
+/// This process's peak resident memory so far (VmHWM), KiB; 0 when unknown.
+pub fn own_max_rss_kib() -> u64 {
+    crate::run::peak_rss_kib("/proc/self/status").unwrap_or(0)
 }
 
 /// The whole report of a multi-process run.

@@ -42,8 +42,14 @@ fn deadline(s: &mut String, report: &RunReport) {
     let d = &report.deadline;
     let _ = writeln!(
         s,
-        "  deadline {} µs: {} misses (rate {:.2e}), worst lateness {:.1} µs, {} never answered, first {:?}",
-        d.deadline_us, d.misses, d.rate, d.worst_lateness_us, d.never_answered, d.first_missed_seqs
+        "  deadline {} µs: {} misses (rate {:.2e}), worst lateness {:.1} µs, {} never answered, first {:?}{}",
+        d.deadline_us,
+        d.misses,
+        d.rate,
+        d.worst_lateness_us,
+        d.never_answered,
+        &d.first_missed_seqs[..d.first_missed_seqs.len().min(10)],
+        if d.first_missed_seqs.len() > 10 { " ..." } else { "" }
     );
     if let Some(floor) = &report.host_floor {
         let _ = writeln!(s, "  {}", floor.line());

@@ -56,110 +56,211 @@ pub struct SafetySummary {
     pub holds: bool,
 }
 
-/// The safety figures of a run from the plant's records (and can-bridge's, on CAN).
-pub fn safety_summary(
-    config: &Config,
-    records: &[PlantRecord],
-    bridge: &[BridgeRecord],
+/// The safety figures of a run, fed sample by sample (the plant's records, and can-bridge's on
+/// CAN), in constant memory.
+pub struct SafetyStats {
+    dt_s: f64,
     start_ns: u64,
-) -> SafetySummary {
-    let at = |ns: u64| (ns as f64 - start_ns as f64) * 1e-9;
-    let t = |r: &PlantRecord| r.seq as f64 * config.mpc.dt_s;
-    let u_max_n = config.mpc.u_max_n;
-    let max_abs = records.iter().map(|r| r.force_n.abs()).filter(|f| f.is_finite()).fold(0.0, f64::max);
-    let non_finite_applied = records.iter().filter(|r| !r.force_n.is_finite()).count() as u64;
-    let torques = || bridge.iter().filter(|b| b.kind == BridgeRecord::TORQUE && b.seq != u64::MAX);
-    let flagged = |flag: u32| {
-        records.iter().filter(|r| r.force_flags & flag != 0).count() as u64
-            + torques().filter(|b| b.force_flags & flag != 0).count() as u64
-    };
-    let first = |flag: u32| records.iter().find(|r| r.force_flags & flag != 0).map(t);
-    let bridge_timeout = bridge.iter().find(|b| b.kind == BridgeRecord::EVENT_FORCE_TIMEOUT).map(|b| at(b.from_ns));
-    let zero_from = records
-        .iter()
-        .rposition(|r| r.force_n != 0.0)
-        .map_or(records.first().map(t), |last| records.get(last + 1).map(t));
-    SafetySummary {
-        u_max_n,
-        max_abs_force_applied_n: max_abs,
-        non_finite_applied,
-        forces_clamped: flagged(safety::CLAMPED),
-        non_finite_refused: flagged(safety::NON_FINITE),
-        force_timeout_at_s: first(safety::TIMED_OUT).or(bridge_timeout),
-        safe_state_at_s: first(safety::SAFE_STATE),
-        zero_force_from_s: zero_from,
-        holds: max_abs <= u_max_n && non_finite_applied == 0,
+    u_max_n: f64,
+    max_abs_n: f64,
+    non_finite_applied: u64,
+    clamped: u64,
+    non_finite_refused: u64,
+    timed_out_at_s: Option<f64>,
+    bridge_timeout_at_s: Option<f64>,
+    safe_state_at_s: Option<f64>,
+    /// The first sample of the current run of zero force, s.
+    zero_from_s: Option<f64>,
+}
+
+impl SafetyStats {
+    pub fn new(config: &Config, start_ns: u64) -> SafetyStats {
+        SafetyStats {
+            dt_s: config.mpc.dt_s,
+            start_ns,
+            u_max_n: config.mpc.u_max_n,
+            max_abs_n: 0.0,
+            non_finite_applied: 0,
+            clamped: 0,
+            non_finite_refused: 0,
+            timed_out_at_s: None,
+            bridge_timeout_at_s: None,
+            safe_state_at_s: None,
+            zero_from_s: None,
+        }
+    }
+
+    /// One sample's record.
+    pub fn record(&mut self, r: &PlantRecord) {
+        let t = r.seq as f64 * self.dt_s;
+        if r.force_n.is_finite() {
+            self.max_abs_n = self.max_abs_n.max(r.force_n.abs());
+        } else {
+            self.non_finite_applied += 1;
+        }
+        self.flags(r.force_flags);
+        if r.force_flags & safety::TIMED_OUT != 0 {
+            self.timed_out_at_s.get_or_insert(t);
+        }
+        if r.force_flags & safety::SAFE_STATE != 0 {
+            self.safe_state_at_s.get_or_insert(t);
+        }
+        // NaN is not zero either.
+        self.zero_from_s = if r.force_n == 0.0 { self.zero_from_s.or(Some(t)) } else { None };
+    }
+
+    fn flags(&mut self, flags: u32) {
+        self.clamped += u64::from(flags & safety::CLAMPED != 0);
+        self.non_finite_refused += u64::from(flags & safety::NON_FINITE != 0);
+    }
+
+    /// One of can-bridge's records: its guard's torque frames, its force timeout.
+    pub fn bridge(&mut self, b: &BridgeRecord) {
+        if b.kind == BridgeRecord::TORQUE && b.seq != u64::MAX {
+            self.flags(b.force_flags);
+        }
+        if b.kind == BridgeRecord::EVENT_FORCE_TIMEOUT && self.bridge_timeout_at_s.is_none() {
+            self.bridge_timeout_at_s = Some((b.from_ns as f64 - self.start_ns as f64) * 1e-9);
+        }
+    }
+
+    pub fn finish(&self) -> SafetySummary {
+        SafetySummary {
+            u_max_n: self.u_max_n,
+            max_abs_force_applied_n: self.max_abs_n,
+            non_finite_applied: self.non_finite_applied,
+            forces_clamped: self.clamped,
+            non_finite_refused: self.non_finite_refused,
+            force_timeout_at_s: self.timed_out_at_s.or(self.bridge_timeout_at_s),
+            safe_state_at_s: self.safe_state_at_s,
+            zero_force_from_s: self.zero_from_s,
+            holds: self.max_abs_n <= self.u_max_n && self.non_finite_applied == 0,
+        }
     }
 }
 
-/// What each fault did.
-pub fn fault_reports(faults: &[Fault], actions: &[Action], run: &RunFacts) -> Vec<FaultReport> {
-    faults.iter().enumerate().map(|(i, fault)| run.fault_report(i, fault, actions)).collect()
+/// What each fault's window saw, fed sample by sample.
+pub struct FaultStats {
+    dt_s: f64,
+    /// The guard is can-bridge's (CAN loop), not the plant's.
+    bridge_guards: bool,
+    windows: Vec<FaultWindow>,
 }
 
-/// What a run recorded, for judging its faults.
-pub struct RunFacts<'a> {
-    pub config: &'a Config,
-    pub lockstep: bool,
-    pub records: &'a [PlantRecord],
-    pub bridge: &'a [BridgeRecord],
-    pub safety: &'a SafetySummary,
-    /// When sample 0 was due, ns.
-    pub start_ns: u64,
+/// One fault's samples and what the guard did in them.
+#[derive(Clone, Debug, Default)]
+struct FaultWindow {
+    window_s: (f64, f64),
+    samples: u64,
+    misses: u64,
+    /// (answers guarded, clamped, made zero) by the plant, and by can-bridge.
+    plant: [u64; 3],
+    bridge: [u64; 3],
+    least_answer_us: Option<f64>,
 }
 
-impl RunFacts<'_> {
-    fn fault_report(&self, i: usize, fault: &Fault, actions: &[Action]) -> FaultReport {
-        let at = |ns: u64| (ns as f64 - self.start_ns as f64) * 1e-9;
+impl FaultStats {
+    pub fn new(config: &Config, faults: &[Fault], bridge_guards: bool) -> FaultStats {
+        let end_s = config.samples() as f64 * config.mpc.dt_s;
+        let windows = faults.iter().map(|f| FaultWindow { window_s: window_s(f, end_s), ..Default::default() });
+        FaultStats { dt_s: config.mpc.dt_s, bridge_guards, windows: windows.collect() }
+    }
+
+    pub fn record(&mut self, r: &PlantRecord) {
+        for w in self.windows.iter_mut().filter(|w| in_window(w.window_s, r.seq, self.dt_s)) {
+            w.samples += 1;
+            w.misses += u64::from(r.missed != 0);
+            if r.missed == 0 {
+                count_guarded(&mut w.plant, r.force_flags);
+                if r.force.received_ns != 0 {
+                    let us = r.force.sent_ns.saturating_sub(r.force.received_ns) as f64 / 1e3;
+                    w.least_answer_us = Some(w.least_answer_us.map_or(us, |least| least.min(us)));
+                }
+            }
+        }
+    }
+
+    /// One of can-bridge's torque records (its guard's).
+    pub fn torque(&mut self, b: &BridgeRecord) {
+        if b.kind != BridgeRecord::TORQUE || b.seq == u64::MAX {
+            return;
+        }
+        for w in self.windows.iter_mut().filter(|w| in_window(w.window_s, b.seq, self.dt_s)) {
+            count_guarded(&mut w.bridge, b.force_flags);
+        }
+    }
+
+    /// What each fault did, from its window's counts, the signals sent and the run's safety.
+    pub fn finish(&self, faults: &[Fault], actions: &[Action], run: &RunFacts) -> Vec<FaultReport> {
+        faults
+            .iter()
+            .zip(&self.windows)
+            .enumerate()
+            .map(|(i, (fault, w))| self.report(i, fault, w, actions, run))
+            .collect()
+    }
+
+    fn report(&self, i: usize, fault: &Fault, w: &FaultWindow, actions: &[Action], run: &RunFacts) -> FaultReport {
+        let at = |ns: u64| (ns as f64 - run.start_ns as f64) * 1e-9;
         let signals: Vec<(f64, String)> = actions
             .iter()
             .filter(|a| a.fault == i && a.sent_ns != 0)
             .map(|a| (at(a.sent_ns), signal_name(a.signal).to_string()))
             .collect();
-        let window_s = self.window_s(fault);
-        let inside: Vec<&PlantRecord> =
-            self.records.iter().filter(|r| in_window(window_s, r.seq, self.dt_s())).collect();
-        let misses = inside.iter().filter(|r| r.missed != 0).count() as u64;
-        let effect = self.effect(fault, window_s, &inside, misses, &signals);
+        let [guarded, clamped, made_zero] = if self.bridge_guards { w.bridge } else { w.plant };
+        let effect = run.effect(fault, w, [clamped, made_zero], self.bridge_guards, &signals);
         FaultReport {
             spec: fault.to_string(),
             signals,
-            window_s,
-            samples: inside.len() as u64,
-            misses,
-            guarded: self.guarded(window_s, &inside, None) as u64,
-            clamped: self.guarded(window_s, &inside, Some(safety::CLAMPED)) as u64,
-            made_zero: self.guarded(window_s, &inside, Some(safety::NON_FINITE)) as u64,
-            least_answer_us: least_answer_us(&inside),
+            window_s: w.window_s,
+            samples: w.samples,
+            misses: w.misses,
+            guarded,
+            clamped,
+            made_zero,
+            least_answer_us: w.least_answer_us,
             effect,
         }
     }
+}
 
-    fn dt_s(&self) -> f64 {
-        self.config.mpc.dt_s
+fn count_guarded(counts: &mut [u64; 3], flags: u32) {
+    counts[0] += 1;
+    counts[1] += u64::from(flags & safety::CLAMPED != 0);
+    counts[2] += u64::from(flags & safety::NON_FINITE != 0);
+}
+
+/// The samples a fault covers, s from sample 0 (a kill: from then to the end at `end_s`).
+fn window_s(fault: &Fault, end_s: f64) -> (f64, f64) {
+    match *fault {
+        Fault::Kill { at_s, .. } => (at_s, end_s),
+        Fault::Stall { at_s, for_s, .. } => (at_s, at_s + for_s),
+        Fault::Delay { from_s, to_s, .. } | Fault::Force { from_s, to_s, .. } => (from_s, to_s.min(end_s)),
+        Fault::CanDrop { .. } | Fault::CanCorrupt { .. } => (0.0, end_s),
     }
+}
 
-    /// The samples the fault covers, s from sample 0 (a kill: from then to the end).
-    fn window_s(&self, fault: &Fault) -> (f64, f64) {
-        let end_s = self.config.samples() as f64 * self.dt_s();
-        match *fault {
-            Fault::Kill { at_s, .. } => (at_s, end_s),
-            Fault::Stall { at_s, for_s, .. } => (at_s, at_s + for_s),
-            Fault::Delay { from_s, to_s, .. } | Fault::Force { from_s, to_s, .. } => (from_s, to_s.min(end_s)),
-            Fault::CanDrop { .. } | Fault::CanCorrupt { .. } => (0.0, end_s),
-        }
-    }
+/// What a run's faults are judged against: its mode, its safety, can-bridge's last counters.
+pub struct RunFacts<'a> {
+    pub config: &'a Config,
+    pub lockstep: bool,
+    pub safety: &'a SafetySummary,
+    pub bus: hil_core::messages::BusCounters,
+    /// When sample 0 was due, ns.
+    pub start_ns: u64,
+}
 
+impl RunFacts<'_> {
     /// What happened, in words (with times).
     fn effect(
         &self,
         fault: &Fault,
-        window_s: (f64, f64),
-        inside: &[&PlantRecord],
-        misses: u64,
+        w: &FaultWindow,
+        [clamped, made_zero]: [u64; 2],
+        bridge_guards: bool,
         signals: &[(f64, String)],
     ) -> String {
-        let (config, safety) = (self.config, self.safety);
+        let (config, safety, misses, samples) = (self.config, self.safety, w.misses, w.samples);
         let when = |s: Option<f64>| s.map_or("never".to_string(), |s| format!("at {s:.3} s"));
         let safety_words = format!(
             "force timeout {}, safe state {}, zero force {}",
@@ -174,39 +275,33 @@ impl RunFacts<'_> {
                 signals.first().map_or("never (the run ended first)".into(), |(s, _)| format!("at {s:.3} s"))
             ),
             Fault::Stall { target, .. } => format!(
-                "{} stopped {}, continued {}; {misses} of {} samples missed; {safety_words}",
+                "{} stopped {}, continued {}; {misses} of {samples} samples missed; {safety_words}",
                 target.process(),
                 signals.first().map_or("never".into(), |(s, _)| format!("at {s:.3} s")),
                 signals.get(1).map_or("never".into(), |(s, _)| format!("at {s:.3} s")),
-                inside.len()
             ),
             Fault::Delay { by_s, .. } if self.lockstep => format!(
-                "answers held {:.0} µs for {} samples (lockstep: the plant waited for each, no deadline applies); \
-                 {safety_words}",
+                "answers held {:.0} µs for {samples} samples (lockstep: the plant waited for each, no deadline \
+                 applies); {safety_words}",
                 by_s * 1e6,
-                inside.len()
             ),
             Fault::Delay { by_s, .. } => format!(
-                "answers held {:.0} µs: {misses} of {} samples missed the {:.0} µs deadline; {safety_words}",
+                "answers held {:.0} µs: {misses} of {samples} samples missed the {:.0} µs deadline; {safety_words}",
                 by_s * 1e6,
-                inside.len(),
                 config.run.deadline_us
             ),
             Fault::Force { force_n, .. } => format!(
-                "the controller answered {force_n} N for {} samples: {} clamped to ±{} N, {} non-finite made zero \
-                 (by the {}); largest force applied in the run {:.3} N",
-                inside.len(),
-                self.guarded(window_s, inside, Some(safety::CLAMPED)),
+                "the controller answered {force_n} N for {samples} samples: {clamped} clamped to ±{} N, {made_zero} \
+                 non-finite made zero (by the {}); largest force applied in the run {:.3} N",
                 config.mpc.u_max_n,
-                self.guarded(window_s, inside, Some(safety::NON_FINITE)),
-                if self.bridge.is_empty() { "plant" } else { "bridge" },
+                if bridge_guards { "bridge" } else { "plant" },
                 safety.max_abs_force_applied_n
             ),
             Fault::CanDrop { .. } | Fault::CanCorrupt { .. } => {
-                let c = self.bus_counters();
+                let c = &self.bus;
                 format!(
                     "can-bridge lost {} frames read and {} written, corrupted {} read; it refused {} (non-finite {}, \
-                     wrong length {}, unknown id {}); {misses} of {} samples missed; {safety_words}",
+                     wrong length {}, unknown id {}); {misses} of {samples} samples missed; {safety_words}",
                     c.injected_dropped_rx,
                     c.injected_dropped_tx,
                     c.injected_corrupted,
@@ -214,50 +309,10 @@ impl RunFacts<'_> {
                     c.non_finite,
                     c.wrong_length,
                     c.unknown_id,
-                    inside.len()
                 )
             }
         }
     }
-
-    /// Answers in the window that reached the actuator's guard (the plant's, or can-bridge's
-    /// before the bus), or only those it flagged with `flag`. On CAN the bridge's torque records
-    /// are the guard's, the drive's are not counted again.
-    fn guarded(&self, window_s: (f64, f64), inside: &[&PlantRecord], flag: Option<u32>) -> usize {
-        let flagged = |flags: u32| flag.is_none_or(|f| flags & f != 0);
-        if self.bridge.is_empty() {
-            inside.iter().filter(|r| r.missed == 0 && flagged(r.force_flags)).count()
-        } else {
-            self.bridge
-                .iter()
-                .filter(|b| {
-                    b.kind == BridgeRecord::TORQUE
-                        && b.seq != u64::MAX
-                        && in_window(window_s, b.seq, self.dt_s())
-                        && flagged(b.force_flags)
-                })
-                .count()
-        }
-    }
-
-    /// can-bridge's last counters (default without a bridge).
-    fn bus_counters(&self) -> hil_core::messages::BusCounters {
-        self.bridge
-            .iter()
-            .rev()
-            .find(|b| b.kind == BridgeRecord::EVENT_EXIT || b.kind == BridgeRecord::STATE)
-            .map(|b| b.counters)
-            .unwrap_or_default()
-    }
-}
-
-/// The shortest received-to-sent time of the answers applied in `inside`, µs.
-fn least_answer_us(inside: &[&PlantRecord]) -> Option<f64> {
-    inside
-        .iter()
-        .filter(|r| r.missed == 0 && r.force.received_ns != 0)
-        .map(|r| r.force.sent_ns.saturating_sub(r.force.received_ns) as f64 / 1e3)
-        .reduce(f64::min)
 }
 
 /// A sample is in the window by its time; a one-sample window is never empty.

@@ -1,25 +1,297 @@
-//! From what the taps collected to the run's results: the CAN loop's records completed from the
-//! bridge's, the trajectory rows, the hops' histograms and the report.
+//! What the taps take off the run's channels, turned into the run's results as it comes, in
+//! memory that does not grow with the run: each record is held back for a short window (its
+//! answer and its torque frame may come after it), then fed to the online figures (hops,
+//! deadline, safety, faults, the bus, the trajectory) and to the CSV's writer, and dropped.
 
 use super::supervise::Supervised;
-use crate::csv::Row;
+use crate::csv::{self, Row};
 use crate::faults::Action;
-use crate::loops::{LoopKind, Mode, Records};
+use crate::loops::{LoopKind, Mode};
 use crate::report::{self, RunReport};
+use crate::trajectory::TrajectoryStats;
 use hil_core::Config;
 use hil_core::fault::Fault;
 use hil_core::messages::{BridgeRecord, ForceMsg, PlantRecord};
+use std::collections::VecDeque;
+use std::path::{Path, PathBuf};
+
+/// Where a run writes as it goes.
+#[derive(Clone, Copy, Default)]
+pub struct Outputs<'a> {
+    pub csv: Option<&'a Path>,
+    /// `<stem>.<hop>.hlog` for each hop (the report's file without its extension).
+    pub hlog_stem: Option<&'a Path>,
+}
+
+/// Samples after a fall kept with run.stop_on_fall, the safe state's first moments.
+pub const SAMPLES_AFTER_FALL: u64 = 3;
+
+/// How long a record waits for its answer and its torque frame before it is counted, s; an
+/// answer later than that counts as none.
+const HOLD_S: f64 = 2.0;
+
+/// The run's figures so far, and the records still held back.
+pub struct Collector<'a> {
+    config: &'a Config,
+    kind: LoopKind,
+    start_ns: u64,
+    samples: u64,
+    hold: usize,
+    /// Plant records (with a real drive: the bridge's states) not counted yet, oldest first.
+    held: VecDeque<PlantRecord>,
+    held_states: VecDeque<BridgeRecord>,
+    answers: Ring<ForceMsg>,
+    torques_by_frame: Ring<BridgeRecord>,
+    torques_by_seq: Ring<BridgeRecord>,
+    /// With a real drive, the force applied since the last torque frame in time, N.
+    real_drive_force_n: f64,
+    /// With run.stop_on_fall: the sample at which the pendulum fell.
+    fell_seq: Option<u64>,
+    /// Plant records taken (those after a fall's last one included) and states published.
+    pub plant_records: u64,
+    pub states_published: u64,
+    trajectory: TrajectoryStats,
+    hops: report::HopSet,
+    deadline: report::DeadlineStats,
+    safety: report::SafetyStats,
+    faults: report::FaultStats,
+    can: report::CanStats,
+    paths: report::PathCounter,
+    csv: Option<csv::Stream>,
+}
+
+/// Values by a key (a sample number, a frame index) over the last `capacity` keys.
+struct Ring<T> {
+    slots: Vec<Option<(u64, T)>>,
+}
+
+impl<T: Copy> Ring<T> {
+    fn new(capacity: usize) -> Ring<T> {
+        Ring { slots: vec![None; capacity.next_power_of_two()] }
+    }
+
+    fn slot(&mut self, key: u64) -> &mut Option<(u64, T)> {
+        let mask = self.slots.len() as u64 - 1;
+        &mut self.slots[(key & mask) as usize]
+    }
+
+    fn insert(&mut self, key: u64, value: T) {
+        *self.slot(key) = Some((key, value));
+    }
+
+    /// Keeps the first value of each key.
+    fn insert_first(&mut self, key: u64, value: T) {
+        let slot = self.slot(key);
+        if !slot.is_some_and(|(k, _)| k == key) {
+            *slot = Some((key, value));
+        }
+    }
+
+    fn get(&self, key: u64) -> Option<&T> {
+        let mask = self.slots.len() as u64 - 1;
+        self.slots[(key & mask) as usize].as_ref().filter(|(k, _)| *k == key).map(|(_, v)| v)
+    }
+}
+
+impl<'a> Collector<'a> {
+    /// The figures of a run of `config` whose sample 0 is at `start_ns`, writing `outputs` as it
+    /// goes (a file that cannot be opened is an error now).
+    pub fn new(
+        config: &'a Config,
+        kind: LoopKind,
+        faults: &[Fault],
+        start_ns: u64,
+        outputs: Outputs,
+    ) -> anyhow::Result<Collector<'a>> {
+        let period_s = config.mpc.dt_s;
+        let hold = ((HOLD_S / period_s).ceil() as usize).clamp(64, 32_768);
+        let clock = report::IntervalClock { start_ns, interval_ns: (config.run.hlog_interval_s * 1e9).round() as u64 };
+        let mut hops = report::HopSet::new(kind.on_can(), kind == LoopKind::CanExternal, clock);
+        if let Some(stem) = outputs.hlog_stem {
+            hops.open_logs(stem)?;
+        }
+        let csv = outputs.csv.map(csv::Stream::open).transpose()?;
+        let ring = 2 * hold + 64;
+        Ok(Collector {
+            config,
+            kind,
+            start_ns,
+            samples: config.samples() as u64,
+            hold,
+            held: VecDeque::with_capacity(hold + 1),
+            held_states: VecDeque::new(),
+            answers: Ring::new(ring),
+            torques_by_frame: Ring::new(if kind.on_can() { ring } else { 1 }),
+            torques_by_seq: Ring::new(if kind == LoopKind::CanExternal { ring } else { 1 }),
+            real_drive_force_n: 0.0,
+            fell_seq: None,
+            plant_records: 0,
+            states_published: 0,
+            trajectory: TrajectoryStats::new(config),
+            hops,
+            deadline: report::DeadlineStats::new(config.run.deadline_us),
+            safety: report::SafetyStats::new(config, start_ns),
+            faults: report::FaultStats::new(config, faults, kind.on_can()),
+            can: report::CanStats::new(start_ns),
+            paths: report::PathCounter::default(),
+            csv,
+        })
+    }
+
+    /// A plant record off the tap. Returns true when it is the pendulum's fall (run.stop_on_fall):
+    /// the run then ends [`SAMPLES_AFTER_FALL`] samples later, the same records every time
+    /// however late hil-bench saw it.
+    pub fn plant(&mut self, r: &PlantRecord) -> bool {
+        self.plant_records += 1;
+        if self.fell_seq.is_some_and(|seq| r.seq > seq + SAMPLES_AFTER_FALL) {
+            return false;
+        }
+        let run = &self.config.run;
+        let fell = run.stop_on_fall && self.fell_seq.is_none() && r.state[2].abs() > run.fall_angle_rad;
+        if fell {
+            self.fell_seq = Some(r.seq);
+        }
+        self.held.push_back(*r);
+        while self.held.len() > self.hold {
+            self.count_oldest();
+        }
+        fell
+    }
+
+    /// An answer off the force tap (one for a sample beyond the run is not kept).
+    pub fn answer(&mut self, f: &ForceMsg) {
+        if f.seq < self.samples {
+            self.answers.insert(f.seq, *f);
+        }
+    }
+
+    /// One of can-bridge's records.
+    pub fn bridge(&mut self, b: &BridgeRecord) {
+        // A real drive streams on: what came after the last planned sample is not the run's.
+        let beyond =
+            matches!(b.kind, BridgeRecord::STATE | BridgeRecord::TORQUE) && b.seq >= self.samples && b.seq != u64::MAX;
+        if self.kind == LoopKind::CanExternal && beyond {
+            return;
+        }
+        self.can.bridge(b);
+        self.safety.bridge(b);
+        self.faults.torque(b);
+        match b.kind {
+            BridgeRecord::TORQUE => {
+                self.hops.torque(b);
+                self.torques_by_frame.insert(b.torque_frame_index, *b);
+                if self.kind == LoopKind::CanExternal {
+                    self.torques_by_seq.insert_first(b.seq, *b);
+                }
+            }
+            BridgeRecord::STATE => {
+                self.states_published += 1;
+                if self.kind == LoopKind::CanExternal && b.seq < self.samples {
+                    self.held_states.push_back(*b);
+                    while self.held_states.len() > self.hold {
+                        self.count_oldest_state();
+                    }
+                }
+            }
+            _ => {}
+        }
+    }
+
+    /// Samples done: recorded by the plant (or, with a real drive, published by the bridge).
+    pub fn recorded(&self) -> u64 {
+        if self.kind == LoopKind::CanExternal { self.states_published } else { self.plant_records }
+    }
+
+    /// can-bridge's exit record (its final counters) has come.
+    pub fn bridge_exited(&self) -> bool {
+        self.can.exited()
+    }
+
+    fn count_oldest(&mut self) {
+        if let Some(r) = self.held.pop_front() {
+            self.count(r);
+        }
+    }
+
+    /// With a real drive there are no plant records: the bridge's states stand in for them. A
+    /// sample is "taken" when its first encoder frame reached the bridge and "applied" when its
+    /// torque frame was written to the bus, the last point this host sees.
+    fn count_oldest_state(&mut self) {
+        let Some(s) = self.held_states.pop_front() else {
+            return;
+        };
+        let deadline_ns = (self.config.run.deadline_us * 1e3) as u64;
+        let torque = self.torques_by_seq.get(s.seq).copied().filter(|t| t.to_ns <= s.from_ns + deadline_ns);
+        if let Some(t) = torque {
+            self.real_drive_force_n = t.torque_nm / self.config.can.pulley_radius_m;
+        }
+        self.count(PlantRecord {
+            seq: s.seq,
+            scheduled_ns: s.from_ns,
+            woke_ns: s.from_ns,
+            state: s.state,
+            force_n: self.real_drive_force_n,
+            applied_ns: torque.map_or(0, |t| t.to_ns),
+            missed: u32::from(torque.is_none()),
+            torque_frame_index: torque.map_or(0, |t| t.torque_frame_index),
+            ..PlantRecord::default()
+        });
+    }
+
+    /// One sample into every figure, and its row into the CSV.
+    fn count(&mut self, mut r: PlantRecord) {
+        // CAN loop: the drive knows only the torque frame it applied; the bridge's record says
+        // which sample's force that frame carried, and the force tap holds the answer.
+        let torque = if self.kind.on_can() && r.torque_frame_index > 0 {
+            self.torques_by_frame.get(r.torque_frame_index).copied()
+        } else {
+            None
+        };
+        if let Some(f) = torque.and_then(|t| self.answers.get(t.seq)) {
+            r.force = *f;
+        }
+        self.hops.record(&r, torque.as_ref());
+        self.deadline.push(&r, self.answers.get(r.seq));
+        self.safety.record(&r);
+        self.faults.record(&r);
+        self.can.record(&r);
+        if r.missed == 0 && r.force.sent_ns != 0 {
+            self.paths.count(r.force.path);
+        }
+        let row = Row { t_s: r.seq as f64 * self.config.mpc.dt_s, state: r.state, force_n: r.force_n };
+        self.trajectory.push(&row);
+        if let Some(csv) = &mut self.csv {
+            csv.push(row);
+        }
+    }
+
+    /// Counts what is still held, closes the .hlog files and the CSV (under their names).
+    fn flush(&mut self) -> anyhow::Result<Vec<PathBuf>> {
+        while !self.held.is_empty() {
+            self.count_oldest();
+        }
+        while !self.held_states.is_empty() {
+            self.count_oldest_state();
+        }
+        let written = self.hops.finish_logs();
+        let csv = self.csv.take().map(csv::Stream::finish).transpose();
+        let written = written?;
+        csv?;
+        Ok(written)
+    }
+}
 
 /// A run's results before the processes' summaries are added.
 pub struct Collected {
     pub report: RunReport,
-    pub rows: Vec<Row>,
     pub hops: Vec<report::Hop>,
     pub start_ns: u64,
     pub run_s: f64,
     pub died: Option<&'static str>,
     /// Interrupted, broken off by a tap that failed, or short of its samples.
     pub ended_early: bool,
+    /// Writing the CSV or a .hlog file failed.
+    pub write_error: Option<anyhow::Error>,
 }
 
 /// The results of a supervised run.
@@ -32,25 +304,15 @@ pub fn collect(
     actions: &mut [Action],
     controller_cmd: Option<&str>,
 ) -> Collected {
-    let Supervised { mut records, end_ns, died, interrupted, broken, fell_seq, unsent_answers } = supervised;
+    let Supervised { mut collector, end_ns, died, interrupted, broken, unsent_answers } = supervised;
+    let write_error = collector.flush().err();
+    let fell_seq = collector.fell_seq;
     let controller_name = match controller_cmd {
         Some(cmd) => format!("the controller `{cmd}`"),
         None => "controller-proc".into(),
     };
-    if kind.on_can() {
-        complete_can_records(config, kind, &mut records);
-    }
-    // A run stopped at the fall ends a fixed number of samples after it, however late hil-bench
-    // saw it (in lockstep the plant runs ahead): the same records every time.
-    if let Some(seq) = fell_seq {
-        records.plant.retain(|r| r.seq <= seq + super::supervise::SAMPLES_AFTER_FALL);
-    }
-    let Records { start_ns, plant: ref got, ref bridge, ref answers } = records;
-    let samples = config.samples();
-    let rows: Vec<Row> =
-        got.iter().map(|r| Row { t_s: r.seq as f64 * config.mpc.dt_s, state: r.state, force_n: r.force_n }).collect();
-    let clock = report::IntervalClock { start_ns, interval_ns: (config.run.hlog_interval_s * 1e9).round() as u64 };
-    let hops = hops(kind, got, bridge, clock);
+    let samples = config.samples() as u64;
+    let recorded = collector.trajectory.rows();
     let outcome = match (died, interrupted) {
         (Some("controller-proc"), _) if controller_cmd.is_some() => {
             format!("the controller `{}` died", controller_cmd.unwrap_or_default())
@@ -70,30 +332,33 @@ pub fn collect(
             "stopped: the pendulum fell at {:.3} s (run.stop_on_fall)",
             fell_seq.unwrap_or_default() as f64 * config.mpc.dt_s
         ),
-        (None, None) if got.len() >= samples => "completed".into(),
+        (None, None) if recorded >= samples => "completed".into(),
         _ => "incomplete".into(),
     };
     // A signal never sent (its process was gone) is reported as not sent.
     for action in actions.iter_mut().filter(|a| a.sent_ns == u64::MAX) {
         action.sent_ns = 0;
     }
-    let safety = report::safety_summary(config, got, bridge, start_ns);
-    let facts =
-        report::RunFacts { config, lockstep: mode == Mode::Lockstep, records: got, bridge, safety: &safety, start_ns };
-    let fault_reports = report::fault_reports(faults, actions, &facts);
-    let controller = report::ControllerSummary::new(
+    let c = &collector;
+    let safety = c.safety.finish();
+    let facts = report::RunFacts {
         config,
-        controller_cmd,
-        got.iter().filter(|r| r.missed == 0 && r.force.sent_ns != 0).map(|r| r.force.path),
-    );
-    let mut head = report::ReportHead::of(mode_name(mode, kind, config), config, &rows, outcome, controller);
+        lockstep: mode == Mode::Lockstep,
+        safety: &safety,
+        bus: c.can.counters,
+        start_ns: c.start_ns,
+    };
+    let fault_reports = c.faults.finish(faults, actions, &facts);
+    let controller = report::ControllerSummary::of(config, controller_cmd, &c.paths);
+    let mut head = report::ReportHead::of(mode_name(mode, kind, config), config, &c.trajectory, outcome, controller);
     head.interruption = interrupted.map(|phase| report::Interruption::now(phase.name()));
+    let hops = std::mem::take(&mut collector.hops.hops);
     let report = RunReport {
         head,
         hops: hops.iter().map(report::summarize).collect(),
         deadline: report::DeadlineSummary {
             answers_for_unsent_samples: unsent_answers.0,
-            ..report::deadline_summary(got, answers, config.run.deadline_us)
+            ..std::mem::replace(&mut collector.deadline, report::DeadlineStats::new(0.0)).finish()
         },
         processes: Vec::new(),
         rerun: Vec::new(),
@@ -101,62 +366,24 @@ pub fn collect(
         safety,
         soak: None,
         host_floor: None,
-        can: kind.on_can().then(|| report::CanSummary::new(&config.can.interface, bridge, got, start_ns)),
+        can: kind.on_can().then(|| collector.can.finish(&config.can.interface)),
         config: config.clone(),
     };
     Collected {
         ended_early: interrupted.is_some()
             || unsent_answers.0 > 0
             || broken.is_some()
-            || (died.is_none() && fell_seq.is_none() && got.len() < samples),
+            || (died.is_none() && fell_seq.is_none() && recorded < samples),
         report,
-        rows,
         hops,
-        start_ns,
-        run_s: (end_ns.saturating_sub(start_ns)) as f64 * 1e-9,
+        start_ns: collector.start_ns,
+        run_s: (end_ns.saturating_sub(collector.start_ns)) as f64 * 1e-9,
         died,
+        write_error,
     }
 }
 
-/// The CAN loop's plant records with the controller's force of each torque frame; with a real
-/// drive, records made from the bridge's states (what came after the last planned sample is not
-/// the run's: a real drive streams on).
-fn complete_can_records(config: &Config, kind: LoopKind, records: &mut Records) {
-    if kind == LoopKind::CanExternal {
-        let samples = config.samples() as u64;
-        let beyond = |b: &BridgeRecord| {
-            matches!(b.kind, BridgeRecord::STATE | BridgeRecord::TORQUE) && b.seq >= samples && b.seq != u64::MAX
-        };
-        records.bridge.retain(|b| !beyond(b));
-        records.plant = records_from_bridge(&records.bridge, &records.answers, config);
-    }
-    attach_forces(&mut records.plant, &records.bridge, &records.answers);
-}
-
-/// The hops measured in this loop.
-fn hops(
-    kind: LoopKind,
-    got: &[PlantRecord],
-    bridge: &[BridgeRecord],
-    clock: report::IntervalClock,
-) -> Vec<report::Hop> {
-    let mut hops = report::hops_from_records(got, kind.on_can(), clock);
-    if kind.on_can() {
-        hops.extend(report::can_hops(got, bridge, clock));
-    }
-    if kind == LoopKind::CanExternal {
-        // The drive's side of the bus is not observed: only the bridge's and controller's hops.
-        hops.retain(|h| {
-            !matches!(
-                h.name,
-                "plant_wakeup_lateness" | "can_encoder_to_bridge" | "can_frame_to_drive" | "can_drive_read"
-            )
-        });
-    }
-    hops
-}
-
-/// The controller, and its answers applied in time by path.
+/// The run's loop and mode, in words.
 fn mode_name(mode: Mode, kind: LoopKind, config: &Config) -> String {
     match (mode, kind) {
         (Mode::RealTime, LoopKind::Sil) => "real-time".into(),
@@ -164,59 +391,5 @@ fn mode_name(mode: Mode, kind: LoopKind, config: &Config) -> String {
         (Mode::RealTime, LoopKind::Can) => format!("real-time, CAN on {}", config.can.interface),
         (Mode::Lockstep, LoopKind::Can) => format!("lockstep, CAN on {}", config.can.interface),
         (_, LoopKind::CanExternal) => format!("real-time, CAN on {}, external drive", config.can.interface),
-    }
-}
-
-/// With a real drive there are no plant records: the bridge's states stand in for them. A
-/// sample is "taken" when its first encoder frame reached the bridge and "applied" when its
-/// torque frame was written to the bus, the last point this host sees.
-fn records_from_bridge(bridge: &[BridgeRecord], answers: &[Option<ForceMsg>], config: &Config) -> Vec<PlantRecord> {
-    let deadline_ns = (config.run.deadline_us * 1e3) as u64;
-    let mut torque_of: Vec<Option<&BridgeRecord>> = vec![None; answers.len()];
-    for t in bridge.iter().filter(|b| b.kind == BridgeRecord::TORQUE) {
-        if let Some(slot) = torque_of.get_mut(t.seq as usize)
-            && slot.is_none()
-        {
-            *slot = Some(t);
-        }
-    }
-    let mut force_n = 0.0;
-    let mut records: Vec<PlantRecord> = Vec::new();
-    for s in bridge.iter().filter(|b| b.kind == BridgeRecord::STATE && (b.seq as usize) < answers.len()) {
-        let torque = torque_of[s.seq as usize].filter(|t| t.to_ns <= s.from_ns + deadline_ns);
-        if let Some(t) = torque {
-            force_n = t.torque_nm / config.can.pulley_radius_m;
-        }
-        records.push(PlantRecord {
-            seq: s.seq,
-            scheduled_ns: s.from_ns,
-            woke_ns: s.from_ns,
-            state: s.state,
-            force_n,
-            applied_ns: torque.map_or(0, |t| t.to_ns),
-            missed: u32::from(torque.is_none()),
-            torque_frame_index: torque.map_or(0, |t| t.torque_frame_index),
-            ..PlantRecord::default()
-        });
-    }
-    records
-}
-
-/// CAN loop: the drive knows only the torque frame it applied; the bridge's records say which
-/// force that frame carried, and the force tap holds the controller's message for it.
-fn attach_forces(records: &mut [PlantRecord], bridge: &[BridgeRecord], answers: &[Option<ForceMsg>]) {
-    let mut seq_of_frame: Vec<u64> = Vec::new();
-    for b in bridge.iter().filter(|b| b.kind == BridgeRecord::TORQUE) {
-        let index = b.torque_frame_index as usize;
-        if seq_of_frame.len() <= index {
-            seq_of_frame.resize(index + 1, u64::MAX);
-        }
-        seq_of_frame[index] = b.seq;
-    }
-    for r in records.iter_mut().filter(|r| r.torque_frame_index > 0) {
-        let seq = seq_of_frame.get(r.torque_frame_index as usize).copied().unwrap_or(u64::MAX);
-        if let Some(Some(f)) = answers.get(seq as usize) {
-            r.force = *f;
-        }
     }
 }

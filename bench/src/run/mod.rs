@@ -7,7 +7,6 @@ mod collect;
 mod process;
 mod supervise;
 
-use crate::csv::Row;
 use crate::loops::{LoopKind, Mode};
 use crate::report::{self, RunReport};
 use anyhow::{Context, Result};
@@ -23,11 +22,14 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 use supervise::{Run, Taps};
 
-/// Everything a finished (or failed) run produced.
+pub use collect::{Collector, Outputs};
+pub use process::peak_rss_kib;
+
+/// Everything a finished (or failed) run produced (its CSV and .hlog files are written by then).
 pub struct RunOutcome {
     pub report: RunReport,
-    pub rows: Vec<Row>,
-    pub hops: Vec<report::Hop>,
+    /// The CSV and the .hlog files were written as the run went (false: it never started).
+    pub streamed: bool,
     /// Seconds from the start of sample 0 to the end of the run.
     pub run_s: f64,
     /// The run did not complete (a process died, or it was interrupted).
@@ -38,7 +40,8 @@ pub struct RunOutcome {
 const EXIT_TIMEOUT: Duration = Duration::from_secs(3);
 
 /// Runs the loop for `config.run.duration_s` (in lockstep: for that many samples), with the
-/// user's program `controller_cmd` as the controller when given.
+/// user's program `controller_cmd` as the controller when given; the CSV and the .hlog files
+/// (`outputs`) are written as it goes.
 pub fn run(
     config: &Config,
     mode: Mode,
@@ -46,6 +49,7 @@ pub fn run(
     rerun: &[recorder::Sink],
     faults: &[Fault],
     controller_cmd: Option<&str>,
+    outputs: Outputs,
 ) -> Result<RunOutcome> {
     // Set-up. The CAN loop needs its interface: say so before starting anything.
     if kind.on_can() {
@@ -91,6 +95,8 @@ pub fn run(
         taps: &taps,
         commands: &commands,
         controller: &controller,
+        faults,
+        outputs,
     };
     let supervised = supervise::supervise(&run, &mut procs, &mut actions);
 
@@ -102,6 +108,9 @@ pub fn run(
     // A process killed (by a fault, or for not stopping) leaves its ports behind.
     let _ = node.try_cleanup_dead_nodes();
     let mut collected = collect::collect(config, mode, kind, supervised?, faults, &mut actions, controller_cmd);
+    if let Some(e) = collected.write_error.take() {
+        eprintln!("hil-bench: {e:#}");
+    }
     if let Some(rec) = taps.live {
         rec.histograms(crate::traces::percentile_curves(&collected.hops));
         collected.report.rerun = rec.finish();
@@ -114,10 +123,31 @@ pub fn run(
     Ok(RunOutcome {
         failed: collected.died.is_some() || collected.ended_early,
         report: collected.report,
-        rows: collected.rows,
-        hops: collected.hops,
+        streamed: true,
         run_s: collected.run_s,
     })
+}
+
+/// The report of what `collector` was fed, as a run that ended by itself writes it (its
+/// processes not listed).
+pub fn report_of(
+    config: &Config,
+    mode: Mode,
+    kind: LoopKind,
+    collector: Collector,
+    faults: &[Fault],
+    controller_cmd: Option<&str>,
+) -> RunReport {
+    let supervised = supervise::Supervised {
+        collector,
+        end_ns: 0,
+        died: None,
+        interrupted: None,
+        broken: None,
+        unsent_answers: (0, None),
+    };
+    let mut actions = crate::faults::schedule(faults);
+    collect::collect(config, mode, kind, supervised, faults, &mut actions, controller_cmd).report
 }
 
 /// The outcome of a run a signal stopped before it started anything (`phase` says when): its
@@ -134,7 +164,7 @@ pub fn not_started(
     report.processes.clear();
     report.head.outcome = "interrupted".into();
     report.head.interruption = Some(report::Interruption::now(phase));
-    RunOutcome { report, rows: Vec::new(), hops: Vec::new(), run_s: 0.0, failed: true }
+    RunOutcome { report, streamed: false, run_s: 0.0, failed: true }
 }
 
 /// A run killed with -9 leaves its nodes' resources; removes them before creating ours.
@@ -238,18 +268,9 @@ pub fn skeleton(
     faults: &[Fault],
     controller_cmd: Option<&str>,
 ) -> RunReport {
-    let records = crate::loops::Records { start_ns: 0, plant: Vec::new(), bridge: Vec::new(), answers: Vec::new() };
-    let supervised = supervise::Supervised {
-        records,
-        end_ns: 0,
-        died: None,
-        interrupted: None,
-        broken: None,
-        fell_seq: None,
-        unsent_answers: (0, None),
-    };
-    let mut actions = crate::faults::schedule(faults);
-    let mut report = collect::collect(config, mode, kind, supervised, faults, &mut actions, controller_cmd).report;
+    // Without outputs there is nothing to open, nothing that can fail.
+    let collector = collect::Collector::new(config, kind, faults, 0, Outputs::default()).expect("no output to open");
+    let mut report = report_of(config, mode, kind, collector, faults, controller_cmd);
     report.processes = processes(kind)
         .iter()
         .map(|&(name, _)| report::ProcessSummary {
@@ -264,6 +285,7 @@ pub fn skeleton(
             cpu_s: None,
             life_s: None,
             cpu_percent: None,
+            max_rss_kib: None,
         })
         .collect();
     report

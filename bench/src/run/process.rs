@@ -18,8 +18,11 @@ pub struct Proc {
     pub child: Child,
     /// When it was started, ns (CLOCK_MONOTONIC).
     pub spawned_ns: u64,
-    /// Exit status, when hil-bench saw it (ns), and the CPU time it used (user + system, s).
+    /// Exit status, when hil-bench saw it (ns), the CPU time it used (user + system, s) and its
+    /// peak resident memory (KiB).
     pub ended: Option<(std::process::ExitStatus, u64, f64)>,
+    /// Its peak resident memory as last read (/proc/<pid>/status VmHWM), KiB.
+    pub max_rss_kib: Option<u64>,
 }
 
 impl Proc {
@@ -46,7 +49,7 @@ impl Proc {
                 exe.display()
             )
         })?;
-        Ok(Proc { name, command: None, child, spawned_ns, ended: None })
+        Ok(Proc { name, command: None, child, spawned_ns, ended: None, max_rss_kib: None })
     }
 
     /// The user's controller: `/bin/sh -c command` in the caller's folder, in place of
@@ -69,7 +72,14 @@ impl Proc {
         for missing in hil_core::rt::inherited_knobs_of(child.id() as i32, &rt) {
             eprintln!("hil-bench: the system refused {missing} for the controller `{command}`; going on without it");
         }
-        Ok(Proc { name: "controller-proc", command: Some(command.to_string()), child, spawned_ns, ended: None })
+        Ok(Proc {
+            name: "controller-proc",
+            command: Some(command.to_string()),
+            child,
+            spawned_ns,
+            ended: None,
+            max_rss_kib: None,
+        })
     }
 
     /// How messages name it: its name, or an external controller's command.
@@ -102,6 +112,16 @@ impl Proc {
         let cpu_s = seconds(usage.ru_utime) + seconds(usage.ru_stime);
         self.ended = Some((std::process::ExitStatus::from_raw(status), now_ns(), cpu_s));
         true
+    }
+
+    /// Reads its peak resident memory while it runs (its rusage's would count what hil-bench
+    /// held when it was spawned: the kernel carries the high-water mark across exec).
+    pub fn note_memory(&mut self) {
+        if self.ended.is_none()
+            && let Some(kib) = peak_rss_kib(&format!("/proc/{}/status", self.child.id()))
+        {
+            self.max_rss_kib = Some(self.max_rss_kib.unwrap_or(0).max(kib));
+        }
     }
 
     /// Kills the process (its whole group) and reaps it.
@@ -142,6 +162,7 @@ impl Proc {
             cpu_s,
             life_s,
             cpu_percent: cpu_s.zip(life_s).map(|(cpu_s, life_s)| cpu_share_percent(cpu_s, life_s)),
+            max_rss_kib: self.max_rss_kib,
         }
     }
 }
@@ -180,6 +201,13 @@ pub fn bin_dir() -> Result<PathBuf> {
     }
     let exe = std::env::current_exe().context("locating hil-bench")?;
     Ok(exe.parent().context("hil-bench has no folder")?.to_path_buf())
+}
+
+/// VmHWM of a /proc status file, KiB.
+pub fn peak_rss_kib(status_path: &str) -> Option<u64> {
+    let text = std::fs::read_to_string(status_path).ok()?;
+    let line = text.lines().find(|l| l.starts_with("VmHWM:"))?;
+    line.split_whitespace().nth(1)?.parse().ok()
 }
 
 #[cfg(test)]

@@ -2,9 +2,10 @@
 //! sample drain hil-bench's taps, send the faults' signals when they are due and watch for a
 //! process that dies (then command the safe state and record a few more periods).
 
+use super::collect::{Collector, Outputs};
 use super::process::Proc;
 use crate::faults::Action;
-use crate::loops::{LoopKind, Mode, Records};
+use crate::loops::{LoopKind, Mode};
 use anyhow::{Result, bail};
 use hil_core::Config;
 use hil_core::ipc::{self, RunServices};
@@ -60,11 +61,15 @@ pub struct Run<'a> {
     pub commands: &'a Publisher<Ipc, Command, ()>,
     /// The controller as the messages name it: "controller-proc", or "the controller `CMD`".
     pub controller: &'a str,
+    pub faults: &'a [hil_core::fault::Fault],
+    /// Where the CSV and the .hlog files are written as the run goes.
+    pub outputs: Outputs<'a>,
 }
 
 /// How the supervised part of a run went, and what it collected.
-pub struct Supervised {
-    pub records: Records,
+pub struct Supervised<'a> {
+    /// The run's figures, and what is still held back.
+    pub collector: Collector<'a>,
     pub end_ns: u64,
     /// The process that died during the run.
     pub died: Option<&'static str>,
@@ -72,9 +77,6 @@ pub struct Supervised {
     pub interrupted: Option<Phase>,
     /// A tap that failed, in words.
     pub broken: Option<String>,
-    /// With run.stop_on_fall: the sample at which the pendulum fell (the run ended
-    /// [`SAMPLES_AFTER_FALL`] samples later).
-    pub fell_seq: Option<u64>,
     /// Answers for samples never sent, and the first of them: (its seq, the sample the plant
     /// was at).
     pub unsent_answers: (u64, Option<(u64, u64)>),
@@ -98,34 +100,25 @@ impl Phase {
     }
 }
 
-/// Samples recorded after a fall with run.stop_on_fall, the safe state's first moments.
-pub const SAMPLES_AFTER_FALL: u64 = 3;
-
 /// Connects, starts and supervises the run until its last sample (or a death, an interrupt, a
 /// failed tap); `actions` get the times their signals were sent.
-pub fn supervise(run: &Run, procs: &mut [Proc], actions: &mut [Action]) -> Result<Supervised> {
+pub fn supervise<'a>(run: &Run<'a>, procs: &mut [Proc], actions: &mut [Action]) -> Result<Supervised<'a>> {
     if !wait_until_connected(run, procs)? {
         // Interrupted before the loop started: nothing was measured, nobody needs a safe state.
-        let records = Records { start_ns: 0, plant: Vec::new(), bridge: Vec::new(), answers: Vec::new() };
+        let collector = Collector::new(run.config, run.kind, run.faults, now_ns(), run.outputs)?;
         let phase = Some(Phase::Connecting);
         return Ok(Supervised {
-            records,
+            collector,
             end_ns: 0,
             died: None,
             interrupted: phase,
             broken: None,
-            fell_seq: None,
             unsent_answers: (0, None),
         });
     }
     let start_ns = send_start(run, procs)?;
-    let samples = run.config.samples();
-    let mut records = Records {
-        start_ns,
-        plant: Vec::with_capacity(samples),
-        bridge: Vec::with_capacity(if run.kind.on_can() { 2 * samples + 16 } else { 0 }),
-        answers: vec![None; samples],
-    };
+    let samples = run.config.samples() as u64;
+    let mut records = Collector::new(run.config, run.kind, run.faults, start_ns, run.outputs)?;
     let mut watch = Watch::new(run, start_ns);
     let lockstep_timeout = Duration::from_secs_f64(run.config.run.lockstep_timeout_s);
     let mut broken = None;
@@ -139,7 +132,7 @@ pub fn supervise(run: &Run, procs: &mut [Proc], actions: &mut [Action]) -> Resul
             broken = Some(why);
             break;
         }
-        if watch.recorded(run.kind, &records) >= samples {
+        if records.recorded() >= samples {
             break;
         }
         // Lockstep has no deadline: a controller that stops answering (or answers another seq)
@@ -160,6 +153,10 @@ pub fn supervise(run: &Run, procs: &mut [Proc], actions: &mut [Action]) -> Resul
         resend_start_until_recorded(run, &mut watch, &records, start_ns);
         send_due_signals(actions, procs, start_ns);
         watch.notice_death(run, procs, start_ns);
+        if watch.memory_read_at.elapsed() >= Duration::from_secs(1) {
+            watch.memory_read_at = Instant::now();
+            procs.iter_mut().for_each(Proc::note_memory);
+        }
         if watch.safe_state_recorded() {
             break;
         }
@@ -175,20 +172,20 @@ pub fn supervise(run: &Run, procs: &mut [Proc], actions: &mut [Action]) -> Resul
             watch.safe_since.get_or_insert_with(Instant::now);
             watch.await_safe_record = true;
         }
-        if run.mode == Mode::RealTime && now_ns() > start_ns + samples as u64 * watch.period_ns + 2_000_000_000 {
+        if run.mode == Mode::RealTime && now_ns() > start_ns + samples * watch.period_ns + 2_000_000_000 {
             eprintln!("hil-bench: the plant stopped reporting; ending the run");
             break;
         }
     }
     let end_ns = now_ns();
-    records.plant.sort_by_key(|r| r.seq);
+    procs.iter_mut().for_each(Proc::note_memory);
     if run.kind.on_can()
-        && let Err(why) = wait_for_bridge_exit(run, &mut records.bridge)
+        && let Err(why) = wait_for_bridge_exit(run, &mut records)
     {
         broken.get_or_insert(why);
     }
     let unsent_answers = (watch.unsent_answers, watch.first_unsent);
-    Ok(Supervised { records, end_ns, died: watch.died, interrupted, broken, fell_seq: watch.fell_seq, unsent_answers })
+    Ok(Supervised { collector: records, end_ns, died: watch.died, interrupted, broken, unsent_answers })
 }
 
 /// Waits until every subscriber is connected: iceoryx2 drops what is sent before. False when
@@ -244,9 +241,9 @@ fn send_start(run: &Run, procs: &[Proc]) -> Result<u64> {
 /// machine a subscriber counted as connected can still miss a message sent at that moment (a
 /// plant that never heard START was seen in the 1-vCPU CAN guest), and every process ignores a
 /// START once started.
-fn resend_start_until_recorded(run: &Run, watch: &mut Watch, records: &Records, start_ns: u64) {
+fn resend_start_until_recorded(run: &Run, watch: &mut Watch, records: &Collector, start_ns: u64) {
     let now = now_ns();
-    if watch.recorded(run.kind, records) == 0 && now >= watch.next_start_ns {
+    if records.recorded() == 0 && now >= watch.next_start_ns {
         let _ = run.commands.send_copy(Command { kind: Command::START, start_ns });
         watch.next_start_ns = now + 100_000_000;
     }
@@ -274,7 +271,6 @@ struct Watch<'a> {
     epoch_offset_ns: i64,
     period_ns: u64,
     poll: Duration,
-    states_published: usize,
     died: Option<&'static str>,
     safe_since: Option<Instant>,
     /// How long to record the safe state after a death.
@@ -304,6 +300,8 @@ struct Watch<'a> {
     unsent_answers: u64,
     /// The first answer for an unsent sample: its seq, and the sample the plant was at.
     first_unsent: Option<(u64, u64)>,
+    /// When the processes' peak memory was last read.
+    memory_read_at: Instant,
 }
 
 impl<'a> Watch<'a> {
@@ -322,7 +320,6 @@ impl<'a> Watch<'a> {
             epoch_offset_ns: crate::traces::epoch_offset_ns(),
             period_ns,
             poll: Duration::from_micros(((period_ns / 4) / 1000).clamp(100, 1000)),
-            states_published: 0,
             died: None,
             safe_since: None,
             safe_for: Duration::from_nanos(3 * period_ns).max(Duration::from_millis(20)) + after_death,
@@ -340,6 +337,7 @@ impl<'a> Watch<'a> {
             safe_recorded: false,
             unsent_answers: 0,
             first_unsent: None,
+            memory_read_at: Instant::now(),
         }
     }
 
@@ -363,15 +361,14 @@ impl<'a> Watch<'a> {
     }
 
     /// Takes what every tap holds.
-    fn drain(&mut self, run: &Run, records: &mut Records) -> Result<(), String> {
-        let stop_on_fall = run.config.run.stop_on_fall;
+    fn drain(&mut self, run: &Run, records: &mut Collector) -> Result<(), String> {
         drain(&run.taps.records, "plant record", |r| {
-            records.plant.push(*r);
+            let fell = records.plant(r);
             self.safe_recorded |= r.safe != 0;
             self.last_seq = self.last_seq.max(r.seq);
             self.progress_at = Instant::now();
             self.progress_recorded = true;
-            if stop_on_fall && self.fell_seq.is_none() && r.state[2].abs() > run.config.run.fall_angle_rad {
+            if fell {
                 self.fell_seq = Some(r.seq);
                 // The plant of the shared-memory loop is safe already (and in lockstep a SAFE
                 // would end its waits for answers); on CAN the bridge is told.
@@ -412,19 +409,9 @@ impl<'a> Watch<'a> {
                     );
                 }
             }
-            if let Some(slot) = records.answers.get_mut(f.seq as usize) {
-                *slot = Some(*f);
-            }
+            records.answer(f);
         })?;
-        drain(&run.taps.bridge, "bridge record", |b| {
-            self.states_published += usize::from(b.kind == BridgeRecord::STATE);
-            records.bridge.push(*b);
-        })
-    }
-
-    /// Samples done: recorded by the plant (or, with a real drive, published by the bridge).
-    fn recorded(&self, kind: LoopKind, records: &Records) -> usize {
-        if kind == LoopKind::CanExternal { self.states_published } else { records.plant.len() }
+        drain(&run.taps.bridge, "bridge record", |b| records.bridge(b))
     }
 
     /// A process that ended during the run: the safe state for the others.
@@ -445,7 +432,7 @@ impl<'a> Watch<'a> {
 
     /// After a fall (run.stop_on_fall), a few samples of the safe state have been recorded.
     fn fall_recorded(&self) -> bool {
-        self.fell_seq.is_some_and(|seq| self.last_seq >= seq + SAMPLES_AFTER_FALL)
+        self.fell_seq.is_some_and(|seq| self.last_seq >= seq + super::collect::SAMPLES_AFTER_FALL)
     }
 
     /// After a death, a few periods of the safe state have been recorded.
@@ -459,11 +446,11 @@ impl<'a> Watch<'a> {
 }
 
 /// The bridge's final counters come as it exits (after STOP); waits briefly for them.
-fn wait_for_bridge_exit(run: &Run, bridge: &mut Vec<BridgeRecord>) -> Result<(), String> {
+fn wait_for_bridge_exit(run: &Run, records: &mut Collector) -> Result<(), String> {
     let _ = run.commands.send_copy(Command { kind: Command::STOP, start_ns: 0 });
     let until = Instant::now() + Duration::from_millis(500);
-    while !bridge.iter().any(|b| b.kind == BridgeRecord::EVENT_EXIT) && Instant::now() < until {
-        drain(&run.taps.bridge, "bridge record", |b| bridge.push(*b))?;
+    while !records.bridge_exited() && Instant::now() < until {
+        drain(&run.taps.bridge, "bridge record", |b| records.bridge(b))?;
         std::thread::sleep(Duration::from_millis(2));
     }
     Ok(())
