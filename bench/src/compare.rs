@@ -1,7 +1,8 @@
 //! `hil-bench compare`: two reports (or two `hil-bench test` folders, case by case) side by side,
 //! each figure's change, and which grew beyond the threshold.
 
-use anyhow::{Context, Result, bail};
+use crate::expect::lookup_dotted;
+use anyhow::Result;
 use serde::Serialize;
 use serde_json::Value;
 use std::path::Path;
@@ -21,6 +22,12 @@ enum Unit {
     Floor(f64),
     /// A flag where `true` is worse (fell).
     Flag,
+    /// A flag where `true` is good (held, safety holds): false is worse.
+    GoodFlag,
+    /// The settling time: null means never, the worst of all.
+    Settling(f64),
+    /// How the run ended, ranked ([`outcome_rank`]): any step down is worse, whatever the threshold.
+    Outcome,
 }
 
 /// One figure of both reports.
@@ -38,16 +45,50 @@ pub struct Row {
     pub change_percent: Option<f64>,
     pub worse: bool,
     pub better: bool,
+    /// What the numbers do not say: the outcomes compared, a figure or a case that appeared or
+    /// disappeared (neither better nor worse, except a case missing in NEW, which is worse).
+    pub note: Option<String>,
 }
 
-/// Both sides' reports, paired: by case for two `test` folders.
-fn pairs(base: &Path, new: &Path) -> Result<Vec<(String, Value, Value)>> {
+/// Two reports or folders that cannot be compared (exit status 2): unreadable, of different kinds,
+/// or with no case in common.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct CannotCompare(pub String);
+
+/// How bad an outcome is: completed 0; stopped at a fall (run.stop_on_fall) 1; incomplete or
+/// interrupted 2; failed (a protocol violation, a tap), or a process that died 3.
+pub fn outcome_rank(outcome: &str) -> u8 {
+    if outcome == "completed" {
+        0
+    } else if outcome.starts_with("stopped") {
+        1
+    } else if outcome == "incomplete" || outcome == "interrupted" {
+        2
+    } else {
+        3
+    }
+}
+
+/// Both sides' reports, paired: by case for two `test` folders; the cases only in BASE (worse:
+/// a case that no longer runs) and only in NEW.
+struct Pairs {
+    both: Vec<(String, Value, Value)>,
+    only_in_base: Vec<String>,
+    only_in_new: Vec<String>,
+}
+
+fn pairs(base: &Path, new: &Path) -> Result<Pairs> {
     match (base.is_dir(), new.is_dir()) {
-        (false, false) => Ok(vec![(String::new(), read(base)?, read(new)?)]),
+        (false, false) => Ok(Pairs {
+            both: vec![(String::new(), read(base)?, read(new)?)],
+            only_in_base: vec![],
+            only_in_new: vec![],
+        }),
         (true, true) => {
             let cases = |dir: &Path| -> Result<Vec<String>> {
                 let mut names: Vec<String> = std::fs::read_dir(dir)
-                    .with_context(|| format!("reading {}", dir.display()))?
+                    .map_err(|e| CannotCompare(format!("reading {}: {e}", dir.display())))?
                     .filter_map(|e| e.ok())
                     .filter(|e| e.path().join("report.json").is_file())
                     .map(|e| e.file_name().to_string_lossy().into_owned())
@@ -57,30 +98,42 @@ fn pairs(base: &Path, new: &Path) -> Result<Vec<(String, Value, Value)>> {
             };
             let (in_base, in_new) = (cases(base)?, cases(new)?);
             if in_base.is_empty() {
-                bail!("{}: no case folder with a report.json (is it a `hil-bench test` output?)", base.display());
+                let why =
+                    format!("{}: no case folder with a report.json (is it a `hil-bench test` output?)", base.display());
+                return Err(CannotCompare(why).into());
             }
-            let mut out = Vec::new();
-            for case in &in_base {
-                if in_new.contains(case) {
-                    let (b, n) =
-                        (read(&base.join(case).join("report.json"))?, read(&new.join(case).join("report.json"))?);
-                    out.push((case.clone(), b, n));
-                } else {
-                    eprintln!("hil-bench compare: case {case} is only in {}", base.display());
-                }
+            let mut both = Vec::new();
+            for case in in_base.iter().filter(|c| in_new.contains(c)) {
+                both.push((
+                    case.clone(),
+                    read(&base.join(case).join("report.json"))?,
+                    read(&new.join(case).join("report.json"))?,
+                ));
             }
-            for case in in_new.iter().filter(|c| !in_base.contains(c)) {
-                eprintln!("hil-bench compare: case {case} is only in {}", new.display());
+            if both.is_empty() {
+                let why = format!("{} and {} have no case in common", base.display(), new.display());
+                return Err(CannotCompare(why).into());
             }
-            Ok(out)
+            let only_in_base = in_base.iter().filter(|c| !in_new.contains(c)).cloned().collect();
+            let only_in_new = in_new.iter().filter(|c| !in_base.contains(c)).cloned().collect();
+            Ok(Pairs { both, only_in_base, only_in_new })
         }
-        _ => bail!("compare takes two report files or two `hil-bench test` folders, not one of each"),
+        _ => {
+            Err(CannotCompare("compare takes two report files or two `hil-bench test` folders, not one of each".into())
+                .into())
+        }
     }
 }
 
 fn read(path: &Path) -> Result<Value> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    serde_json::from_str(&text).with_context(|| format!("{} is not a JSON report", path.display()))
+    let text = std::fs::read_to_string(path).map_err(|e| CannotCompare(format!("reading {}: {e}", path.display())))?;
+    serde_json::from_str(&text)
+        .map_err(|e| CannotCompare(format!("{} is not a JSON report: {e}", path.display())).into())
+}
+
+/// `sim`'s reports and a run's are different things: their figures do not compare.
+fn kind(report: &Value) -> &'static str {
+    if report["mode"] == "sim" { "a sim report" } else { "a run report" }
 }
 
 /// The figures compared, as (path, unit): per hop its p50, p99, p99.9 and max; the misses and
@@ -100,14 +153,41 @@ fn figures(report: &Value) -> Vec<(String, Unit)> {
             out.push((format!("solve.{solve}.{q}"), Unit::Micros));
         }
     }
+    out.push(("outcome".into(), Unit::Outcome));
+    out.push(("control.held".into(), Unit::GoodFlag));
     out.push(("deadline.misses".into(), Unit::Count));
     out.push(("deadline.rate".into(), Unit::Ratio));
+    for count in ["never_answered", "longest_burst", "answers_for_unsent_samples"] {
+        out.push((format!("deadline.{count}"), Unit::Count));
+    }
+    out.push(("safety.holds".into(), Unit::GoodFlag));
+    for count in ["non_finite_applied", "forces_clamped", "non_finite_refused"] {
+        out.push((format!("safety.{count}"), Unit::Count));
+    }
+    out.push(("safety.max_abs_force_applied_n".into(), Unit::Floor(1e-2)));
+    // Faults by their spec (canonical: the same fault however it was typed).
+    for spec in report["faults"].as_array().into_iter().flatten().filter_map(|f| f["spec"].as_str()) {
+        for count in ["misses", "clamped", "made_zero"] {
+            out.push((format!("faults.\"{spec}\".{count}"), Unit::Count));
+        }
+    }
+    // The bus's errors (the injected faults are inputs, not figures).
+    for count in [
+        "frames_unknown_id",
+        "frames_wrong_length",
+        "frames_non_finite",
+        "frames_wrong_format",
+        "error_frames",
+        "bus_off",
+    ] {
+        out.push((format!("can.{count}"), Unit::Count));
+    }
     for process in named("processes") {
         out.push((format!("processes.{process}.cpu_percent"), Unit::CpuPercent));
     }
     let dt_s = report["config"]["mpc"]["dt_s"].as_f64().unwrap_or(0.0);
     for (metric, unit) in [
-        ("settling_s", Unit::Floor(dt_s)),
+        ("settling_s", Unit::Settling(dt_s)),
         ("max_abs_y_m", Unit::Floor(1e-4)),
         ("max_abs_theta_rad", Unit::Floor(1e-4)),
         ("max_abs_u_n", Unit::Floor(1e-2)),
@@ -118,24 +198,26 @@ fn figures(report: &Value) -> Vec<(String, Unit)> {
     ] {
         out.push((format!("metrics.{metric}"), unit));
     }
-    out.retain(|(path, _)| crate::expect::lookup_dotted(report, path).is_some());
+    out.retain(|(path, _)| lookup_dotted(report, path).is_some());
     out
 }
 
-fn number(value: Option<&Value>) -> Option<f64> {
+fn number(value: Option<&Value>, unit: Unit) -> Option<f64> {
     match value? {
         Value::Bool(b) => Some(f64::from(u8::from(*b))),
+        Value::String(outcome) if unit == Unit::Outcome => Some(f64::from(outcome_rank(outcome))),
         v => v.as_f64(),
     }
 }
 
 /// Whether `new` is worse (or better) than `base` beyond `threshold` (a fraction) and the unit's
-/// floor. A missing value (never settled) is the worst.
+/// floor. A settling time that became null (never settles) is worse; any other figure that
+/// appeared or disappeared is neither (the row's note says so).
 fn judge(base: Option<f64>, new: Option<f64>, unit: Unit, threshold: f64) -> (bool, bool) {
     let (b, n) = match (base, new) {
         (Some(b), Some(n)) => (b, n),
-        (Some(_), None) => return (true, false),
-        (None, Some(_)) => return (false, true),
+        (Some(_), None) => return (matches!(unit, Unit::Settling(_)), false),
+        (None, Some(_)) => return (false, matches!(unit, Unit::Settling(_))),
         (None, None) => return (false, false),
     };
     let floor = match unit {
@@ -143,8 +225,9 @@ fn judge(base: Option<f64>, new: Option<f64>, unit: Unit, threshold: f64) -> (bo
         Unit::Count => 1.0,
         Unit::CpuPercent => 1.0,
         Unit::Ratio => 0.0,
-        Unit::Floor(f) => f,
-        Unit::Flag => return (n > b, n < b),
+        Unit::Floor(f) | Unit::Settling(f) => f,
+        Unit::Flag | Unit::Outcome => return (n > b, n < b),
+        Unit::GoodFlag => return (n < b, n > b),
     };
     let beyond = |from: f64, to: f64| to - from > threshold * from.abs() && to - from >= floor && to > from;
     (beyond(b, n), beyond(n, b))
@@ -154,7 +237,17 @@ fn judge(base: Option<f64>, new: Option<f64>, unit: Unit, threshold: f64) -> (bo
 pub fn compare(base: &Path, new: &Path, threshold_percent: f64) -> Result<Vec<Row>> {
     let threshold = threshold_percent / 100.0;
     let mut rows = Vec::new();
-    for (case, b, n) in pairs(base, new)? {
+    let Pairs { both, only_in_base, only_in_new } = pairs(base, new)?;
+    for (case, b, n) in both {
+        if kind(&b) != kind(&n) {
+            let what = if case.is_empty() { String::new() } else { format!("case {case}: ") };
+            return Err(CannotCompare(format!(
+                "{what}{} against {}: their figures do not compare",
+                kind(&b),
+                kind(&n)
+            ))
+            .into());
+        }
         let mut paths = figures(&b);
         for extra in figures(&n) {
             if !paths.iter().any(|(p, _)| p == &extra.0) {
@@ -162,14 +255,35 @@ pub fn compare(base: &Path, new: &Path, threshold_percent: f64) -> Result<Vec<Ro
             }
         }
         for (path, unit) in paths {
-            let (base, new) =
-                (number(crate::expect::lookup_dotted(&b, &path)), number(crate::expect::lookup_dotted(&n, &path)));
+            let (base_value, new_value) = (lookup_dotted(&b, &path), lookup_dotted(&n, &path));
+            let (base, new) = (number(base_value, unit), number(new_value, unit));
             let (worse, better) = judge(base, new, unit, threshold);
-            let change = base.zip(new).map(|(b, n)| n - b);
-            let change_percent = base.zip(new).filter(|(b, _)| *b != 0.0).map(|(b, n)| 100.0 * (n - b) / b.abs());
-            rows.push(Row { case: case.clone(), path, base, new, change, change_percent, worse, better });
+            let change = base.zip(new).map(|(b, n)| n - b).filter(|_| unit != Unit::Outcome);
+            let change_percent = change.zip(base).filter(|(_, b)| *b != 0.0).map(|(c, b)| 100.0 * c / b.abs());
+            let text = |v: Option<&Value>| v.and_then(Value::as_str).unwrap_or("none").to_string();
+            let note = match (unit, base, new) {
+                (Unit::Outcome, _, _) if base != new => Some(format!("{} -> {}", text(base_value), text(new_value))),
+                (Unit::Settling(_), _, _) => None,
+                (_, Some(_), None) => Some("disappeared".into()),
+                (_, None, Some(_)) => Some("appeared".into()),
+                _ => None,
+            };
+            rows.push(Row { case: case.clone(), path, base, new, change, change_percent, worse, better, note });
         }
     }
+    let case_row = |case: &String, worse: bool, note: &str| Row {
+        case: case.clone(),
+        path: "(case)".into(),
+        base: None,
+        new: None,
+        change: None,
+        change_percent: None,
+        worse,
+        better: false,
+        note: Some(note.into()),
+    };
+    rows.extend(only_in_base.iter().map(|case| case_row(case, true, "only in BASE: it did not run in NEW")));
+    rows.extend(only_in_new.iter().map(|case| case_row(case, false, "only in NEW")));
     Ok(rows)
 }
 
@@ -188,12 +302,12 @@ pub fn render(rows: &[Row], threshold_percent: f64) -> String {
             (Some(c), None) => format!("{c:+.3}"),
             _ => String::new(),
         };
-        let mark = if r.worse {
-            "**WORSE**"
-        } else if r.better {
-            "better"
-        } else {
-            ""
+        let mark = match (r.worse, r.better, &r.note) {
+            (true, _, Some(note)) => format!("**WORSE** ({note})"),
+            (true, _, None) => "**WORSE**".into(),
+            (_, true, _) => "better".into(),
+            (_, _, Some(note)) => note.clone(),
+            _ => String::new(),
         };
         s.push_str(&format!(
             "| {} | {} | {} | {} | {change} | {mark} |\n",
@@ -226,8 +340,16 @@ mod tests {
         assert_eq!(judge(Some(20.0), Some(10.0), Unit::Micros, t), (false, true));
         assert_eq!(judge(Some(0.0), Some(1.0), Unit::Count, t), (true, false));
         assert_eq!(judge(Some(0.0), Some(1e-5), Unit::Ratio, t), (true, false));
-        assert_eq!(judge(Some(2.0), None, Unit::Floor(0.05), t), (true, false));
-        assert_eq!(judge(None, Some(2.0), Unit::Floor(0.05), t), (false, true));
+        assert_eq!(judge(Some(2.0), None, Unit::Settling(0.05), t), (true, false), "never settles: worse");
+        assert_eq!(judge(None, Some(2.0), Unit::Settling(0.05), t), (false, true));
+        assert_eq!(judge(Some(2.0), None, Unit::Micros, t), (false, false), "a hop gone: neither");
+        assert_eq!(judge(None, Some(2.0), Unit::Count, t), (false, false), "a figure that appears: neither");
         assert_eq!(judge(Some(0.0), Some(1.0), Unit::Flag, t), (true, false));
+        assert_eq!(judge(Some(1.0), Some(0.0), Unit::GoodFlag, t), (true, false), "safety.holds became false");
+        // From completed to a death: worse whatever the threshold.
+        let (completed, died) = (f64::from(outcome_rank("completed")), f64::from(outcome_rank("controller-proc died")));
+        assert_eq!(judge(Some(completed), Some(died), Unit::Outcome, 1e9), (true, false));
+        assert_eq!(judge(Some(died), Some(completed), Unit::Outcome, t), (false, true));
+        assert!(outcome_rank("stopped: the pendulum fell at 1.2 s (run.stop_on_fall)") < outcome_rank("interrupted"));
     }
 }

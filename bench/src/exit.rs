@@ -1,5 +1,5 @@
 //! The errors that choose hil-bench's exit status: a usage error is 2 (as a bad flag is for
-//! clap), a command a signal stopped 128 + the signal's number (130 for Ctrl-C, 143 for SIGTERM),
+//! clap), and so are two reports `compare` cannot compare; a command a signal stopped 128 + the signal's number (130 for Ctrl-C, 143 for SIGTERM),
 //! every other failure 1.
 
 /// A configuration or a combination of flags that cannot be used: exit status 2, as for bad flags.
@@ -18,6 +18,7 @@ pub enum UsageError {
 pub fn code(result: &anyhow::Result<()>) -> u8 {
     match result {
         Err(e) if e.downcast_ref::<UsageError>().is_some() => 2,
+        Err(e) if e.downcast_ref::<crate::compare::CannotCompare>().is_some() => 2,
         Err(e) if e.downcast_ref::<crate::plan::PlanFailed>().is_some() => 1,
         _ if crate::interrupt::requested() => crate::interrupt::exit_code(),
         Ok(()) => 0,

@@ -132,6 +132,15 @@ pub fn measure(config: &Config, can: bool, duration_s: f64) -> HostFloor {
             (process, request.cpu, handle)
         })
         .collect();
+    // The threads keep their own time; this one shows the floor's progress meanwhile.
+    let progress = crate::progress::bar(duration_s.ceil() as u64, "s");
+    progress.set_message("host floor");
+    let began = std::time::Instant::now();
+    while !threads.iter().all(|(_, _, handle)| handle.is_finished()) {
+        progress.set_position(began.elapsed().as_secs().min(duration_s.ceil() as u64));
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+    progress.finish_and_clear();
     let cpus: Vec<CpuFloor> = threads
         .into_iter()
         .map(|(process, cpu, handle)| {

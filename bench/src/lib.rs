@@ -17,6 +17,7 @@ pub mod metrics;
 pub mod output;
 pub mod plan;
 pub mod plot;
+pub mod progress;
 pub mod report;
 pub mod reproduce;
 pub mod run;

@@ -24,8 +24,12 @@ fn bad_configuration_exits_2_and_names_key_value_and_range() {
         (&["--set", "mpc.np=2.5"], &["mpc.np", "wrong type"]),
         (&["--set", "plant.model=newton"], &["plant.model", "newton", "lagrange"]),
         (&["--set", "mpc.output_constraints=hard"], &["mpc.output_constraints", "drop"]),
-        (&["--x0", "0,0,0.8"], &["plant.x0", "array of 4"]),
-        (&["--duration", "-1"], &["run.duration_s", "-1"]),
+        // A flag's error quotes the flag as typed, not the key it sets.
+        (&["--x0", "0,0,0.8"], &["--x0 0,0,0.8", "3 numbers", "four finite numbers"]),
+        (&["--x0", "0,0,abc,0"], &["--x0 0,0,abc,0", "\"abc\" is not a finite number"]),
+        (&["--duration", "-1"], &["--duration -1", "a time >= 0"]),
+        (&["--duration", "nan"], &["--duration nan", "a time >= 0"]),
+        (&["--duration", "2e6"], &["run.duration_s", "2000000", "duration_s <= 1e6"]),
         (&["--set", "no-equals-sign"], &["--set no-equals-sign", "table.key=value"]),
     ];
     for (args, needles) in cases {

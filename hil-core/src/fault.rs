@@ -227,13 +227,16 @@ pub fn duration_s(text: &str) -> Result<f64, String> {
         (n, 1.0)
     } else if let Some(n) = text.strip_suffix('m') {
         (n, 1.0 / 60.0)
+    } else if let Some(n) = text.strip_suffix('h') {
+        (n, 1.0 / 3600.0)
     } else {
-        return Err(format!("{text:?} needs a unit: s, ms, us or m"));
+        return Err(format!("{text:?} needs a unit: s, ms, us, m or h"));
     };
     let value: f64 = number.parse().map_err(|_| format!("{number:?} is not a number"))?;
     let seconds = value / per_second;
-    if !(0.0..=86_400.0).contains(&seconds) {
-        return Err(format!("{text} is out of range: 0 <= time <= 1 day"));
+    // As long as a run may last (run.duration_s): a weekend's soak is 48h.
+    if !(0.0..=1e6).contains(&seconds) {
+        return Err(format!("{text} is out of range: 0 <= time <= 1e6 s (277h)"));
     }
     Ok(seconds)
 }

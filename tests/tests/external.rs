@@ -142,7 +142,9 @@ fn a_program_with_another_message_layout_is_refused() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{stderr}");
     assert!(stderr.contains("another message type"), "{stderr}");
-    assert!(stderr.contains("ended before connecting"), "{stderr}");
+    // The error itself carries the controller's last words, not only its exit status.
+    let error = &stderr[stderr.find("ended before connecting").expect("the error names the end")..];
+    assert!(error.contains("the last lines of its stderr") && error.contains("another message type"), "{stderr}");
 }
 
 #[test]
@@ -205,4 +207,30 @@ fn a_soak_takes_an_external_controller_too() {
     assert_eq!(r["controller"]["command"], command.as_str());
     assert_eq!(r["samples_recorded"], 1000);
     assert!(r["safety"]["holds"].as_bool().unwrap());
+}
+
+/// An external controller is reported with its program's pid, not its shell's: here the shell
+/// must fork it (a command follows it), and the program says its own pid.
+#[test]
+fn an_external_controller_is_reported_with_its_programs_pid_and_command() {
+    let dir = scratch("external-pid");
+    let report = dir.join("r.json");
+    let program = format!(
+        "{} -c \"import os, sys, runpy; print('PID', os.getpid(), file=sys.stderr); sys.argv = ['pd.py']; \
+         runpy.run_path('{}', run_name='__main__')\"; true",
+        python().display(),
+        workspace().join("python/examples/pd.py").display()
+    );
+    let out =
+        hil_bench(&["run", "--duration", "1", "--report", report.to_str().unwrap(), "--controller-cmd", &program]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let said: u64 =
+        stderr.lines().find_map(|l| l.strip_prefix("PID ")).expect("the program said its pid").parse().unwrap();
+    let r = json(&report);
+    let controller = r["processes"].as_array().unwrap().iter().find(|p| p["name"] == "controller-proc").unwrap();
+    assert_eq!(controller["pid"].as_u64(), Some(said), "{controller}");
+    assert_eq!(controller["command"].as_str(), Some(program.as_str()));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains(&format!("the controller `{program}` pid {said}:")), "{stdout}");
 }

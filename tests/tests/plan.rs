@@ -285,6 +285,98 @@ fn compare_marks_exactly_the_figure_that_got_worse() {
     assert_eq!(hil_bench(&["compare", base.to_str().unwrap(), base.to_str().unwrap()]).status.code(), Some(0));
 }
 
+/// `fabricated` with the run's health: outcome, verdict, safety, a fault's window.
+fn with_health(mut report: serde_json::Value, outcome: &str, holds: bool, non_finite: u64) -> serde_json::Value {
+    report["mode"] = "real-time".into();
+    report["outcome"] = outcome.into();
+    report["control"] = serde_json::json!({ "held": true });
+    report["safety"] = serde_json::json!({ "holds": holds, "non_finite_applied": non_finite, "forces_clamped": 0,
+                                           "non_finite_refused": 0, "max_abs_force_applied_n": 50.0 });
+    report["faults"] =
+        serde_json::json!([{ "spec": "delay:controller=0.002s@1s..3s", "misses": 0, "clamped": 0, "made_zero": 0 }]);
+    report
+}
+
+#[test]
+fn compare_sees_a_worse_outcome_safety_or_case_and_refuses_what_it_cannot_compare() {
+    let dir = scratch("plan-compare-health");
+    let compare = |base: &std::path::Path, new: &std::path::Path| {
+        let out = hil_bench(&["compare", base.to_str().unwrap(), new.to_str().unwrap(), "--json"]);
+        let rows: Vec<serde_json::Value> = serde_json::from_slice(&out.stdout).unwrap_or_default();
+        (out.status.code(), rows, String::from_utf8_lossy(&out.stderr).into_owned())
+    };
+    let worse_paths = |rows: &[serde_json::Value]| -> Vec<String> {
+        rows.iter().filter(|r| r["worse"] == true).map(|r| r["path"].as_str().unwrap().to_string()).collect()
+    };
+    let (base, new) = (dir.join("base.json"), dir.join("new.json"));
+    write(&base, &with_health(fabricated(20.0, 30.0, 2), "completed", true, 0).to_string());
+    // Same timings, but the controller died, the guarantees broke, and a huge threshold.
+    let mut died = with_health(fabricated(20.0, 30.0, 2), "controller-proc died", false, 3);
+    died["faults"][0]["misses"] = 5.into();
+    write(&new, &died.to_string());
+    let (code, rows, _) = compare(&base, &new);
+    assert_eq!(code, Some(1));
+    let worse = worse_paths(&rows);
+    for path in
+        ["outcome", "safety.holds", "safety.non_finite_applied", "faults.\"delay:controller=0.002s@1s..3s\".misses"]
+    {
+        assert!(worse.contains(&path.to_string()), "{path} worse: {worse:?}");
+    }
+    let outcome = rows.iter().find(|r| r["path"] == "outcome").unwrap();
+    assert_eq!(outcome["note"], "completed -> controller-proc died");
+    let strict = hil_bench(&["compare", base.to_str().unwrap(), new.to_str().unwrap(), "--threshold", "1e6"]);
+    assert_eq!(strict.status.code(), Some(1), "a worse outcome is worse whatever the threshold");
+
+    // A figure that appears is neither better nor worse.
+    let mut more = with_health(fabricated(20.0, 30.0, 2), "completed", true, 0);
+    more["hops"].as_array_mut().unwrap().push(
+        serde_json::json!({ "name": "can_drive_read", "p50_us": 1.0, "p99_us": 2.0, "p999_us": 3.0, "max_us": 4.0 }),
+    );
+    write(&new, &more.to_string());
+    let (code, rows, _) = compare(&base, &new);
+    assert_eq!(code, Some(0), "{rows:?}");
+    let appeared = rows.iter().find(|r| r["path"] == "hops.can_drive_read.p99_us").unwrap();
+    assert_eq!(
+        (appeared["worse"].as_bool(), appeared["better"].as_bool(), appeared["note"].as_str()),
+        (Some(false), Some(false), Some("appeared"))
+    );
+
+    // A sim report against a run report, and a file that is not JSON: exit 2.
+    let mut sim = with_health(fabricated(20.0, 30.0, 2), "completed", true, 0);
+    sim["mode"] = "sim".into();
+    write(&new, &sim.to_string());
+    let (code, _, stderr) = compare(&base, &new);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(
+        stderr.contains("sim report against a run report") || stderr.contains("run report against a sim report"),
+        "{stderr}"
+    );
+    write(&new, "not json");
+    assert_eq!(compare(&base, &new).0, Some(2));
+
+    // Folders: a case missing in NEW is worse; no case in common is exit 2.
+    let folder = |name: &str, cases: &[&str]| {
+        let root = dir.join(name);
+        for case in cases {
+            std::fs::create_dir_all(root.join(case)).unwrap();
+            write(
+                &root.join(case).join("report.json"),
+                &with_health(fabricated(20.0, 30.0, 2), "completed", true, 0).to_string(),
+            );
+        }
+        root
+    };
+    let (two, one, other) = (folder("two", &["a", "b"]), folder("one", &["a"]), folder("other", &["c"]));
+    let (code, rows, _) = compare(&two, &one);
+    assert_eq!(code, Some(1));
+    let missing = rows.iter().find(|r| r["case"] == "b").unwrap();
+    assert_eq!((missing["path"].as_str(), missing["worse"].as_bool()), (Some("(case)"), Some(true)));
+    assert_eq!(compare(&one, &two).0, Some(0), "a case only in NEW is not worse");
+    let (code, _, stderr) = compare(&two, &other);
+    assert_eq!(code, Some(2));
+    assert!(stderr.contains("no case in common"), "{stderr}");
+}
+
 #[test]
 fn every_path_docs_report_md_names_is_in_a_report() {
     let mut known = std::collections::BTreeSet::new();

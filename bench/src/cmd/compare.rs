@@ -1,4 +1,5 @@
-//! `hil-bench compare`: two reports or two test folders side by side (crate::compare).
+//! `hil-bench compare`: two reports or two test folders side by side (crate::compare). Exit
+//! status 0 when nothing got worse, 1 when something did, 2 when they could not be compared.
 
 use crate::exit::UsageError;
 use clap::Args;

@@ -52,7 +52,7 @@ impl LoopArgs {
     pub fn sets(&self) -> Result<Vec<String>, UsageError> {
         let mut sets = Vec::new();
         if let Some(x0) = &self.x0 {
-            sets.push(format!("plant.x0=[{x0}]"));
+            sets.push(format!("plant.x0=[{}]", x0_flag(x0)?));
         }
         if let Some(text) = &self.duration {
             sets.push(format!("run.duration_s={:?}", duration_flag("--duration", text, "10, 10s, 1.5m")?));
@@ -67,6 +67,27 @@ impl LoopArgs {
         }
         Ok(sets)
     }
+}
+
+/// `--x0`'s four numbers, checked as typed (the error quotes the flag, not the key it sets).
+fn x0_flag(text: &str) -> Result<String, UsageError> {
+    let refuse = |why: String| {
+        UsageError::Message(format!(
+            "--x0 {text}: {why} (four finite numbers, comma-separated: y m, y_dot m/s, theta rad, theta_dot rad/s)"
+        ))
+    };
+    let parts: Vec<&str> = text.split(',').map(str::trim).collect();
+    if parts.len() != 4 {
+        return Err(refuse(format!("{} numbers", parts.len())));
+    }
+    let mut numbers = Vec::with_capacity(4);
+    for part in parts {
+        match part.parse::<f64>() {
+            Ok(v) if v.is_finite() => numbers.push(format!("{v:?}")),
+            _ => return Err(refuse(format!("{part:?} is not a finite number"))),
+        }
+    }
+    Ok(numbers.join(","))
 }
 
 #[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -225,23 +246,17 @@ pub fn preset_or_file(args: &ConfigArgs, sets: &[String]) -> Result<Config, hil_
 }
 
 /// A time flag's value in seconds; the error names the flag, the value and examples.
-/// A bare number is seconds (its range is the key's it sets); a number with a unit (s, ms, us,
-/// m) is read as a fault's times are, up to a day.
+/// A bare number is seconds (its range is the key's it sets); a number with a unit (s, ms, us, m,
+/// h) is read as a fault's times are, up to 1e6 s.
 pub fn duration_flag(flag: &str, text: &str, examples: &str) -> Result<f64, UsageError> {
     if let Ok(seconds) = text.trim().parse::<f64>() {
+        if !seconds.is_finite() || seconds < 0.0 {
+            return Err(UsageError::Message(format!("{flag} {text}: a time >= 0 (e.g. {examples})")));
+        }
         return Ok(seconds);
     }
     hil_core::fault::duration_s(text)
         .map_err(|why| UsageError::Message(format!("{flag} {text}: {why} (e.g. {examples})")))
 }
 
-/// A progress bar of `len` `units` on stderr (drawn only when stderr is a terminal).
-pub fn progress_bar(len: u64, units: &str) -> indicatif::ProgressBar {
-    let progress = indicatif::ProgressBar::new(len);
-    progress.set_style(
-        indicatif::ProgressStyle::with_template(&format!("{{msg}} [{{bar:40}}] {{pos}}/{{len}} {units}, {{elapsed}}"))
-            .expect("a valid template")
-            .progress_chars("=> "),
-    );
-    progress
-}
+pub use crate::progress::bar as progress_bar;

@@ -71,8 +71,13 @@ pub fn run(args: &SimArgs) -> anyhow::Result<()> {
         }
     };
     let mut stats = SimStats::new(&config);
+    let progress = crate::progress::bar(config.samples() as u64, "samples");
+    progress.set_message("sim");
     let totals = sim::simulate_each(&config, config.controller.kind, true, &mut |row, info| {
         stats.push(row, info);
+        if stats.trajectory.rows().is_multiple_of(4096) {
+            progress.set_position(stats.trajectory.rows());
+        }
         if let Some(csv) = &mut csv {
             csv.push(*row);
         }
@@ -80,6 +85,7 @@ pub fn run(args: &SimArgs) -> anyhow::Result<()> {
             trace.push(row, info);
         }
     })?;
+    progress.finish_and_clear();
     if let (Some(csv), Some(path)) = (csv, &args.csv) {
         csv.finish().with_context(|| format!("writing {}", path.display()))?;
     }

@@ -140,6 +140,7 @@ fn rerun_and_processes(s: &mut String, report: &RunReport) {
             (Some(c), Some(l), Some(pc)) => format!(", CPU {c:.3} s in its {l:.3} s ({pc:.1} % of one CPU)"),
             _ => String::new(),
         };
-        let _ = writeln!(s, "  {} pid {}: {}{when}{died}{cpu}", p.name, p.pid, p.ended);
+        let name = p.command.as_ref().map_or(p.name.clone(), |command| format!("the controller `{command}`"));
+        let _ = writeln!(s, "  {name} pid {}: {}{when}{died}{cpu}", p.pid, p.ended);
     }
 }

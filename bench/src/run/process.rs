@@ -7,6 +7,7 @@ use hil_core::rt::{RtRequest, now_ns};
 use std::os::unix::process::{CommandExt, ExitStatusExt};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Stdio};
+use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 /// A spawned process of the run.
@@ -23,7 +24,21 @@ pub struct Proc {
     pub ended: Option<(std::process::ExitStatus, u64, f64)>,
     /// Its peak resident memory as last read (/proc/<pid>/status VmHWM), KiB.
     pub max_rss_kib: Option<u64>,
+    /// An external controller: the last lines of its stderr (passed on to hil-bench's as they
+    /// come), and the pid of its program when the shell did not exec it.
+    stderr_tail: Option<Arc<Mutex<StderrTail>>>,
+    program_pid: Option<u32>,
 }
+
+/// The last lines a process wrote to stderr, and whether the stream has ended.
+#[derive(Default)]
+struct StderrTail {
+    lines: std::collections::VecDeque<String>,
+    ended: bool,
+}
+
+/// Lines of an external controller's stderr kept for the message when it fails.
+const STDERR_LINES_KEPT: usize = 8;
 
 impl Proc {
     pub fn spawn(
@@ -49,7 +64,16 @@ impl Proc {
                 exe.display()
             )
         })?;
-        Ok(Proc { name, command: None, child, spawned_ns, ended: None, max_rss_kib: None })
+        Ok(Proc {
+            name,
+            command: None,
+            child,
+            spawned_ns,
+            ended: None,
+            max_rss_kib: None,
+            stderr_tail: None,
+            program_pid: None,
+        })
     }
 
     /// The user's controller: `/bin/sh -c command` in the caller's folder, in place of
@@ -59,7 +83,7 @@ impl Proc {
     pub fn spawn_external(command: &str, env: &[(&'static str, String)], rt: RtRequest) -> Result<Proc> {
         let mut shell = std::process::Command::new("/bin/sh");
         shell.arg("-c").arg(command).envs(env.iter().map(|(k, v)| (*k, v.as_str())));
-        shell.process_group(0).stdin(Stdio::null());
+        shell.process_group(0).stdin(Stdio::null()).stderr(Stdio::piped());
         // SAFETY: the closure makes only async-signal-safe syscalls (no allocation, no lock).
         unsafe {
             shell.pre_exec(move || {
@@ -68,7 +92,9 @@ impl Proc {
             });
         }
         let spawned_ns = now_ns();
-        let child = shell.spawn().with_context(|| format!("starting the controller `{command}` with /bin/sh -c"))?;
+        let mut child =
+            shell.spawn().with_context(|| format!("starting the controller `{command}` with /bin/sh -c"))?;
+        let stderr_tail = child.stderr.take().map(pass_on_and_keep_tail);
         for missing in hil_core::rt::inherited_knobs_of(child.id() as i32, &rt) {
             eprintln!("hil-bench: the system refused {missing} for the controller `{command}`; going on without it");
         }
@@ -79,7 +105,38 @@ impl Proc {
             spawned_ns,
             ended: None,
             max_rss_kib: None,
+            stderr_tail,
+            program_pid: None,
         })
+    }
+
+    /// The last lines of an external controller's stderr, once it has ended (waited for briefly),
+    /// as a message's continuation; empty when it wrote none.
+    pub fn stderr_tail(&self) -> String {
+        let Some(tail) = &self.stderr_tail else {
+            return String::new();
+        };
+        let until = std::time::Instant::now() + Duration::from_millis(500);
+        while !tail.lock().map(|t| t.ended).unwrap_or(true) && std::time::Instant::now() < until {
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        let lines: Vec<String> =
+            tail.lock().map(|t| t.lines.iter().map(|l| format!("\n  | {l}")).collect()).unwrap_or_default();
+        if lines.is_empty() { String::new() } else { format!("; the last lines of its stderr:{}", lines.concat()) }
+    }
+
+    /// An external controller's program: the shell's only child when the shell did not exec it
+    /// (dash execs a lone simple command itself, and its pid is then the program's).
+    pub fn find_program(&mut self) {
+        if self.command.is_none() || self.ended.is_some() {
+            return;
+        }
+        let pid = self.child.id();
+        let children = std::fs::read_to_string(format!("/proc/{pid}/task/{pid}/children")).unwrap_or_default();
+        let children: Vec<u32> = children.split_whitespace().filter_map(|c| c.parse().ok()).collect();
+        if let [only] = children[..] {
+            self.program_pid = Some(only);
+        }
     }
 
     /// How messages name it: its name, or an external controller's command.
@@ -153,7 +210,7 @@ impl Proc {
         ProcessSummary {
             name: self.name.into(),
             command: self.command.clone(),
-            pid: self.child.id(),
+            pid: self.program_pid.unwrap_or(self.child.id()),
             ended,
             exit_code: self.ended.and_then(|(status, _, _)| status.code()),
             signal: self.ended.and_then(|(status, _, _)| status.signal()),
@@ -208,6 +265,36 @@ pub fn peak_rss_kib(status_path: &str) -> Option<u64> {
     let text = std::fs::read_to_string(status_path).ok()?;
     let line = text.lines().find(|l| l.starts_with("VmHWM:"))?;
     line.split_whitespace().nth(1)?.parse().ok()
+}
+
+/// Passes a child's stderr on to ours line by line, keeping the last [`STDERR_LINES_KEPT`].
+fn pass_on_and_keep_tail(stderr: std::process::ChildStderr) -> Arc<Mutex<StderrTail>> {
+    use std::io::{BufRead, Write};
+    let tail = Arc::new(Mutex::new(StderrTail::default()));
+    let kept = tail.clone();
+    let reader = move || {
+        let mut lines = std::io::BufReader::new(stderr);
+        let mut line = Vec::new();
+        while lines.read_until(b'\n', &mut line).is_ok_and(|n| n > 0) {
+            let _ = std::io::stderr().lock().write_all(&line);
+            if let Ok(mut t) = kept.lock() {
+                t.lines.push_back(String::from_utf8_lossy(&line).trim_end().to_string());
+                if t.lines.len() > STDERR_LINES_KEPT {
+                    t.lines.pop_front();
+                }
+            }
+            line.clear();
+        }
+        if let Ok(mut t) = kept.lock() {
+            t.ended = true;
+        }
+    };
+    if std::thread::Builder::new().name("controller stderr".into()).spawn(reader).is_err()
+        && let Ok(mut t) = tail.lock()
+    {
+        t.ended = true;
+    }
+    tail
 }
 
 #[cfg(test)]

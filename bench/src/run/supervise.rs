@@ -116,9 +116,12 @@ pub fn supervise<'a>(run: &Run<'a>, procs: &mut [Proc], actions: &mut [Action]) 
             unsent_answers: (0, None),
         });
     }
+    procs.iter_mut().for_each(Proc::find_program);
     let start_ns = send_start(run, procs)?;
     let samples = run.config.samples() as u64;
     let mut records = Collector::new(run.config, run.kind, run.faults, start_ns, run.outputs)?;
+    let progress = crate::progress::bar(samples, "samples");
+    progress.set_message("run");
     let mut watch = Watch::new(run, start_ns);
     let lockstep_timeout = Duration::from_secs_f64(run.config.run.lockstep_timeout_s);
     let mut broken = None;
@@ -156,6 +159,7 @@ pub fn supervise<'a>(run: &Run<'a>, procs: &mut [Proc], actions: &mut [Action]) 
         if watch.memory_read_at.elapsed() >= Duration::from_secs(1) {
             watch.memory_read_at = Instant::now();
             procs.iter_mut().for_each(Proc::note_memory);
+            progress.set_position(records.recorded());
         }
         if watch.safe_state_recorded() {
             break;
@@ -178,6 +182,7 @@ pub fn supervise<'a>(run: &Run<'a>, procs: &mut [Proc], actions: &mut [Action]) 
         }
     }
     let end_ns = now_ns();
+    progress.finish_and_clear();
     procs.iter_mut().for_each(Proc::note_memory);
     if run.kind.on_can()
         && let Err(why) = wait_for_bridge_exit(run, &mut records)
@@ -205,7 +210,7 @@ fn wait_until_connected(run: &Run, procs: &mut [Proc]) -> Result<bool> {
         }
         for p in procs.iter_mut() {
             if p.poll() {
-                bail!("{} ended before connecting ({})", p.label(), p.summary(0, true).ended);
+                bail!("{} ended before connecting ({}){}", p.label(), p.summary(0, true).ended, p.stderr_tail());
             }
         }
         if waiting_since.elapsed() > timeout {
