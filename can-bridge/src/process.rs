@@ -31,6 +31,8 @@ struct Shared {
     /// Heartbeats of the cart drive seen.
     heartbeats: AtomicU64,
     fault: AtomicBool,
+    /// REHEARSE came: the receive loop publishes one rehearsal state (before START).
+    rehearse: AtomicBool,
 }
 
 /// Runs the bridge until STOP. `lockstep`: the force timeout is off (answers may take any time).
@@ -80,6 +82,15 @@ fn receive_loop(config: &Config, run_id: &str, bus: &Bus, shared: &Shared) -> Re
     while start_ns == 0 && !shared.stop.load(Ordering::Relaxed) {
         std::thread::sleep(std::time::Duration::from_micros(100));
         start_ns = shared.start_ns.load(Ordering::Acquire);
+        // The rehearsal state: the configured start (no frame before START counts).
+        if shared.rehearse.swap(false, Ordering::AcqRel) {
+            states.connect()?;
+            let state = config.plant.x0;
+            states.send(|| {
+                let now = now_ns();
+                StateMsg { seq: StateMsg::REHEARSAL_SEQ, sampled_ns: now, sent_ns: now, state }
+            })?;
+        }
     }
     // START means every process is connected: make the connections now, not on sample 0.
     states.connect()?;
@@ -158,7 +169,11 @@ fn send_loop(config: &Config, run_id: &str, bus: &Bus, shared: &Shared, lockstep
     let u_max_n = config.mpc.u_max_n;
     let timeout_ns = (config.can.force_timeout_s * 1e9) as u64;
     let poll_ns = ((config.mpc.dt_s * 1e9) as u64 / 4).clamp(100_000, 5_000_000);
-    let Some(start_ns) = commands.wait_for_start()? else { return Ok(()) };
+    let rehearse = || {
+        shared.rehearse.store(true, Ordering::Release);
+        Ok(())
+    };
+    let Some(start_ns) = commands.wait_for_start_rehearsing(rehearse)? else { return Ok(()) };
     forces.connect()?;
     shared.start_ns.store(start_ns, Ordering::Release);
 
@@ -207,7 +222,9 @@ fn send_loop(config: &Config, run_id: &str, bus: &Bus, shared: &Shared, lockstep
         Ok(())
     };
     loop {
-        if let Some(force) = forces.wait(None, now_ns() + poll_ns, |f| f.seq >= next_seq)? {
+        // The rehearsal's answer is never applied.
+        let accept = |f: &ForceMsg| f.seq >= next_seq && f.seq != StateMsg::REHEARSAL_SEQ;
+        if let Some(force) = forces.wait(None, now_ns() + poll_ns, accept)? {
             let received_ns = now_ns();
             next_seq = force.seq + 1;
             last_force_ns = received_ns;

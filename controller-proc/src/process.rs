@@ -22,7 +22,9 @@ pub fn run(config: &Config, run_id: &str, lockstep: bool, faults: &[Fault]) -> R
     let mut controller = BuiltIn::new(config, config.controller.kind)?;
     let period_ns = (config.mpc.dt_s * 1e9).round() as u64;
     warm_up(config, &mut forces)?;
-    let Some(start_ns) = commands.wait_for_start()? else { return Ok(()) };
+    let Some(start_ns) = commands.wait_for_start_rehearsing(|| rehearse(config, &states, &mut forces))? else {
+        return Ok(());
+    };
     // START means every process is connected: make the connections now, not on sample 0.
     states.connect()?;
     forces.connect()?;
@@ -34,7 +36,8 @@ pub fn run(config: &Config, run_id: &str, lockstep: bool, faults: &[Fault]) -> R
         let due_ns = (!lockstep).then(|| start_ns + next_seq * period_ns);
         forces.prepare()?;
         let wait_until = due_ns.map_or(now_ns(), |d| d.max(now_ns())) + 20_000_000;
-        if let Some(state) = states.wait(due_ns, wait_until, |s| s.seq >= next_seq)? {
+        let accept = |s: &StateMsg| s.seq >= next_seq && s.seq != StateMsg::REHEARSAL_SEQ;
+        if let Some(state) = states.wait(due_ns, wait_until, accept)? {
             let received_ns = now_ns();
             let (force_n, path, iterations) = match controller.answer(&state.state) {
                 Ok(a) => (a.force_n, a.path, a.iterations),
@@ -74,6 +77,33 @@ pub fn run(config: &Config, run_id: &str, lockstep: bool, faults: &[Fault]) -> R
             anyhow::bail!("hil-bench went away");
         }
     }
+}
+
+/// Answers the rehearsal state (sent on REHEARSE, before START) on a controller of its own, as
+/// [`warm_up`] does: the run's controller keeps no trace of it, so lockstep still equals sim.
+fn rehearse(config: &Config, states: &Inbox<StateMsg>, forces: &mut Outbox<ForceMsg>) -> Result<()> {
+    states.connect()?;
+    forces.connect()?;
+    let until_ns = now_ns() + (config.run.connect_timeout_s * 1e9) as u64;
+    let Some(state) = states.wait(None, until_ns, |s| s.seq == StateMsg::REHEARSAL_SEQ)? else { return Ok(()) };
+    let received_ns = now_ns();
+    let mut controller = BuiltIn::new(config, config.controller.kind)?;
+    let answer = controller.answer(&state.state);
+    let solve_ns = now_ns() - received_ns;
+    let (force_n, path, iterations) =
+        answer.map_or((0.0, ForceMsg::PATH_FAILED, 0), |a| (a.force_n, a.path, a.iterations));
+    forces.send(|| ForceMsg {
+        seq: StateMsg::REHEARSAL_SEQ,
+        sampled_ns: state.sampled_ns,
+        state_sent_ns: state.sent_ns,
+        received_ns,
+        sent_ns: now_ns(),
+        force_n,
+        solve_ns,
+        path,
+        iterations,
+    })?;
+    forces.prepare()
 }
 
 /// Runs the step's code before START, on a controller of its own (so the run's keeps no trace

@@ -64,8 +64,7 @@ impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Inbox<T> {
                 std::hint::spin_loop();
                 continue;
             }
-            let timeout = (deadline_ns - now).min(MAX_BLOCK_NS);
-            match self.listener.timed_wait(|_| {}, core::time::Duration::from_nanos(timeout)) {
+            match self.listener.timed_wait(|_| {}, block_timeout(deadline_ns - now)) {
                 // A stopped and continued process (SIGSTOP, SIGCONT) wakes with EINTR: look again.
                 Ok(_) | Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => {}
                 Err(e) => anyhow::bail!("waiting for an event: {e:?}"),
@@ -90,6 +89,15 @@ impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Inbox<T> {
         }
         Ok(found)
     }
+}
+
+/// How long a listener may block for `remaining_ns`: at most [`MAX_BLOCK_NS`], in whole
+/// microseconds rounded up, at least one. iceoryx2 (0.10) hands the timeout to the socket as a
+/// timeval of whole microseconds, truncated, and SO_RCVTIMEO = 0 means no timeout: a wait of less
+/// than 1 µs left blocked until the next event, forever when none came (a plant waiting for a
+/// silent controller never saw SAFE or STOP).
+fn block_timeout(remaining_ns: u64) -> core::time::Duration {
+    core::time::Duration::from_micros(remaining_ns.min(MAX_BLOCK_NS).div_ceil(1000).max(1))
 }
 
 type Loan<T> = iceoryx2::sample_mut_uninit::SampleMutUninit<ipc::Service, core::mem::MaybeUninit<T>, ()>;
@@ -138,5 +146,18 @@ impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Outbox<T> {
         sample.write_payload(make()).send().map_err(|e| anyhow::anyhow!("sending: {e:?}"))?;
         self.notifier.notify().map_err(|e| anyhow::anyhow!("notifying: {e:?}"))?;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn a_block_is_never_shorter_than_a_microsecond_nor_longer_than_the_cap() {
+        use super::{MAX_BLOCK_NS, block_timeout};
+        assert_eq!(block_timeout(1).as_micros(), 1, "1 ns left: 1 µs, not the socket's forever");
+        assert_eq!(block_timeout(999).as_micros(), 1);
+        assert_eq!(block_timeout(1001).as_micros(), 2);
+        assert_eq!(block_timeout(u64::MAX).as_nanos(), u128::from(MAX_BLOCK_NS));
+        assert!(block_timeout(5).subsec_micros() >= 1, "what the timeval gets");
     }
 }

@@ -229,12 +229,18 @@ impl Commands {
         Ok(self.subscriber.receive().map_err(|e| anyhow::anyhow!("receiving a command: {e:?}"))?.map(|s| *s))
     }
 
-    /// Waits for START (Some(start_ns)) or STOP (None), checking `alive` between polls.
+    /// Waits for START (Some(start_ns)) or STOP (None); gone if hil-bench is.
     pub fn wait_for_start(&self) -> Result<Option<u64>> {
+        self.wait_for_start_rehearsing(|| Ok(()))
+    }
+
+    /// As [`Commands::wait_for_start`], calling `rehearse` at each REHEARSE that comes first.
+    pub fn wait_for_start_rehearsing(&self, mut rehearse: impl FnMut() -> Result<()>) -> Result<Option<u64>> {
         loop {
             match self.poll()? {
                 Some(c) if c.kind == Command::START => return Ok(Some(c.start_ns)),
                 Some(c) if c.kind == Command::STOP => return Ok(None),
+                Some(c) if c.kind == Command::REHEARSE => rehearse()?,
                 _ => {}
             }
             if parent_is_gone() {

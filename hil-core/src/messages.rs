@@ -11,7 +11,7 @@ use iceoryx2::prelude::ZeroCopySend;
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
 #[type_name("pendulum_hil::StateMsg/v1")]
 pub struct StateMsg {
-    /// Control sample k.
+    /// Control sample k ([`StateMsg::REHEARSAL_SEQ`]: the rehearsal state, before START).
     pub seq: u64,
     /// When the state was sampled, ns.
     pub sampled_ns: u64,
@@ -161,7 +161,8 @@ impl BridgeRecord {
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
 #[type_name("pendulum_hil::Command/v1")]
 pub struct Command {
-    /// 1 START, 2 SAFE or 3 STOP ([`Command::START`], [`Command::SAFE`], [`Command::STOP`]).
+    /// 1 START, 2 SAFE, 3 STOP or 4 REHEARSE ([`Command::START`], [`Command::SAFE`],
+    /// [`Command::STOP`], [`Command::REHEARSE`]).
     pub kind: u32,
     /// For START: the time of sample 0, ns.
     pub start_ns: u64,
@@ -174,6 +175,15 @@ impl Command {
     pub const SAFE: u32 = 2;
     /// End the run and exit.
     pub const STOP: u32 = 3;
+    /// Before START: publish one rehearsal state ([`StateMsg::REHEARSAL_SEQ`]), which the
+    /// controller answers as any other, untimed; its answer is never applied.
+    pub const REHEARSE: u32 = 4;
+}
+
+impl StateMsg {
+    /// The seq of the rehearsal state: sent before START so that a controller's first pass
+    /// through its own code (an interpreter warming up, a first allocation) is not sample 0's.
+    pub const REHEARSAL_SEQ: u64 = u64::MAX;
 }
 
 impl ForceMsg {

@@ -36,7 +36,17 @@ pub fn run(config: &Config, run_id: &str, pacing: Pacing) -> Result<()> {
     let deadline_ns = (config.run.deadline_us * 1e3).round() as u64;
     let force_timeout_ns = (config.run.force_timeout_s * 1e9).round() as u64;
     let u_max_n = config.mpc.u_max_n;
-    let Some(start_ns) = commands.wait_for_start()? else { return Ok(()) };
+    // The rehearsal state (before START, untimed, its answer never applied): the controller's
+    // first pass through its own code is then not sample 0's.
+    let rehearse = |states: &mut Outbox<StateMsg>| -> Result<()> {
+        states.connect()?;
+        let state = plant.state();
+        states.send(|| {
+            let now = now_ns();
+            StateMsg { seq: StateMsg::REHEARSAL_SEQ, sampled_ns: now, sent_ns: now, state }
+        })
+    };
+    let Some(start_ns) = commands.wait_for_start_rehearsing(|| rehearse(&mut states))? else { return Ok(()) };
     // START means every process is connected: make the connections now, not on sample 0.
     states.connect()?;
     forces.connect()?;

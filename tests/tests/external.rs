@@ -234,3 +234,53 @@ fn an_external_controller_is_reported_with_its_programs_pid_and_command() {
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(stdout.contains(&format!("the controller `{program}` pid {said}:")), "{stdout}");
 }
+
+/// A controller written as the docs show one (numpy, no warm-up of its own) answers sample 0 in
+/// time, run after run: its first pass through its own code is the rehearsal state's, before
+/// START, untimed (it missed sample 0 in 3 runs of 3 before the rehearsal).
+#[test]
+fn a_plain_numpy_controller_answers_sample_0_in_time_in_ten_runs_of_ten() {
+    let dir = scratch("external-sample0");
+    let command = format!("{} {}", python().display(), workspace().join("tests/controllers/plain_lqr.py").display());
+    for run in 0..10 {
+        let report = dir.join(format!("r{run}.json"));
+        let out = hil_bench(&[
+            "run",
+            "--duration",
+            "1",
+            "--x0",
+            "0,0,0.3,0",
+            "--report",
+            report.to_str().unwrap(),
+            "--controller-cmd",
+            &command,
+        ]);
+        assert!(out.status.success(), "run {run}: {}", String::from_utf8_lossy(&out.stderr));
+        let r = json(&report);
+        let first: Vec<u64> =
+            r["deadline"]["first_missed_seqs"].as_array().unwrap().iter().filter_map(|v| v.as_u64()).collect();
+        assert!(!first.contains(&0), "run {run}: sample 0 missed ({first:?}): {}", r["deadline"]);
+        assert_eq!(r["samples_recorded"], 20, "run {run}");
+        assert_eq!(
+            r["controller"]["paths"]["external"],
+            20 - first.len() as u64,
+            "the rehearsal's answer is not counted"
+        );
+    }
+}
+
+/// A controller that answers the rehearsal state with another seq fails at once, named.
+#[test]
+fn a_wrong_answer_to_the_rehearsal_fails_before_the_run_naming_the_seq() {
+    let controller = format!("{} {}", python().display(), workspace().join("tests/controllers/wrong_seq.py").display());
+    let started = std::time::Instant::now();
+    let out = std::process::Command::new(hil_tests::bin("hil-bench"))
+        .args(["run", "--duration", "3", "--controller-cmd", &controller])
+        .env("HIL_WRONG_REHEARSAL", "1")
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("answered the rehearsal state") && stderr.contains("with seq 7"), "{stderr}");
+    assert!(started.elapsed() < std::time::Duration::from_secs(20), "it did not wait for a timeout");
+}

@@ -5,6 +5,7 @@
 
 mod collect;
 mod process;
+mod rehearse;
 mod supervise;
 
 use crate::loops::{LoopKind, Mode};

@@ -103,7 +103,7 @@ impl Phase {
 /// Connects, starts and supervises the run until its last sample (or a death, an interrupt, a
 /// failed tap); `actions` get the times their signals were sent.
 pub fn supervise<'a>(run: &Run<'a>, procs: &mut [Proc], actions: &mut [Action]) -> Result<Supervised<'a>> {
-    if !wait_until_connected(run, procs)? {
+    if !wait_until_connected(run, procs)? || !super::rehearse::rehearse(run, procs)? {
         // Interrupted before the loop started: nothing was measured, nobody needs a safe state.
         let collector = Collector::new(run.config, run.kind, run.faults, now_ns(), run.outputs)?;
         let phase = Some(Phase::Connecting);
@@ -397,6 +397,10 @@ impl<'a> Watch<'a> {
         })?;
         let (plant_at, mode) = (self.current_sample(self.progress_recorded), run.mode);
         drain(&run.taps.forces, "force", |f| {
+            // A second answer to the rehearsal (REHEARSE is sent again on a slow start) is not a sample's.
+            if f.seq == hil_core::messages::StateMsg::REHEARSAL_SEQ {
+                return;
+            }
             self.last_answer_seq = Some(f.seq);
             // A state is published at its sample's time at the earliest: an answer seen before
             // that time (or beyond the run) cannot be for a state the plant sent. (In lockstep

@@ -5,6 +5,7 @@ from .link import Link, LinkError, State, connect
 from .messages import (
     PATH_EXTERNAL,
     PATH_USER,
+    REHEARSAL_SEQ,
     Command,
     ForceMsg,
     StateMsg,
@@ -17,6 +18,7 @@ __all__ = [
     "LinkError",
     "PATH_EXTERNAL",
     "PATH_USER",
+    "REHEARSAL_SEQ",
     "State",
     "StateMsg",
     "connect",

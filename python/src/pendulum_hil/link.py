@@ -38,6 +38,10 @@ class State:
     """When the plant sent it, ns."""
     received_ns: int
     """When this process received it, ns."""
+    rehearsal: bool = False
+    """The rehearsal state, before START (docs/protocol.md): it comes as sample 0 (seq 0, the
+    start state), so that your code takes sample 0's own path once, untimed; its answer is never
+    applied. Nothing to do about it: answer it as any other."""
 
 
 def _lock_memory() -> None:
@@ -174,19 +178,35 @@ class Link:
             elif command.kind == messages.STOP:
                 self._stopped = True
 
-    def _wait_for_start(self) -> None:
+    def _wait_for_start(self) -> Optional[State]:
+        """Waits for START (then None) or the rehearsal state, which it returns."""
         # What exists now (the interpreter, numpy, your model) is never collected again: a
         # collection of it would stop a sample for milliseconds.
         gc.collect()
         gc.freeze()
         while not self._started and not self._stopped:
             self._poll_commands()
+            rehearsal = self._rehearsal()
+            if rehearsal is not None:
+                return rehearsal
             if self._bench_is_gone():
                 raise LinkError("hil-bench went away before the start")
             time.sleep(0.0002)
         # START means every process is connected: make the connections now, not on sample 0.
         self._forces.update_connections()
         self._states.has_samples()
+        return None
+
+    def _rehearsal(self) -> Optional[State]:
+        """The rehearsal state, if one has come (before START nothing else does)."""
+        while True:
+            sample = self._states.receive()
+            if sample is None:
+                return None
+            msg = messages.StateMsg.from_address(sample.payload_ptr)
+            if msg.seq == messages.REHEARSAL_SEQ:
+                self._forces.update_connections()
+                return State(0, tuple(msg.state), msg.sampled_ns, msg.sent_ns, _now_ns(), rehearsal=True)
 
     def _newest(self) -> Optional[State]:
         """The newest buffered state not answered yet, without waiting (stamped as received the
@@ -198,7 +218,7 @@ class Link:
                 break
             received_ns = _now_ns()
             msg = messages.StateMsg.from_address(sample.payload_ptr)
-            if msg.seq >= self._next_seq:
+            if self._next_seq <= msg.seq != messages.REHEARSAL_SEQ:
                 newest = State(msg.seq, tuple(msg.state), msg.sampled_ns, msg.sent_ns, received_ns)
         return newest
 
@@ -243,13 +263,20 @@ class Link:
                     raise
 
     def states(self, warm_up: Optional[Callable[[State], float]] = None) -> Iterator[State]:
-        """Each state as it comes, from sample 0 on; the iteration ends when hil-bench says STOP.
+        """Each state as it comes, from sample 0 on, after the rehearsal state (before START, as a
+        sample 0 whose `rehearsal` is True: answer it as any other; it is untimed and never
+        applied); the iteration ends when hil-bench says STOP.
         A state that came while the last one was being answered replaces older ones (the newest
         wins): answer every state you get, once. `warm_up`, your control law (state in, force
         out), is run on a dummy state over and over between START and sample 0, so that sample 0
         finds it warm; its answers are never sent."""
         self._warm_up_fn = warm_up
-        self._wait_for_start()
+        # Before START: the rehearsal state through your own loop, as sample 0, untimed.
+        while True:
+            rehearsal = self._wait_for_start()
+            if rehearsal is None:
+                break
+            yield rehearsal
         while not self._stopped:
             state = self._next_state()
             if state is None:
@@ -261,7 +288,9 @@ class Link:
     ) -> messages.ForceMsg:
         """The answer, in the one ForceMsg this link keeps (it is copied into the sample)."""
         a = self._answer_msg
-        a.seq, a.sampled_ns, a.state_sent_ns, a.received_ns = state.seq, state.sampled_ns, state.sent_ns, state.received_ns
+        # The rehearsal came as sample 0; its answer goes back under the rehearsal's own seq.
+        seq = messages.REHEARSAL_SEQ if state.rehearsal and state.seq == 0 else state.seq
+        a.seq, a.sampled_ns, a.state_sent_ns, a.received_ns = seq, state.sampled_ns, state.sent_ns, state.received_ns
         a.force_n, a.solve_ns, a.path, a.iterations = float(force_n), solve_ns, path, iterations
         a.sent_ns = _now_ns()
         return a
@@ -280,7 +309,8 @@ class Link:
         from PATH_USER up; `iterations`: your solver's, if any."""
         self._loan.write_payload(self._answer(state, force_n, solve_ns, path, iterations)).send()
         self._force_wakeup.notify()
-        self._next_seq = state.seq + 1
+        if not state.rehearsal:
+            self._next_seq = state.seq + 1
         # The next sample is loaned now, off the time-critical path (as controller-proc does).
         self._loan = self._forces.loan_uninit()
 

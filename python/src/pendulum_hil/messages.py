@@ -45,7 +45,7 @@ class Command(ctypes.Structure):
     """hil-bench -> every process of the run."""
 
     _fields_ = [
-        ("kind", ctypes.c_uint32),  # START, SAFE or STOP
+        ("kind", ctypes.c_uint32),  # START, SAFE, STOP or REHEARSE
         ("start_ns", ctypes.c_uint64),  # START: the time of sample 0, ns
     ]
 
@@ -57,6 +57,12 @@ class Command(ctypes.Structure):
 START = 1
 SAFE = 2
 STOP = 3
+REHEARSE = 4
+
+# StateMsg.seq of the rehearsal state, sent before START and answered under the same seq (untimed,
+# never applied); the package hands it to your loop as sample 0 with State.rehearsal True, so that
+# sample 0 finds your code warm.
+REHEARSAL_SEQ = 2**64 - 1
 
 # ForceMsg.path: the codes the bench names in its report.
 PATH_FAST = 0
