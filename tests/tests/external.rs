@@ -284,3 +284,55 @@ fn a_wrong_answer_to_the_rehearsal_fails_before_the_run_naming_the_seq() {
     assert!(stderr.contains("answered the rehearsal state") && stderr.contains("with seq 7"), "{stderr}");
     assert!(started.elapsed() < std::time::Duration::from_secs(20), "it did not wait for a timeout");
 }
+
+/// A controller written from docs/protocol.md alone on stock iceoryx2 (Rust, no pendulum-hil
+/// crate: tests/controllers/pd_from_protocol.rs) joins the run as the Python package does: in
+/// lockstep its trajectory is python/examples/pd.py's, byte for byte (the same law), and in real
+/// time it answers every sample.
+#[test]
+fn a_rust_controller_written_from_the_protocol_alone_runs_as_the_python_one() {
+    let dir = scratch("external-rust");
+    let rust = env!("CARGO_BIN_EXE_pd-from-protocol");
+    let pd = format!("{} {}", python().display(), workspace().join("python/examples/pd.py").display());
+    let csv = |name: &str, command: &str| {
+        let path = dir.join(name);
+        let out = hil_bench(&[
+            "run",
+            "--lockstep",
+            "--x0",
+            "0,0,0.2,0",
+            "--duration",
+            "3",
+            "--csv",
+            path.to_str().unwrap(),
+            "--controller-cmd",
+            command,
+        ]);
+        assert!(out.status.success(), "{command}: {}", String::from_utf8_lossy(&out.stderr));
+        std::fs::read(&path).unwrap()
+    };
+    let (from_rust, from_python) = (csv("rust.csv", rust), csv("python.csv", &pd));
+    assert!(from_rust.len() > 1000, "a trajectory");
+    assert!(from_rust == from_python, "the Rust and the Python PD give the same lockstep trajectory");
+    let report = dir.join("rt.json");
+    let out = hil_bench(&[
+        "run",
+        "--x0",
+        "0,0,0.2,0",
+        "--duration",
+        "3",
+        "--report",
+        report.to_str().unwrap(),
+        "--controller-cmd",
+        rust,
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let r = json(&report);
+    assert_eq!(r["samples_recorded"], 60, "{}", r["deadline"]);
+    // Every answer that came in time is counted (a loaded machine may miss a few).
+    let misses = r["deadline"]["misses"].as_u64().unwrap();
+    assert_eq!(r["controller"]["paths"]["external"].as_u64(), Some(60 - misses), "{}", r["deadline"]);
+    if hil_tests::kept_deadlines(&r) {
+        assert_eq!(r["outcome"], "completed");
+    }
+}
