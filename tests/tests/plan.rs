@@ -453,3 +453,33 @@ fn ctrl_c_stops_the_plan_after_the_current_case_and_still_writes_the_summary() {
     assert!(summary.contains(counts), "summary.md: {summary}");
     assert!(xml.contains("tests=\"2\" failures=\"0\" errors=\"0\" skipped=\"1\""), "{xml}");
 }
+
+/// `--only` checks only the cases it runs: another case's missing configuration file does not
+/// stop it (a plan run whole still refuses it, by name).
+#[test]
+fn only_checks_the_cases_it_runs() {
+    let dir = scratch("plan-only");
+    let plan = dir.join("plan.toml");
+    write(
+        &plan,
+        r#"
+[[case]]
+name = "quick"
+command = "sim"
+duration_s = 0.5
+
+[[case]]
+name = "elsewhere"
+command = "sim"
+config = "not-here.toml"
+"#,
+    );
+    let out = dir.join("out");
+    let one = hil_bench(&["test", plan.to_str().unwrap(), "--out", out.to_str().unwrap(), "--only", "quick"]);
+    assert_eq!(one.status.code(), Some(0), "{}", String::from_utf8_lossy(&one.stderr));
+    assert!(out.join("quick").join("report.json").is_file());
+    let whole = hil_bench(&["test", plan.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let stderr = String::from_utf8_lossy(&whole.stderr);
+    assert_eq!(whole.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("\"elsewhere\"") && stderr.contains("not-here.toml"), "{stderr}");
+}

@@ -172,7 +172,9 @@ pub fn load(path: &Path, only: &[String], check: CheckArgs) -> Result<Plan, Usag
     if let Some(key) = table.keys().next() {
         return Err(bad(format!("unknown key `{key}` (a plan has [defaults] and [[case]] tables)")));
     }
-    let mut checked: Vec<Case> = Vec::new();
+    // Every case's keys and name first; then only the cases that run (--only) are checked as their
+    // command would check them: another case's missing file does not stop the one asked for.
+    let mut named = Vec::new();
     for (index, value) in cases.into_iter().enumerate() {
         let label = match value.get("name").and_then(toml::Value::as_str) {
             Some(name) => format!("case {name:?}"),
@@ -180,20 +182,23 @@ pub fn load(path: &Path, only: &[String], check: CheckArgs) -> Result<Plan, Usag
         };
         let keys = keys_of(value).map_err(|e| bad(format!("{label}: {e}")))?;
         let name = keys.name.clone().ok_or_else(|| bad(format!("case {}: no `name`", index + 1)))?;
-        let case = case_of(&name, &defaults, keys, check).map_err(|e| bad(format!("case {:?}: {e}", name)))?;
-        if let Some(other) = checked.iter().find(|c| c.slug == case.slug) {
-            return Err(bad(format!("cases {:?} and {:?} would share the folder {}", other.name, name, case.slug)));
-        }
-        checked.push(case);
+        named.push((name, keys));
     }
+    let names: Vec<&str> = named.iter().map(|(name, _)| name.as_str()).collect();
+    let slugs: Vec<String> = names.iter().map(|name| slug(name)).collect();
     for wanted in only {
-        if !checked.iter().any(|c| &c.name == wanted || &c.slug == wanted) {
-            let names: Vec<&str> = checked.iter().map(|c| c.name.as_str()).collect();
+        if !names.iter().zip(&slugs).any(|(name, slug)| name == wanted || slug == wanted) {
             return Err(bad(format!("--only {wanted:?}: no such case (the cases: {})", names.join(", "))));
         }
     }
-    if !only.is_empty() {
-        checked.retain(|c| only.iter().any(|w| w == &c.name || w == &c.slug));
+    let runs = |name: &str, slug: &str| only.is_empty() || only.iter().any(|w| w == name || w == slug);
+    let mut checked: Vec<Case> = Vec::new();
+    for ((name, keys), slug) in named.iter().zip(&slugs).filter(|((name, _), slug)| runs(name, slug)) {
+        let case = case_of(name, &defaults, keys.clone(), check).map_err(|e| bad(format!("case {name:?}: {e}")))?;
+        if let Some(other) = checked.iter().find(|c| &c.slug == slug) {
+            return Err(bad(format!("cases {:?} and {:?} would share the folder {}", other.name, name, case.slug)));
+        }
+        checked.push(case);
     }
     Ok(Plan { path: path.to_path_buf(), cases: checked })
 }
