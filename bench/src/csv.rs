@@ -38,9 +38,11 @@ pub struct Stream {
     writer: Option<std::thread::JoinHandle<anyhow::Result<()>>>,
 }
 
-/// Rows per batch, and batches queued before [`Stream::push`] waits for the writer.
-const BATCH_ROWS: usize = 4096;
-const BATCHES_QUEUED: usize = 16;
+/// Rows per batch, and batches queued before [`Stream::push`] waits for the writer. Every batch
+/// is made, and its memory touched, when the stream opens: however far the writer falls behind,
+/// its memory is the same (about 300 KiB).
+const BATCH_ROWS: usize = 1024;
+const BATCHES_QUEUED: usize = 4;
 
 impl Stream {
     /// Opens `path` (an error now, not at the end) and writes the header.
@@ -50,6 +52,15 @@ impl Stream {
         writeln!(out, "{HEADER}").with_context(|| format!("writing {}", out.writing().display()))?;
         let (to_writer, batches) = std::sync::mpsc::sync_channel::<Vec<Row>>(BATCHES_QUEUED);
         let (give_back, spare) = std::sync::mpsc::sync_channel(BATCHES_QUEUED + 2);
+        // The batches, made and touched now: one being filled, the others spare.
+        let touched = || {
+            let mut batch = vec![Row { t_s: f64::NAN, state: [f64::NAN; 4], force_n: f64::NAN }; BATCH_ROWS];
+            batch.clear();
+            batch
+        };
+        for _ in 0..BATCHES_QUEUED + 1 {
+            let _ = give_back.send(touched());
+        }
         let writer = std::thread::Builder::new()
             .name("csv writer".into())
             .spawn(move || {
@@ -63,7 +74,7 @@ impl Stream {
                         failed = Some(e);
                     }
                     batch.clear();
-                    let _ = give_back.try_send(batch);
+                    let _ = give_back.send(batch);
                 }
                 match failed {
                     Some(e) => Err(e).with_context(|| format!("writing {}", out.writing().display())),
@@ -71,7 +82,7 @@ impl Stream {
                 }
             })
             .context("starting the CSV writer")?;
-        Ok(Stream { batch: Vec::with_capacity(BATCH_ROWS), to_writer: Some(to_writer), spare, writer: Some(writer) })
+        Ok(Stream { batch: touched(), to_writer: Some(to_writer), spare, writer: Some(writer) })
     }
 
     pub fn push(&mut self, row: Row) {
@@ -82,7 +93,8 @@ impl Stream {
     }
 
     fn send(&mut self) {
-        let next = self.spare.try_recv().unwrap_or_else(|_| Vec::with_capacity(BATCH_ROWS));
+        // A spare batch comes back once the writer has written it; none is made after the open.
+        let next = self.spare.recv().unwrap_or_default();
         let full = std::mem::replace(&mut self.batch, next);
         if let Some(to_writer) = &self.to_writer {
             let _ = to_writer.send(full);

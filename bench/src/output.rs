@@ -137,19 +137,26 @@ enum Sink {
 
 impl Streamed {
     pub fn open(path: &Path) -> Result<Streamed> {
+        Streamed::with_buffer(path, 64 * 1024)
+    }
+
+    /// As [`Streamed::open`], with a buffer of `buffer_bytes` (a small one for a file written a
+    /// few hundred bytes at a time, so that its buffer is all in use from the start: a long run's
+    /// memory then does not grow as it fills).
+    pub fn with_buffer(path: &Path, buffer_bytes: usize) -> Result<Streamed> {
         let sink = match target(path)? {
-            Target::Stdout => Sink::Stdout(std::io::BufWriter::new(std::io::stdout())),
+            Target::Stdout => Sink::Stdout(std::io::BufWriter::with_capacity(buffer_bytes, std::io::stdout())),
             Target::Stream(stream) => {
                 let file = std::fs::OpenOptions::new()
                     .write(true)
                     .open(&stream)
                     .with_context(|| format!("opening {}", stream.display()))?;
-                Sink::Stream(std::io::BufWriter::new(file), stream)
+                Sink::Stream(std::io::BufWriter::with_capacity(buffer_bytes, file), stream)
             }
             Target::File(file) => {
                 let tmp = PathBuf::from(format!("{}.tmp-{}", file.display(), std::process::id()));
                 let f = std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
-                Sink::File(Some(std::io::BufWriter::with_capacity(64 * 1024, f)), tmp, file)
+                Sink::File(Some(std::io::BufWriter::with_capacity(buffer_bytes, f)), tmp, file)
             }
         };
         Ok(Streamed { sink })

@@ -183,8 +183,7 @@ impl std::str::FromStr for Fault {
                 if target(who)? != Target::Controller {
                     return Err(fail("only the controller's answers can be replaced"));
                 }
-                // One sample: any width below the shortest control period the config allows.
-                let (from_s, to_s) = window(when, Some(1e-6))?;
+                let (from_s, to_s) = window(when, Some(ONE_SAMPLE_S))?;
                 Ok(Fault::Force { force_n, from_s, to_s })
             }
             "can-drop" => Ok(Fault::CanDrop { share: share(rest)? }),
@@ -196,6 +195,10 @@ impl std::str::FromStr for Fault {
     }
 }
 
+/// A force fault's window when only its start is given: one sample, any width below the shortest
+/// control period the configuration allows.
+const ONE_SAMPLE_S: f64 = 1e-6;
+
 impl fmt::Display for Fault {
     /// The spec in canonical form (what the processes are handed; it parses back to the same
     /// fault), times in seconds.
@@ -206,6 +209,11 @@ impl fmt::Display for Fault {
             Fault::Stall { target, at_s, for_s } => write!(f, "stall:{}@{}+{}", target.name(), secs(at_s), secs(for_s)),
             Fault::Delay { by_s, from_s, to_s } => {
                 write!(f, "delay:controller={}@{}..{}", secs(by_s), secs(from_s), secs(to_s))
+            }
+            // A one-sample window (`@FROM` alone) prints as typed: its computed end may lie past
+            // the last time a spec may name (FROM = 1e6 s) and would not parse back.
+            Fault::Force { force_n, from_s, to_s } if to_s == from_s + ONE_SAMPLE_S => {
+                write!(f, "force:controller={force_n}@{}", secs(from_s))
             }
             Fault::Force { force_n, from_s, to_s } => {
                 write!(f, "force:controller={force_n}@{}..{}", secs(from_s), secs(to_s))
@@ -293,6 +301,8 @@ mod tests {
             ("stall:controller@2s+300ms", Fault::Stall { target: Target::Controller, at_s: 2.0, for_s: 0.3 }),
             ("delay:controller=2ms@1s..3s", Fault::Delay { by_s: 0.002, from_s: 1.0, to_s: 3.0 }),
             ("force:controller=1e6@2s..2.1s", Fault::Force { force_n: 1e6, from_s: 2.0, to_s: 2.1 }),
+            // Found by fuzz/run: the one-sample window's end at the last time must print back.
+            ("force:controller=126@1e6s", Fault::Force { force_n: 126.0, from_s: 1e6, to_s: 1e6 + 1e-6 }),
             ("can-drop:5%", Fault::CanDrop { share: 0.05 }),
             ("can-corrupt:1%", Fault::CanCorrupt { share: 0.01 }),
         ];

@@ -1,6 +1,8 @@
 //! Memory that does not grow with a run's length: a 1 kHz run of 20 s and one of 100 s (run side
 //! by side, to take 100 s, not 120) report the same peak memory (VmHWM) for hil-bench and for each
-//! of its processes, within 500 KiB; the longer one's .hlog files hold an interval per second.
+//! of its processes, within 500 KiB (hil-bench: plus its taps' shared buffers, 1.7 MiB, which a
+//! loaded machine touches further into); the longer one's .hlog files hold an interval per second.
+//! A leak of the old kind (316 bytes a sample) would add 25 MB.
 //! Ignored by a plain `cargo test` (it takes 100 s): tests/long/run runs it.
 
 use hil_tests::{bin, json, scratch, workspace};
@@ -48,11 +50,23 @@ fn a_100_s_run_needs_the_memory_of_a_20_s_one() {
         let p = r["processes"].as_array().unwrap().iter().find(|p| p["name"] == name).unwrap();
         p["max_rss_kib"].as_u64().unwrap_or_else(|| panic!("{name}'s memory was read: {p}"))
     };
+    // Besides 500 KiB, the shared memory of hil-bench's taps: a loaded machine's supervisor falls
+    // further behind now and then, and reads samples in chunks it had not touched before (seen:
+    // RssShmem 304 -> 876 KiB, RssAnon flat). Bounded by the taps' buffers, whatever the duration.
+    use hil_core::messages::{BridgeRecord, ForceMsg, PlantRecord};
+    let tap_kib = (hil_core::ipc::TAP_BUFFER
+        * (size_of::<PlantRecord>() + size_of::<ForceMsg>() + size_of::<BridgeRecord>())
+        / 1024) as u64;
     for name in ["hil-bench", "plant-proc", "controller-proc"] {
         let (a, b) = (kib(short, name), kib(long, name));
         eprintln!("{name}: {a} KiB after 20 s, {b} KiB after 100 s");
         assert!(a > 1000 && b > 1000, "{name}: a peak was read ({a}, {b} KiB)");
-        assert!(b < a + 500, "{name} grew {} KiB from a 20 s run to a 100 s one ({a} -> {b} KiB)", b as i64 - a as i64);
+        let bound = 500 + if name == "hil-bench" { tap_kib } else { 0 };
+        let grew = b as i64 - a as i64;
+        assert!(
+            grew < bound as i64,
+            "{name} grew {grew} KiB from a 20 s run to a 100 s one ({a} -> {b} KiB; bound {bound})"
+        );
     }
     // One interval per second of the 100 s run (the last, partial one included).
     let hlog = std::fs::read_to_string(dir.join("r100.solve.hlog")).unwrap();

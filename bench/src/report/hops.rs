@@ -73,16 +73,19 @@ impl Intervals {
         }
         // Records come in time order; one out of order stays in the current interval.
         let index = at_ns.saturating_sub(self.clock.start_ns) / self.clock.interval_ns.max(1);
-        if index > self.index {
+        // The intervals that ended, those with no sample of this hop included (every sample of a
+        // second missed has no solve): the log's timeline has no hole.
+        while self.index < index {
             self.close();
-            self.index = index;
+            self.index += 1;
         }
         self.current.saturating_record(value_ns);
     }
 
-    /// Appends the current interval to the log (an empty one is left out).
+    /// Appends the current interval to the log (empty ones only once the hop has had a sample).
     fn close(&mut self) {
-        let Some(log) = self.log.as_mut().filter(|_| !self.current.is_empty()) else {
+        let written = self.written;
+        let Some(log) = self.log.as_mut().filter(|_| written > 0 || !self.current.is_empty()) else {
             return;
         };
         let interval_ns = self.clock.interval_ns;
@@ -126,7 +129,8 @@ impl Hop {
     /// Starts this hop's interval log at `path` (`<stem>.<hop>.hlog`), its header written now.
     fn open_log(&mut self, path: PathBuf) -> anyhow::Result<()> {
         use anyhow::Context;
-        let mut out = crate::output::Streamed::open(&path)?;
+        // An interval is a few hundred bytes: a 4 KiB buffer is in use from the first seconds.
+        let mut out = crate::output::Streamed::with_buffer(&path, 4096)?;
         let mut serializer = V2DeflateSerializer::new();
         let clock = self.intervals.clock;
         IntervalLogWriterBuilder::new()
@@ -138,6 +142,17 @@ impl Hop {
             )
             .begin_log_with(&mut out, &mut serializer)
             .with_context(|| format!("starting the interval log {}", path.display()))?;
+        // Each interval is compressed with a fresh zlib state of about 300 KiB, which glibc first
+        // maps and frees, then (its threshold raised) keeps on the heap: settle that now, not at
+        // some second of the run, so that a run's peak memory is the same after a minute and a day.
+        for _ in 0..2 {
+            let mut scratch = Vec::new();
+            let _ = hdrhistogram::serialization::Serializer::serialize(
+                &mut serializer,
+                &self.intervals.current,
+                &mut scratch,
+            );
+        }
         self.intervals.log = Some(IntervalLog { out, serializer, path, tag: self.name, failed: None });
         Ok(())
     }
