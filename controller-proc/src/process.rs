@@ -55,17 +55,7 @@ pub fn run(config: &Config, run_id: &str, lockstep: bool, faults: &[Fault]) -> R
                     _ => {}
                 }
             }
-            forces.send(|| ForceMsg {
-                seq: state.seq,
-                sampled_ns: state.sampled_ns,
-                state_sent_ns: state.sent_ns,
-                received_ns,
-                sent_ns: now_ns(),
-                force_n,
-                solve_ns,
-                path,
-                iterations,
-            })?;
+            forces.send(|| force_msg(&state, received_ns, force_n, solve_ns, path, iterations))?;
             next_seq = state.seq + 1;
         }
         while let Some(c) = commands.poll()? {
@@ -92,8 +82,14 @@ fn rehearse(config: &Config, states: &Inbox<StateMsg>, forces: &mut Outbox<Force
     let solve_ns = now_ns() - received_ns;
     let (force_n, path, iterations) =
         answer.map_or((0.0, ForceMsg::PATH_FAILED, 0), |a| (a.force_n, a.path, a.iterations));
-    forces.send(|| ForceMsg {
-        seq: StateMsg::REHEARSAL_SEQ,
+    forces.send(|| force_msg(&state, received_ns, force_n, solve_ns, path, iterations))?;
+    forces.prepare()
+}
+
+/// The answer to `state` (its seq and stamps copied), stamped as sent now.
+fn force_msg(state: &StateMsg, received_ns: u64, force_n: f64, solve_ns: u64, path: u32, iterations: u32) -> ForceMsg {
+    ForceMsg {
+        seq: state.seq,
         sampled_ns: state.sampled_ns,
         state_sent_ns: state.sent_ns,
         received_ns,
@@ -102,8 +98,7 @@ fn rehearse(config: &Config, states: &Inbox<StateMsg>, forces: &mut Outbox<Force
         solve_ns,
         path,
         iterations,
-    })?;
-    forces.prepare()
+    }
 }
 
 /// Runs the step's code before START, on a controller of its own (so the run's keeps no trace

@@ -260,6 +260,17 @@ pub fn bin_dir() -> Result<PathBuf> {
     Ok(exe.parent().context("hil-bench has no folder")?.to_path_buf())
 }
 
+/// Fails, naming the process, how it ended and its last words, when one of `procs` has ended
+/// `when` ("before connecting", "before the run started").
+pub fn fail_if_one_ended(procs: &mut [Proc], when: &str) -> Result<()> {
+    for p in procs.iter_mut() {
+        if p.poll() {
+            anyhow::bail!("{} ended {when} ({}){}", p.label(), p.summary(0, true).ended, p.stderr_tail());
+        }
+    }
+    Ok(())
+}
+
 /// VmHWM of a /proc status file, KiB.
 pub fn peak_rss_kib(status_path: &str) -> Option<u64> {
     let text = std::fs::read_to_string(status_path).ok()?;

@@ -40,11 +40,7 @@ pub fn rehearse(run: &Run, procs: &mut [Proc]) -> Result<bool> {
         if crate::interrupt::requested() {
             return Ok(false);
         }
-        for p in procs.iter_mut() {
-            if p.poll() {
-                bail!("{} ended before the run started ({}){}", p.label(), p.summary(0, true).ended, p.stderr_tail());
-            }
-        }
+        super::process::fail_if_one_ended(procs, "before the run started")?;
         if since.elapsed() > timeout {
             bail!(
                 "{} did not answer the rehearsal state (seq {}, sent before START) within run.connect_timeout_s = {} s \

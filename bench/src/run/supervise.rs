@@ -208,11 +208,7 @@ fn wait_until_connected(run: &Run, procs: &mut [Proc]) -> Result<bool> {
         if crate::interrupt::requested() {
             return Ok(false);
         }
-        for p in procs.iter_mut() {
-            if p.poll() {
-                bail!("{} ended before connecting ({}){}", p.label(), p.summary(0, true).ended, p.stderr_tail());
-            }
-        }
+        super::process::fail_if_one_ended(procs, "before connecting")?;
         if waiting_since.elapsed() > timeout {
             // The controller's own ports missing: it is the one at fault, not the others.
             let missing_now = missing();
