@@ -10,6 +10,26 @@ use std::io::Write;
 use std::os::unix::fs::FileTypeExt;
 use std::path::{Path, PathBuf};
 
+/// Set once an output of the command writes to stdout (`-`): the text for a person then goes to
+/// stderr, so that stdout carries the data alone.
+static STDOUT_TAKEN: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Says that an output writes to stdout: [`print`] then writes to stderr.
+pub fn take_stdout() {
+    STDOUT_TAKEN.store(true, std::sync::atomic::Ordering::Relaxed);
+}
+
+/// Prints text for a person: to stdout, or to stderr when an output writes its data there. A
+/// reader that went away (`| head`) is not an error: the rest of the text is dropped, as `yes |
+/// head` drops it, and the command goes on (its files, its report, its exit status).
+pub fn print(text: &str) {
+    let written = match STDOUT_TAKEN.load(std::sync::atomic::Ordering::Relaxed) {
+        true => std::io::stderr().lock().write_all(text.as_bytes()),
+        false => std::io::stdout().lock().write_all(text.as_bytes()).and_then(|()| std::io::stdout().flush()),
+    };
+    drop(written);
+}
+
 /// What writing to a path means.
 #[derive(Debug, PartialEq, Eq)]
 pub enum Target {
@@ -129,7 +149,8 @@ pub struct Streamed {
 }
 
 enum Sink {
-    Stdout(std::io::BufWriter<std::io::Stdout>),
+    /// Stdout, and whether its reader went away (what comes after is dropped).
+    Stdout(std::io::BufWriter<ClosableStdout>),
     Stream(std::io::BufWriter<std::fs::File>, PathBuf),
     /// The temporary file, its path and the final one.
     File(Option<std::io::BufWriter<std::fs::File>>, PathBuf, PathBuf),
@@ -145,7 +166,10 @@ impl Streamed {
     /// memory then does not grow as it fills).
     pub fn with_buffer(path: &Path, buffer_bytes: usize) -> Result<Streamed> {
         let sink = match target(path)? {
-            Target::Stdout => Sink::Stdout(std::io::BufWriter::with_capacity(buffer_bytes, std::io::stdout())),
+            Target::Stdout => {
+                take_stdout();
+                Sink::Stdout(std::io::BufWriter::with_capacity(buffer_bytes, ClosableStdout { closed: false }))
+            }
             Target::Stream(stream) => {
                 let file = std::fs::OpenOptions::new()
                     .write(true)
@@ -207,6 +231,42 @@ impl Write for Streamed {
             Sink::Stream(out, _) | Sink::File(Some(out), _, _) => out.flush(),
             Sink::File(None, _, _) => Ok(()),
         }
+    }
+}
+
+/// Stdout, whose reader may go away before the end (`hil-bench sim --csv - | head`): from then
+/// on what is written is dropped, and the run goes on.
+struct ClosableStdout {
+    closed: bool,
+}
+
+impl ClosableStdout {
+    fn unless_closed(&mut self, done: std::io::Result<usize>, len: usize) -> std::io::Result<usize> {
+        match done {
+            Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => {
+                self.closed = true;
+                Ok(len)
+            }
+            done => done,
+        }
+    }
+}
+
+impl Write for ClosableStdout {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        if self.closed {
+            return Ok(buf.len());
+        }
+        let done = std::io::stdout().lock().write(buf);
+        self.unless_closed(done, buf.len())
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        if self.closed {
+            return Ok(());
+        }
+        let done = std::io::stdout().lock().flush().map(|()| 0);
+        self.unless_closed(done, 0).map(|_| ())
     }
 }
 

@@ -56,6 +56,51 @@ fn a_report_to_a_fifo_reaches_its_reader_and_the_fifo_stays() {
 }
 
 #[test]
+fn a_csv_to_stdout_is_the_csv_alone_and_the_summary_goes_to_stderr() {
+    let out = hil_bench(&["sim", "--duration", "1", "--csv", "-", "--expect", "metrics.fell == false"]);
+    assert!(out.status.success());
+    let stdout = String::from_utf8(out.stdout).unwrap();
+    let rows: Vec<&str> = stdout.lines().collect();
+    assert_eq!(rows.len(), 21, "a header and 20 rows, nothing else: {stdout}");
+    assert_eq!(rows[0], "t,y,y_dot,theta,theta_dot,u");
+    for row in &rows[1..] {
+        let fields: Vec<f64> = row.split(',').map(|f| f.parse().expect("a number")).collect();
+        assert_eq!(fields.len(), 6, "{row}");
+    }
+    let stderr = String::from_utf8(out.stderr).unwrap();
+    assert!(stderr.contains("pendulum held") && stderr.contains("expect metrics.fell == false"), "{stderr}");
+    let both = hil_bench(&["sim", "--csv", "-", "--report", "-"]);
+    assert_eq!(both.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&both.stderr).contains("--csv and --report would all write to stdout"));
+}
+
+#[test]
+fn a_reader_that_leaves_early_is_no_error() {
+    // `hil-bench sim --csv - | head -2`: the reader closes the pipe after two lines; the sim goes
+    // on to its end and its report, and exits 0 without a panic's message.
+    use std::io::BufRead;
+    let dir = scratch("head");
+    let report = dir.join("r.json");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_hil-bench"))
+        .args(["sim", "--duration", "100", "--csv", "-", "--report", p(&report)])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut lines = std::io::BufReader::new(child.stdout.take().unwrap()).lines();
+    assert_eq!(lines.next().unwrap().unwrap(), "t,y,y_dot,theta,theta_dot,u");
+    assert!(lines.next().unwrap().unwrap().starts_with("0,"));
+    drop(lines);
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    eprintln!("status {}\nstderr:\n{stderr}", out.status);
+    assert!(out.status.success() && !stderr.contains("panicked"), "{stderr}");
+    let report: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    assert_eq!(report["samples_recorded"], 2000, "the sim ran to its end");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
 fn a_csv_to_dev_null_leaves_the_device_a_device() {
     let out = hil_bench(&["sim", "--duration", "1", "--csv", "/dev/null", "--report", "/dev/null"]);
     assert!(out.status.success());

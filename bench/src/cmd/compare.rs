@@ -33,9 +33,9 @@ pub fn run(args: &CompareArgs) -> anyhow::Result<()> {
     prepare(args)?;
     let rows = crate::compare::compare(&args.base, &args.new, args.threshold)?;
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&rows)?);
+        crate::output::print(&format!("{}\n", serde_json::to_string_pretty(&rows)?));
     } else {
-        print!("{}", crate::compare::render(&rows, args.threshold));
+        crate::output::print(&crate::compare::render(&rows, args.threshold));
     }
     let worse = rows.iter().filter(|r| r.worse).count();
     if worse > 0 {

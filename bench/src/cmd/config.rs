@@ -10,6 +10,6 @@ pub fn prepare(args: &ConfigArgs) -> Result<hil_core::Config, crate::exit::Usage
 
 pub fn run(args: &ConfigArgs) -> anyhow::Result<()> {
     // Keys that follow mpc.dt_s are written as comments: a saved file keeps following the period.
-    print!("{}", prepare(args)?.to_editable_toml_string());
+    crate::output::print(&prepare(args)?.to_editable_toml_string());
     Ok(())
 }

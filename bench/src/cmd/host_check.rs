@@ -70,20 +70,20 @@ pub fn run(args: &HostCheckArgs) -> anyhow::Result<()> {
     }
     progress.finish_and_clear();
     let interrupted = crate::interrupt::requested();
-    print!("{}", crate::host_check::render(&rows, &base, interrupted));
+    crate::output::print(&crate::host_check::render(&rows, &base, interrupted));
     let write = args.write_config.as_ref().filter(|_| !interrupted || args.best_of_completed);
     if interrupted && args.write_config.is_some() && write.is_none() {
-        println!("wrote no configuration (--best-of-completed writes the best of the completed rows)");
+        crate::output::print("wrote no configuration (--best-of-completed writes the best of the completed rows)\n");
     }
     if let (Some(path), Some(best)) = (write, crate::host_check::best(&rows)) {
         let text = crate::host_check::config_with(&base, rows[best].knobs);
         Config::from_toml_str(&text)?;
         crate::report::write_atomically(path, text.as_bytes())?;
-        println!(
-            "wrote {} (the best knobs{})",
+        crate::output::print(&format!(
+            "wrote {} (the best knobs{})\n",
             path.display(),
             if interrupted { " of the completed rows" } else { "" }
-        );
+        ));
     }
     if interrupted {
         return Err(crate::interrupt::Interrupted { phase: "during host-check's sweep".into() }.into());

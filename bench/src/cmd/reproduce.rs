@@ -64,6 +64,6 @@ pub fn run(args: &ReproduceArgs) -> anyhow::Result<()> {
     progress.set_message("reproducing");
     let report = crate::reproduce::reproduce(&options, &args.out, &progress)?;
     progress.finish_and_clear();
-    println!("wrote {} (and the CSVs and PNGs beside it)", report.display());
+    crate::output::print(&format!("wrote {} (and the CSVs and PNGs beside it)\n", report.display()));
     Ok(())
 }

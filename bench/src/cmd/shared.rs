@@ -130,13 +130,22 @@ pub fn check_floor_duration(flag: &str, text: &str, duration_s: f64, dt_s: f64) 
 
 /// Refuses, before anything runs, an output flag whose path cannot be written (its folder missing
 /// or read-only, the path a folder): the measurement must not be lost after the run.
+/// At most one of them may be `-` (stdout); the summary then goes to stderr ([`crate::output::print`]).
 pub fn check_outputs(outputs: &[(&str, Option<&std::path::Path>)]) -> Result<(), UsageError> {
     for (flag, path) in outputs {
         if let Some(path) = path {
             crate::output::check(flag, path)?;
         }
     }
-    Ok(())
+    let to_stdout: Vec<&str> =
+        outputs.iter().filter(|(_, p)| *p == Some(std::path::Path::new("-"))).map(|(flag, _)| *flag).collect();
+    match to_stdout.as_slice() {
+        [] | [_] => Ok(()),
+        flags => Err(UsageError::Message(format!(
+            "{} would all write to stdout (-): one output at most can, give the others a path",
+            flags.join(" and ")
+        ))),
+    }
 }
 
 /// Refuses, before anything runs, a controller that cannot be built (exit 2, as a bad key):
@@ -178,7 +187,7 @@ pub fn check_expectations(
     let skeleton = serde_json::to_value(skeleton).map_err(|e| UsageError::Message(e.to_string()))?;
     if list_paths {
         for path in crate::expect::leaf_paths(&skeleton) {
-            println!("{path}");
+            crate::output::print(&format!("{path}\n"));
         }
     }
     expect.iter().try_for_each(|e| e.validate(&skeleton, what)).map_err(UsageError::Message)
@@ -200,7 +209,7 @@ pub fn judge_expectations(expect: &[crate::expect::Expectation], report: &impl s
     let report = serde_json::to_value(report)?;
     let checked: Vec<_> = expect.iter().map(|e| e.check(&report)).collect();
     for c in &checked {
-        println!("expect {c}");
+        crate::output::print(&format!("expect {c}\n"));
     }
     let violated = checked.iter().filter(|c| !c.holds).count();
     if violated > 0 {
@@ -232,7 +241,7 @@ pub fn write_outputs(
     if let Some(path) = report {
         crate::report::write_json(path, &outcome.report)?;
     }
-    print!("{}", crate::report::render(&outcome.report));
+    crate::output::print(&crate::report::render(&outcome.report));
     Ok(())
 }
 

@@ -96,7 +96,7 @@ pub fn run(args: &SimArgs) -> anyhow::Result<()> {
     if let Some(trace) = trace {
         trace.finish()?;
     }
-    print!("{}", summary(&config, &stats, &totals, &report));
+    crate::output::print(&summary(&config, &stats, &totals, &report));
     if totals.interrupted {
         return Err(crate::interrupt::Interrupted { phase: "during the simulation".into() }.into());
     }

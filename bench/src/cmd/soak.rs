@@ -108,9 +108,9 @@ pub fn run(args: &SoakArgs) -> anyhow::Result<()> {
     let r = &outcome.report;
     let hop = |name: &str| r.hops.iter().find(|h| h.name == name);
     let (lp, wake) = (hop("loop_sample_to_applied"), hop("plant_wakeup_lateness"));
-    println!(
+    crate::output::print(&format!(
         "soak: {duration_s} s, {load_threads} load threads ({mips:.0} M iterations/s each): {} misses of {} (rate {:.2e}), \
-         loop p99.9 {:.1} µs max {:.1} µs, wake-up lateness p99.9 {:.1} µs max {:.1} µs, safety {}",
+         loop p99.9 {:.1} µs max {:.1} µs, wake-up lateness p99.9 {:.1} µs max {:.1} µs, safety {}\n",
         r.deadline.misses,
         r.head.samples_recorded,
         r.deadline.rate,
@@ -119,7 +119,7 @@ pub fn run(args: &SoakArgs) -> anyhow::Result<()> {
         wake.map_or(0.0, |h| h.p999_us),
         wake.map_or(0.0, |h| h.max_us),
         if r.safety.holds { "held" } else { "VIOLATED" }
-    );
+    ));
     let judged = judge_expectations(&args.expect, r);
     if outcome.failed || !r.safety.holds {
         return Err(RunFailed(r.head.outcome.clone()).into());

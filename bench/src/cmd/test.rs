@@ -38,8 +38,8 @@ pub fn run(args: &TestArgs, check: CheckArgs) -> anyhow::Result<()> {
     progress.finish_and_clear();
     // The same counts as summary.md and the JUnit XML: every case of the plan, those not run apart.
     let not_run = plan.cases.len() - result.cases.len();
-    println!(
-        "{} cases: {} passed, {} failed, {} skipped{} in {:.1} s; wrote {}{}",
+    crate::output::print(&format!(
+        "{} cases: {} passed, {} failed, {} skipped{} in {:.1} s; wrote {}{}\n",
         plan.cases.len(),
         result.passed,
         result.failed,
@@ -48,7 +48,7 @@ pub fn run(args: &TestArgs, check: CheckArgs) -> anyhow::Result<()> {
         result.time_s,
         args.out.join("summary.md").display(),
         args.junit.as_ref().map_or_else(String::new, |j| format!(" and {}", j.display()))
-    );
+    ));
     if result.exit_code() != 0 {
         return Err(crate::plan::PlanFailed { failed: result.failed, not_run, interrupted: result.interrupted }.into());
     }

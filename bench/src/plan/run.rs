@@ -23,7 +23,7 @@ pub fn run(plan: &Plan, out: &Path, junit: Option<&Path>, progress: &indicatif::
         }
         progress.set_message(case.name.clone());
         let result = run_case(&exe, case, &partial.join(&case.slug), &out.join(&case.slug))?;
-        progress.suspend(|| println!("{}", case_line(&result)));
+        progress.suspend(|| crate::output::print(&format!("{}\n", case_line(&result))));
         progress.inc(1);
         results.push(result);
     }
