@@ -41,6 +41,12 @@ pub struct ActiveSet {
     k: usize,
     /// Rows active at the end of the previous solve (tried first).
     was_active: Vec<bool>,
+    /// Rows in the active set now.
+    is_active: Vec<bool>,
+    /// A by columns (n x n_rows): every row's slack in one pass over A, vectorized across rows.
+    a_by_columns: Vec<f64>,
+    /// A x, one entry per row (the first m of a solve).
+    ax: Vec<f64>,
     row_norm: Vec<f64>,
     d: Vec<f64>,
     step: Vec<f64>,
@@ -92,6 +98,9 @@ impl ActiveSet {
             u: vec![0.0; n],
             k: 0,
             was_active: vec![false; n_rows],
+            is_active: vec![false; n_rows],
+            a_by_columns: crate::qp::by_columns(a, n_rows, n),
+            ax: vec![0.0; n_rows],
             row_norm,
             d: vec![0.0; n],
             step: vec![0.0; n],
@@ -143,13 +152,16 @@ impl ActiveSet {
         }
         let limit = 4 * (m + n) as u32;
         let status = loop {
-            let Some(p) = self.most_violated(a, b, m) else { break ActiveSetStatus::Solved };
+            let Some(p) = self.most_violated(b, m) else { break ActiveSetStatus::Solved };
             match self.add(a, b, p, limit) {
                 Ok(()) => {}
                 Err(status) => break status,
             }
         };
         self.was_active.fill(false);
+        for &row in &self.active[..self.k] {
+            self.is_active[row] = false;
+        }
         if status == ActiveSetStatus::Solved {
             self.refine(a, q, b);
             for i in 0..self.k {
@@ -219,14 +231,23 @@ impl ActiveSet {
 
     /// The row to add: the most violated (slack over the row's norm) among those active last
     /// time, else among all; None when every row holds.
-    fn most_violated(&self, a: &[f64], b: &[f64], m: usize) -> Option<usize> {
-        let n = self.n;
+    // One index over five per-row arrays reads plainer than a five-way zip.
+    #[allow(clippy::needless_range_loop)]
+    fn most_violated(&mut self, b: &[f64], m: usize) -> Option<usize> {
+        // A x for the first m rows, column after column (bit for bit each row's dot product).
+        let ax = &mut self.ax[..m];
+        ax.fill(-0.0);
+        for (column, xc) in self.a_by_columns.chunks_exact(self.n_rows).zip(&self.x) {
+            for (o, a) in ax.iter_mut().zip(&column[..m]) {
+                *o += a * xc;
+            }
+        }
         let (mut best, mut best_was, mut worst, mut worst_was) = (None, None, 0.0f64, 0.0f64);
         for i in 0..m {
-            if self.active[..self.k].contains(&i) {
+            if self.is_active[i] {
                 continue;
             }
-            let slack = b[i] - dot(&a[i * n..(i + 1) * n], &self.x);
+            let slack = b[i] - self.ax[i];
             if slack < -FEASIBILITY * (1.0 + b[i].abs()) {
                 let violation = -slack / self.row_norm[i].max(f64::MIN_POSITIVE);
                 if violation > worst {
@@ -315,14 +336,14 @@ impl ActiveSet {
             if y == 0.0 {
                 continue;
             }
-            let h = x.hypot(y);
-            let (c, s) = (x / h, y / h);
+            let (h, c, s) = givens(x, y);
             self.d[i - 1] = h;
             self.d[i] = 0.0;
             rotate_columns(&mut self.j, n, i - 1, i, c, s);
         }
         self.r[k * n..k * n + k + 1].copy_from_slice(&self.d[..k + 1]);
         self.active[k] = p;
+        self.is_active[p] = true;
         self.u[k] = u;
         self.k += 1;
     }
@@ -330,6 +351,7 @@ impl ActiveSet {
     /// Drops the `l`th active row: its column leaves R, rotations restore the triangle.
     fn remove(&mut self, l: usize) {
         let (n, k) = (self.n, self.k);
+        self.is_active[self.active[l]] = false;
         for c in l..k - 1 {
             self.active[c] = self.active[c + 1];
             self.u[c] = self.u[c + 1];
@@ -340,8 +362,7 @@ impl ActiveSet {
             if y == 0.0 {
                 continue;
             }
-            let h = x.hypot(y);
-            let (c, s) = (x / h, y / h);
+            let (_, c, s) = givens(x, y);
             for col in i..k - 1 {
                 let (ri, ri1) = (self.r[col * n + i], self.r[col * n + i + 1]);
                 self.r[col * n + i] = c * ri + s * ri1;
@@ -353,13 +374,27 @@ impl ActiveSet {
     }
 }
 
-/// Columns c1, c2 of J (column-major, n rows) <- (c J1 + s J2, -s J1 + c J2).
+/// Columns c1 < c2 of J (column-major, n rows) <- (c J1 + s J2, -s J1 + c J2).
 fn rotate_columns(j: &mut [f64], n: usize, c1: usize, c2: usize, c: f64, s: f64) {
-    for r in 0..n {
-        let (a, b) = (j[c1 * n + r], j[c2 * n + r]);
-        j[c1 * n + r] = c * a + s * b;
-        j[c2 * n + r] = -s * a + c * b;
+    debug_assert!(c1 < c2);
+    let (head, tail) = j.split_at_mut(c2 * n);
+    for (a, b) in head[c1 * n..(c1 + 1) * n].iter_mut().zip(&mut tail[..n]) {
+        let (x, y) = (*a, *b);
+        *a = c * x + s * y;
+        *b = -s * x + c * y;
     }
+}
+
+/// The Givens rotation that brings (x, y) onto (h, 0): (h, c, s). sqrt(x² + y²) where it can
+/// neither overflow nor underflow (the solver's numbers are far from either), `hypot` otherwise:
+/// the square root is a few cycles, glibc's `hypot` a call of tens, and a rotation's length
+/// waits on the one before it.
+fn givens(x: f64, y: f64) -> (f64, f64, f64) {
+    let mut h = (x * x + y * y).sqrt();
+    if !(h > 1e-150 && h < 1e150) {
+        h = x.hypot(y);
+    }
+    (h, x / h, y / h)
 }
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {

@@ -176,6 +176,10 @@ pub struct Mpc {
     z: Vec<f64>,
     duals: Vec<f64>,
     enforced_rows: usize,
+    /// A z, for the KKT check and the fast path's feasibility.
+    az: Vec<f64>,
+    /// The rows whose dual is not zero (capacity for every row: no allocation per step).
+    dual_rows: Vec<usize>,
 }
 
 impl Mpc {
@@ -225,6 +229,8 @@ impl Mpc {
             z: vec![0.0; n_vars],
             duals: vec![0.0; n_rows],
             enforced_rows: n_rows,
+            az: vec![0.0; n_rows],
+            dual_rows: Vec::with_capacity(n_rows),
         })
     }
 
@@ -342,7 +348,52 @@ impl Mpc {
         }
         self.z.copy_from_slice(self.active_set.x());
         self.duals.copy_from_slice(self.active_set.multipliers());
-        (self.last_qp().kkt_residual() <= ACTIVE_SET_KKT_TOLERANCE).then_some(SolvePath::ActiveSet)
+        (self.kkt_residual() <= ACTIVE_SET_KKT_TOLERANCE).then_some(SolvePath::ActiveSet)
+    }
+
+    /// [`QpView::kkt_residual`] of the last step's QP, to the bit, in fewer operations: the rows'
+    /// products by columns in one vectorized pass, and the terms of a zero dual (every row off
+    /// the active set) left out, as adding them changes no bit.
+    // Indices, as in the reference, so that both sum in the same order.
+    #[allow(clippy::needless_range_loop)]
+    pub fn kkt_residual(&mut self) -> f64 {
+        let l = &self.layout;
+        let (n, rows) = (l.n_vars, self.enforced_rows);
+        let (z, q, b, duals) = (&self.z, &self.q, &self.b, &self.duals);
+        self.dual_rows.clear();
+        self.dual_rows.extend((0..rows).filter(|&k| duals[k] != 0.0));
+        let mut worst = 0.0f64;
+        let mut objective_scale = 1.0;
+        for i in 0..n {
+            objective_scale += (q[i] * z[i]).abs();
+            for j in 0..n {
+                objective_scale += 0.5 * (z[i] * l.p[i * n + j] * z[j]).abs();
+            }
+        }
+        for i in 0..n {
+            let mut r = q[i];
+            let mut scale = q[i].abs();
+            for j in 0..n {
+                r += l.p[i * n + j] * z[j];
+                scale = scale.max((l.p[i * n + j] * z[j]).abs());
+            }
+            for &k in &self.dual_rows {
+                r += l.a[k * n + i] * duals[k];
+                scale = scale.max((l.a[k * n + i] * duals[k]).abs());
+            }
+            worst = worst.max(r.abs() / (1.0 + scale));
+        }
+        l.rows_dot(z, &mut self.az);
+        // Primal feasibility, -(b - Az) / (1 + |b|), on every row.
+        for (b, az) in b[..rows].iter().zip(&self.az) {
+            worst = worst.max((az - b) / (1.0 + b.abs()));
+        }
+        for &k in &self.dual_rows {
+            let slack = b[k] - self.az[k];
+            worst = worst.max(-duals[k]);
+            worst = worst.max((duals[k] * slack).abs() / objective_scale);
+        }
+        worst
     }
 
     /// The unconstrained minimizer into `z`; true when it meets every constraint.
@@ -354,8 +405,8 @@ impl Mpc {
         for s in &mut self.z[nc..] {
             *s = 0.0;
         }
-        let feasible = (0..self.layout.n_rows)
-            .all(|r| self.layout.row_dot(r, &self.z) <= self.b[r] + 1e-9 * (1.0 + self.b[r].abs()));
+        self.layout.rows_dot(&self.z, &mut self.az);
+        let feasible = self.az.iter().zip(&self.b).all(|(az, b)| *az <= b + 1e-9 * (1.0 + b.abs()));
         if feasible {
             self.duals.fill(0.0);
         }

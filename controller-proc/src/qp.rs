@@ -30,11 +30,16 @@ pub struct QpLayout {
     pub q_x: Vec<f64>,
     /// Constraint matrix A, n_rows x n_vars.
     pub a: Vec<f64>,
+    /// A by columns (n_vars x n_rows): every row's product with z in one pass that the compiler
+    /// vectorizes across rows, in the same order of operations per row as [`QpLayout::row_dot`].
+    pub a_by_columns: Vec<f64>,
     /// b = b0 + b_u u(k-1) + b_x X_a.
     pub b0: Vec<f64>,
     pub b_u: Vec<f64>,
     /// n_rows x 6.
     pub b_x: Vec<f64>,
+    /// b_x by columns (6 x n_rows), for [`QpLayout::bounds`].
+    b_x_by_columns: Vec<f64>,
 }
 
 impl QpLayout {
@@ -80,9 +85,11 @@ impl QpLayout {
             p,
             q_x,
             a: vec![0.0; n_rows * n_vars],
+            a_by_columns: Vec::new(),
             b0: vec![0.0; n_rows],
             b_u: vec![0.0; n_rows],
             b_x: vec![0.0; n_rows * XA],
+            b_x_by_columns: Vec::new(),
         };
         // Eq. (38): -u_max <= u(k-1) + C2 ΔU <= u_max, C2 lower triangular ones.
         for i in 0..nc {
@@ -124,6 +131,8 @@ impl QpLayout {
                 }
             }
         }
+        layout.a_by_columns = by_columns(&layout.a, n_rows, n_vars);
+        layout.b_x_by_columns = by_columns(&layout.b_x, n_rows, XA);
         layout
     }
 
@@ -135,18 +144,48 @@ impl QpLayout {
         }
     }
 
-    /// b = b0 + b_u u(k-1) + b_x X_a.
+    /// b = b0 + b_u u(k-1) + b_x X_a (b_x X_a by columns, each row's sum in the order of a dot
+    /// product over its row).
     pub fn bounds(&self, xa: &[f64; XA], u_prev: f64, b: &mut [f64]) {
-        for (i, bi) in b.iter_mut().enumerate() {
-            let row = &self.b_x[i * XA..(i + 1) * XA];
-            let bx: f64 = row.iter().zip(xa).map(|(r, x)| r * x).sum();
-            *bi = self.b0[i] + self.b_u[i] * u_prev + bx;
+        products_by_columns(&self.b_x_by_columns, self.n_rows, xa, b);
+        for ((bi, b0), b_u) in b.iter_mut().zip(&self.b0).zip(&self.b_u) {
+            *bi += b0 + b_u * u_prev;
         }
     }
 
     /// Row i of A times z.
     pub fn row_dot(&self, i: usize, z: &[f64]) -> f64 {
         self.a[i * self.n_vars..(i + 1) * self.n_vars].iter().zip(z).map(|(a, z)| a * z).sum()
+    }
+
+    /// A z into `out` (n_rows), each entry bit for bit [`QpLayout::row_dot`]'s.
+    pub fn rows_dot(&self, z: &[f64], out: &mut [f64]) {
+        products_by_columns(&self.a_by_columns, self.n_rows, z, out);
+    }
+}
+
+/// `m` (rows x cols, row-major) as cols x rows, row-major.
+pub fn by_columns(m: &[f64], rows: usize, cols: usize) -> Vec<f64> {
+    let mut t = vec![0.0; rows * cols];
+    for r in 0..rows {
+        for c in 0..cols {
+            t[c * rows + r] = m[r * cols + c];
+        }
+    }
+    t
+}
+
+/// M z into `out` for M given by columns (`columns`: cols x rows, row-major, `rows` = out's
+/// length): column after column, so that the loop over rows vectorizes; each entry is summed in
+/// the order a dot product over its row sums it (from -0.0, as `Iterator::sum` starts), so the
+/// result is the same to the bit.
+pub fn products_by_columns(columns: &[f64], rows: usize, z: &[f64], out: &mut [f64]) {
+    let out = &mut out[..rows];
+    out.fill(-0.0);
+    for (column, zc) in columns.chunks_exact(rows).zip(z) {
+        for (o, a) in out.iter_mut().zip(column) {
+            *o += a * zc;
+        }
     }
 }
 

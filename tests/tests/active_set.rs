@@ -79,6 +79,18 @@ fn cross_check(config: &Config) -> Checked {
             assert_eq!(a.outputs_dropped, c.outputs_dropped, "both dropped the outputs, or neither, at {state:?}");
         }
         let f = fast.step(&state).unwrap();
+        // The controller's own KKT check (a zero dual's terms left out, A z by columns) is the
+        // reference's to the bit, on every solver's answer; and A z by columns is row_dot's.
+        for mpc in [&mut active, &mut clarabel, &mut fast] {
+            let reference = mpc.last_qp().kkt_residual();
+            assert_eq!(mpc.kkt_residual(), reference, "the fast KKT residual differs at {state:?}");
+            let qp = mpc.last_qp();
+            let mut az = vec![0.0; qp.layout.n_rows];
+            qp.layout.rows_dot(qp.z, &mut az);
+            for (r, az) in az.iter().enumerate() {
+                assert_eq!(az.to_bits(), qp.layout.row_dot(r, qp.z).to_bits(), "row {r} of A z at {state:?}");
+            }
+        }
         let (qa, qc) = (active.last_qp(), clarabel.last_qp());
         // The active-set answer is never worse than Clarabel's, and no farther from it than
         // Clarabel's own suboptimality allows: for a feasible z, ½ μ |z - z*|^2 <= f(z) - f(z*),
