@@ -235,13 +235,7 @@ impl ActiveSet {
     #[allow(clippy::needless_range_loop)]
     fn most_violated(&mut self, b: &[f64], m: usize) -> Option<usize> {
         // A x for the first m rows, column after column (bit for bit each row's dot product).
-        let ax = &mut self.ax[..m];
-        ax.fill(-0.0);
-        for (column, xc) in self.a_by_columns.chunks_exact(self.n_rows).zip(&self.x) {
-            for (o, a) in ax.iter_mut().zip(&column[..m]) {
-                *o += a * xc;
-            }
-        }
+        crate::qp::products_by_columns(&self.a_by_columns, self.n_rows, &self.x, &mut self.ax[..m]);
         let (mut best, mut best_was, mut worst, mut worst_was) = (None, None, 0.0f64, 0.0f64);
         for i in 0..m {
             if self.is_active[i] {

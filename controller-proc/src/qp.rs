@@ -147,7 +147,7 @@ impl QpLayout {
     /// b = b0 + b_u u(k-1) + b_x X_a (b_x X_a by columns, each row's sum in the order of a dot
     /// product over its row).
     pub fn bounds(&self, xa: &[f64; XA], u_prev: f64, b: &mut [f64]) {
-        products_by_columns(&self.b_x_by_columns, self.n_rows, xa, b);
+        products_by_columns(&self.b_x_by_columns, self.n_rows, xa, &mut b[..self.n_rows]);
         for ((bi, b0), b_u) in b.iter_mut().zip(&self.b0).zip(&self.b_u) {
             *bi += b0 + b_u * u_prev;
         }
@@ -160,7 +160,7 @@ impl QpLayout {
 
     /// A z into `out` (n_rows), each entry bit for bit [`QpLayout::row_dot`]'s.
     pub fn rows_dot(&self, z: &[f64], out: &mut [f64]) {
-        products_by_columns(&self.a_by_columns, self.n_rows, z, out);
+        products_by_columns(&self.a_by_columns, self.n_rows, z, &mut out[..self.n_rows]);
     }
 }
 
@@ -175,15 +175,16 @@ pub fn by_columns(m: &[f64], rows: usize, cols: usize) -> Vec<f64> {
     t
 }
 
-/// M z into `out` for M given by columns (`columns`: cols x rows, row-major, `rows` = out's
-/// length): column after column, so that the loop over rows vectorizes; each entry is summed in
-/// the order a dot product over its row sums it (from -0.0, as `Iterator::sum` starts), so the
-/// result is the same to the bit.
+/// M z into `out` for the first `out.len()` rows of M, M given by columns (`columns`: cols x
+/// `rows`, row-major): column after column, so that the loop over rows vectorizes; each entry is
+/// summed in the order a dot product over its row sums it (from -0.0, as `Iterator::sum` starts),
+/// so the result is the same to the bit.
 pub fn products_by_columns(columns: &[f64], rows: usize, z: &[f64], out: &mut [f64]) {
-    let out = &mut out[..rows];
+    let m = out.len();
+    debug_assert!(m <= rows);
     out.fill(-0.0);
     for (column, zc) in columns.chunks_exact(rows).zip(z) {
-        for (o, a) in out.iter_mut().zip(column) {
+        for (o, a) in out.iter_mut().zip(&column[..m]) {
             *o += a * zc;
         }
     }
