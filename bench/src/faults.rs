@@ -18,14 +18,24 @@ pub fn check(faults: &[Fault], kind: LoopKind, mode: Mode, config: &Config) -> R
                  as fast as the processes answer): run it without --lockstep"
             ));
         }
+        let bus_fault = matches!(fault, Fault::CanDrop { .. } | Fault::CanCorrupt { .. });
         let present = match fault.target() {
-            Target::Controller => true,
+            // The board is not ours: hil-bench can neither signal it nor alter its answers.
+            Target::Controller => kind != LoopKind::CanBoard,
             Target::Plant => kind != LoopKind::CanExternal,
-            Target::Bridge => kind != LoopKind::Sil,
+            // With a board the drive emulator's socket takes the bus faults.
+            Target::Bridge => kind != LoopKind::Sil && (kind != LoopKind::CanBoard || bus_fault),
         };
         if !present {
-            let why = match fault.target() {
-                Target::Bridge => "there is no can-bridge in the shared-memory loop (use --mode can)",
+            let why = match (fault.target(), kind) {
+                (Target::Bridge, LoopKind::Sil) => "there is no can-bridge in the shared-memory loop (use --mode can)",
+                (Target::Bridge, _) => {
+                    "there is no can-bridge with --controller bus (can-drop and can-corrupt act on the bus)"
+                }
+                (Target::Controller, _) => {
+                    "the controller is on the CAN bus (--controller bus): hil-bench cannot signal it or alter its answers \
+                     (can-drop and can-corrupt act on the bus)"
+                }
                 _ => "there is no plant-proc with --drive external",
             };
             return Err(format!("--fault {fault}: {why}"));

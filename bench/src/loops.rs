@@ -16,6 +16,9 @@ pub enum LoopKind {
     Can,
     /// A real drive and encoder <-> CAN bus <-> can-bridge <-> controller-proc.
     CanExternal,
+    /// plant-proc's drive emulator <-> CAN bus <-> the controller under test on the bus (a
+    /// board, or a program standing in for one: `controller.kind = "bus"`).
+    CanBoard,
 }
 
 impl LoopKind {

@@ -1,7 +1,9 @@
 //! can-bridge as a process: two loops over one CAN socket. The receive loop turns encoder
 //! frames into states and publishes them; the send loop turns each force into a
-//! Set_Input_Torque frame (clamped to u_max_n) and keeps the drive safe: zero torque, then idle,
-//! on STOP, SAFE, a drive fault, or no force for `can.force_timeout_s`.
+//! Set_Input_Torque frame (clamped to u_max_n) and keeps the drive safe. The drive is put in
+//! closed loop at the controller's first force (idle until then, as a drive waiting for a
+//! controller that is still starting should be); from there on: zero torque, then idle, on STOP,
+//! SAFE, a drive fault, or no force for `can.force_timeout_s`.
 
 use crate::assembler::Assembler;
 use crate::bus::Bus;
@@ -23,8 +25,8 @@ struct Shared {
     /// Sample 0's time from START, ns (0: not started yet).
     start_ns: AtomicU64,
     stop: AtomicBool,
-    /// When the first state was published, ns (0: none yet).
-    first_state_ns: AtomicU64,
+    /// When the drive was put in closed loop (at the first force), ns (0: not yet).
+    engaged_ns: AtomicU64,
     /// Cart drive's last heartbeat, and 1 once it reported an error or the bus went off.
     axis_state: AtomicU32,
     axis_error: AtomicU32,
@@ -76,6 +78,7 @@ fn receive_loop(config: &Config, run_id: &str, bus: &Bus, shared: &Shared) -> Re
         can.pairs_per_sample(config.mpc.dt_s),
     );
     let mut seq = 0u64;
+    let error_grace_ns = (2.0 * can.heartbeat_period_s * 1e9) as u64;
 
     // Frames wait in the socket until START says when sample 0 is; older ones are stale.
     let mut start_ns = 0;
@@ -108,7 +111,12 @@ fn receive_loop(config: &Config, run_id: &str, bus: &Bus, shared: &Shared) -> Re
         shared.axis_state.store(u32::from(drive.axis_state), Ordering::Relaxed);
         shared.axis_error.store(drive.axis_error, Ordering::Relaxed);
         shared.heartbeats.store(drive.heartbeats, Ordering::Release);
-        if drive.axis_error != 0 || assembler.counters.bus_off > 0 {
+        // An error the drive reported before it was engaged (a real drive's watchdog of an
+        // earlier run, say) is what the engagement clears: it counts once the heartbeats after
+        // the ClearErrors had time to come.
+        let engaged_ns = shared.engaged_ns.load(Ordering::Acquire);
+        let errors_count = engaged_ns != 0 && arrival.rx_ns > engaged_ns + error_grace_ns;
+        if (drive.axis_error != 0 && errors_count) || assembler.counters.bus_off > 0 {
             shared.fault.store(true, Ordering::Relaxed);
         }
         let Some(assembled) = assembled else { continue };
@@ -117,7 +125,6 @@ fn receive_loop(config: &Config, run_id: &str, bus: &Bus, shared: &Shared) -> Re
             sent_ns = now_ns();
             StateMsg { seq, sampled_ns: assembled.first_rx_ns, sent_ns, state: assembled.state }
         })?;
-        let _ = shared.first_state_ns.compare_exchange(0, sent_ns, Ordering::Relaxed, Ordering::Relaxed);
         let record = BridgeRecord {
             kind: BridgeRecord::STATE,
             seq,
@@ -177,9 +184,17 @@ fn send_loop(config: &Config, run_id: &str, bus: &Bus, shared: &Shared, lockstep
     forces.connect()?;
     shared.start_ns.store(start_ns, Ordering::Release);
 
-    // Start the drive: clear its errors, then closed-loop control.
-    bus.send(&codec::encode(cart, &Message::ClearErrors))?;
-    bus.send(&codec::encode(cart, &Message::SetAxisState { state: codec::AXIS_STATE_CLOSED_LOOP }))?;
+    // The drive stays idle until the controller's first force: a controller still starting (an
+    // emulated CPU translating its code, a Python interpreter importing) must not find a drive
+    // that its silence has idled for good. At the first force: clear its errors, closed loop.
+    let engage = || -> Result<()> {
+        bus.send(&codec::encode(cart, &Message::ClearErrors))?;
+        let engaged_ns =
+            bus.send(&codec::encode(cart, &Message::SetAxisState { state: codec::AXIS_STATE_CLOSED_LOOP }))?;
+        shared.engaged_ns.store(engaged_ns, Ordering::Release);
+        Ok(())
+    };
+    let mut engaged = false;
 
     // Per force.
     let mut heartbeats_seen = 0u64;
@@ -229,6 +244,10 @@ fn send_loop(config: &Config, run_id: &str, bus: &Bus, shared: &Shared, lockstep
             next_seq = force.seq + 1;
             last_force_ns = received_ns;
             if active {
+                if !engaged {
+                    engaged = true;
+                    engage()?;
+                }
                 let (force_n, flags) = hil_core::safety::safe_force_n(force.force_n, u_max_n);
                 send(mapping.torque_nm(force_n), force.seq, received_ns, flags, &mut frames_sent)?;
             }
@@ -236,7 +255,7 @@ fn send_loop(config: &Config, run_id: &str, bus: &Bus, shared: &Shared, lockstep
         // A drive without errors that reports idle (it came up after our start, say) is asked
         // again for closed-loop control, once per heartbeat.
         let heartbeats = shared.heartbeats.load(Ordering::Acquire);
-        if active && heartbeats > heartbeats_seen {
+        if active && engaged && heartbeats > heartbeats_seen {
             heartbeats_seen = heartbeats;
             if shared.axis_error.load(Ordering::Relaxed) == 0
                 && shared.axis_state.load(Ordering::Relaxed) != codec::AXIS_STATE_CLOSED_LOOP
@@ -245,8 +264,6 @@ fn send_loop(config: &Config, run_id: &str, bus: &Bus, shared: &Shared, lockstep
             }
         }
         if active {
-            let first_state_ns = shared.first_state_ns.load(Ordering::Relaxed);
-            let since_ns = last_force_ns.max(first_state_ns);
             if shared.fault.load(Ordering::Relaxed) {
                 active = false;
                 make_safe(BridgeRecord::EVENT_DRIVE_FAULT, next_seq, &mut frames_sent)?;
@@ -254,7 +271,7 @@ fn send_loop(config: &Config, run_id: &str, bus: &Bus, shared: &Shared, lockstep
                     "can-bridge: drive fault (axis error {:#x}, or bus off): zero torque, idle",
                     shared.axis_error.load(Ordering::Relaxed)
                 );
-            } else if !lockstep && first_state_ns != 0 && now_ns() > since_ns + timeout_ns {
+            } else if !lockstep && engaged && now_ns() > last_force_ns + timeout_ns {
                 active = false;
                 make_safe(BridgeRecord::EVENT_FORCE_TIMEOUT, next_seq, &mut frames_sent)?;
                 eprintln!("can-bridge: no force for {} s: zero torque, idle", config.can.force_timeout_s);

@@ -39,6 +39,10 @@ pub enum BuildError {
     Mpc(#[from] MpcError),
     #[error(transparent)]
     Lqr(#[from] LqrError),
+    #[error(
+        "controller.kind = \"bus\" is a controller on the CAN bus (hil-bench run --mode can), not one controller-proc runs: choose mpc, lqr or none"
+    )]
+    OnTheBus,
 }
 
 /// Why the controller `kind` cannot be built from `config`, or nothing: every controller's
@@ -55,6 +59,7 @@ pub fn explain(config: &Config, kind: ControllerKind) -> Result<(), BuildError> 
             lqr_of(config)?;
         }
         ControllerKind::None => {}
+        ControllerKind::Bus => return Err(BuildError::OnTheBus),
     }
     Ok(())
 }
@@ -74,6 +79,7 @@ impl BuiltIn {
             }
             ControllerKind::Lqr => BuiltIn::Lqr(Box::new(lqr_of(config)?)),
             ControllerKind::None => BuiltIn::None,
+            ControllerKind::Bus => return Err(BuildError::OnTheBus),
         })
     }
 

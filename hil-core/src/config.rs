@@ -119,13 +119,17 @@ pub enum ControllerKind {
     Lqr,
     /// No controller: zero force on every sample (open loop, for checks).
     None,
+    /// A controller on the CAN bus (`hil-bench run --mode can` only): a board, or a program
+    /// standing in for one, that engages the cart drive and answers the encoder estimates with
+    /// Set_Input_Torque frames; hil-bench starts no controller process of its own.
+    Bus,
 }
 
 /// `[controller]`: what answers the plant.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ControllerConfig {
-    /// The controller: "mpc", "lqr" or "none".
+    /// The controller: "mpc", "lqr", "none", or "bus" (a board on the CAN bus, `run --mode can`).
     pub kind: ControllerKind,
     /// LQR state weights on y (1/m^2), y_dot (s^2/m^2), theta (1/rad^2), theta_dot (s^2/rad^2).
     pub lqr_q: [f64; 4],
@@ -269,7 +273,7 @@ const ENUM_KEYS: &[(&str, &str, &[&str])] = &[
     ("mpc", "output_constraints", &["drop", "soft", "off"]),
     ("mpc", "qp_solver", &["active-set", "clarabel"]),
     ("run", "wait", &["block", "spin", "predictive"]),
-    ("controller", "kind", &["mpc", "lqr", "none"]),
+    ("controller", "kind", &["mpc", "lqr", "none", "bus"]),
 ];
 
 impl Default for Config {

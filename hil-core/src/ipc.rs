@@ -56,6 +56,17 @@ impl RunServices {
         ];
         checks.iter().filter(|(ok, _)| !ok).map(|(_, what)| *what).collect()
     }
+
+    /// The drive emulator's ports not open yet, when it is the run's only process of ours (the
+    /// controller on the bus itself): its commands, its records, its counters.
+    pub fn missing_drive_ports(&self) -> Vec<&'static str> {
+        let checks = [
+            (self.command.dynamic_config().number_of_subscribers() >= 1, "the drive emulator's command subscriber"),
+            (self.record.dynamic_config().number_of_publishers() >= 1, "the plant's record publisher"),
+            (self.bridge_record.dynamic_config().number_of_publishers() >= 1, "the drive's counter publisher"),
+        ];
+        checks.iter().filter(|(ok, _)| !ok).map(|(_, what)| *what).collect()
+    }
 }
 
 /// `hil/<run-id>/<part>/<channel>`.
@@ -232,6 +243,22 @@ impl Commands {
     /// Waits for START (Some(start_ns)) or STOP (None); gone if hil-bench is.
     pub fn wait_for_start(&self) -> Result<Option<u64>> {
         self.wait_for_start_rehearsing(|| Ok(()))
+    }
+
+    /// As [`Commands::wait_for_start`], calling `meanwhile` between polls (every 200 µs).
+    pub fn wait_for_start_while(&self, mut meanwhile: impl FnMut() -> Result<()>) -> Result<Option<u64>> {
+        loop {
+            match self.poll()? {
+                Some(c) if c.kind == Command::START => return Ok(Some(c.start_ns)),
+                Some(c) if c.kind == Command::STOP => return Ok(None),
+                _ => {}
+            }
+            if parent_is_gone() {
+                anyhow::bail!("hil-bench went away before the start");
+            }
+            meanwhile()?;
+            std::thread::sleep(std::time::Duration::from_micros(200));
+        }
     }
 
     /// As [`Commands::wait_for_start`], calling `rehearse` at each REHEARSE that comes first.

@@ -49,7 +49,7 @@ pub struct ForceMsg {
 /// What the plant did in one control period (plant-proc -> hil-bench).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
-#[type_name("pendulum_hil::PlantRecord/v4")]
+#[type_name("pendulum_hil::PlantRecord/v5")]
 pub struct PlantRecord {
     /// Control sample k.
     pub seq: u64,
@@ -82,6 +82,9 @@ pub struct PlantRecord {
     /// CAN loop: the emulated drive's axis state and axis error at the end of the period.
     pub axis_state: u32,
     pub axis_error: u32,
+    /// CAN loop: when the sample's second encoder frame (the pendulum's) was written, ns: from
+    /// here a controller on the bus has all of the sample (0 otherwise).
+    pub estimates_sent_ns: u64,
 }
 
 /// Frames can-bridge took off the bus, used and refused by reason (counts since its start).
@@ -154,6 +157,10 @@ impl BridgeRecord {
     pub const EVENT_STOPPED: u32 = 12;
     /// Sent at exit with the final counters.
     pub const EVENT_EXIT: u32 = 13;
+    /// The drive emulator's final counters, when the controller is on the bus itself (there is
+    /// no bridge): `counters` the frames it took off the bus, `torque_frame_index` the
+    /// Set_Input_Torque frames it received, `seq` those it clamped to its torque limit.
+    pub const DRIVE_EXIT: u32 = 14;
 }
 
 /// Commands from hil-bench to the processes.

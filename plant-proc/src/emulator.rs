@@ -1,7 +1,10 @@
 //! The plant on a CAN bus, as the two ODrive nodes a real rig has: the cart's drive (takes
 //! Set_Input_Torque and Set_Axis_State, sends encoder estimates and heartbeats) and the
-//! pendulum's encoder (sends encoder estimates and heartbeats). Like a real drive it applies a
-//! torque the moment the frame arrives, late or not; the record says which answers missed.
+//! pendulum's encoder (sends encoder estimates and heartbeats, from the moment it is started:
+//! a board may wait for them). Like a real drive it applies a torque the moment the frame
+//! arrives, late or not, clamped to its torque limit; the record says which answers missed.
+//! When the controller is on the bus itself (`controller.kind = "bus"`), the drive's frame
+//! counters are the run's bus counters: it sends them as the run's bridge record at its end.
 
 use crate::Plant;
 use crate::drive::Drive;
@@ -10,10 +13,11 @@ use anyhow::Result;
 use can_bridge::bus::{Arrival, Bus, Received};
 use can_bridge::codec::{self, AXIS_STATE_IDLE, Message};
 use can_bridge::mapping::Mapping;
-use hil_core::Config;
+use hil_core::fault::Fault;
 use hil_core::ipc::{Access, Commands, RunServices, parent_is_gone};
-use hil_core::messages::{Command, PlantRecord};
+use hil_core::messages::{BridgeRecord, BusCounters, Command, PlantRecord};
 use hil_core::rt::{now_ns, sleep_until_ns};
+use hil_core::{Config, ControllerKind};
 
 /// The first torque frame after a sample's encoder pair.
 #[derive(Clone, Copy, Default)]
@@ -21,6 +25,8 @@ struct Answer {
     frame_index: u64,
     rx_ns: u64,
     applied_ns: u64,
+    /// What the drive did to it ([`hil_core::safety`] flags: CLAMPED).
+    flags: u32,
 }
 
 /// The plant with its drive and its place on the bus.
@@ -37,6 +43,8 @@ struct Rig<'a> {
     /// Standalone: the pendulum is held upright by hand (the plant does not move) until the
     /// drive first enters closed-loop control, as on a real rig.
     held: bool,
+    /// The frames the drive took off the bus: used and refused by reason.
+    counters: BusCounters,
 }
 
 impl Rig<'_> {
@@ -56,15 +64,14 @@ impl Rig<'_> {
         }
     }
 
-    /// Sends both encoders' estimates of the present state.
-    fn send_estimates(&self) -> Result<()> {
+    /// Sends both encoders' estimates of the present state; returns when the second was written.
+    fn send_estimates(&self) -> Result<u64> {
         let [y, y_dot, theta, theta_dot] = self.plant.state();
         let (cart_pos, cart_vel) = self.mapping.cart_rev(y, y_dot);
         let (pend_pos, pend_vel) = self.mapping.pendulum_rev(theta, theta_dot);
         let estimates = |pos: f64, vel: f64| Message::EncoderEstimates { pos_rev: pos as f32, vel_rev_s: vel as f32 };
         self.bus.send(&codec::encode(self.cart, &estimates(cart_pos, cart_vel)))?;
-        self.bus.send(&codec::encode(self.pendulum, &estimates(pend_pos, pend_vel)))?;
-        Ok(())
+        self.bus.send(&codec::encode(self.pendulum, &estimates(pend_pos, pend_vel)))
     }
 
     fn send_heartbeats(&self) -> Result<()> {
@@ -75,13 +82,48 @@ impl Rig<'_> {
         Ok(())
     }
 
-    /// Acts on one frame; returns the torque command's (frame index, rx) if it was one.
+    /// Acts on one frame (counting it); returns the torque command's (frame index, rx) if it
+    /// was one.
     fn on_arrival(&mut self, arrival: &Arrival) -> Option<(u64, u64)> {
-        let Received::Data { id, extended, len, data } = arrival.frame else { return None };
-        let Ok((node, message)) = codec::decode(id, extended, false, &data[..len as usize]) else { return None };
-        if node != self.cart {
-            return None;
-        }
+        let c = &mut self.counters;
+        let (id, extended, payload) = match &arrival.frame {
+            Received::Data { id, extended, len, data } => (*id, *extended, &data[..*len as usize]),
+            Received::Remote { .. } => {
+                c.wrong_format += 1;
+                return None;
+            }
+            Received::Error { bus_off } => {
+                c.error_frames += 1;
+                c.bus_off += u64::from(*bus_off);
+                return None;
+            }
+        };
+        let message = match codec::decode(id, extended, false, payload) {
+            Ok((node, m @ (Message::SetInputTorque { .. } | Message::SetAxisState { .. } | Message::ClearErrors)))
+                if node == self.cart =>
+            {
+                c.used += 1;
+                m
+            }
+            // Other nodes' traffic, and what a drive does not take (heartbeats, estimates).
+            Ok(_) | Err(codec::DecodeError::UnknownCommand(_)) => {
+                c.unknown_id += 1;
+                return None;
+            }
+            Err(e) => {
+                // A command for another node that is malformed is not the drive's business.
+                if codec::split_id(id as u16).0 == self.cart {
+                    match e {
+                        codec::DecodeError::WrongLength { .. } => c.wrong_length += 1,
+                        codec::DecodeError::NonFinite(_) => c.non_finite += 1,
+                        _ => c.wrong_format += 1,
+                    }
+                } else {
+                    c.unknown_id += 1;
+                }
+                return None;
+            }
+        };
         // The old torque acts until this frame was read.
         self.advance_to(arrival.read_ns);
         let is_torque = self.drive.on_message(&message, arrival.read_ns);
@@ -91,11 +133,21 @@ impl Rig<'_> {
 
 /// Runs the emulated rig for the configured duration; returns when done or told to stop.
 /// Without a `run_id` it runs on its own (real time, starting at once, reporting to nobody).
-pub fn run(config: &Config, run_id: Option<&str>, pacing: Pacing) -> Result<()> {
+/// `faults`: the bus faults injected at the drive's socket (can-drop, can-corrupt).
+pub fn run(config: &Config, run_id: Option<&str>, pacing: Pacing, faults: &[Fault]) -> Result<()> {
     // Set-up: every allocation happens here. The bus first: the bridge's first commands come
     // as soon as the run starts. Standalone (no run id): a rig of its own on the bus, for a
     // bridge that believes it talks to real hardware.
-    let bus = Bus::open(&config.can.interface)?;
+    let (mut drop_share, mut corrupt_share) = (0.0, 0.0);
+    for fault in faults {
+        match *fault {
+            Fault::CanDrop { share } => drop_share = share,
+            Fault::CanCorrupt { share } => corrupt_share = share,
+            _ => {}
+        }
+    }
+    let bus = Bus::open(&config.can.interface)?.with_faults(drop_share, corrupt_share, 0xd21e);
+    let board = config.controller.kind == ControllerKind::Bus;
     let node = run_id.map(|id| hil_core::ipc::process_node(&format!("plant-{id}"))).transpose()?;
     let services = match (&node, run_id) {
         (Some(node), Some(id)) => Some(RunServices::new(node, id, Access::Open)?),
@@ -106,11 +158,16 @@ pub fn run(config: &Config, run_id: Option<&str>, pacing: Pacing) -> Result<()> 
         None => None,
     };
     let commands = services.as_ref().map(Commands::new).transpose()?;
+    // With the controller on the bus, the drive's counters are the run's (there is no bridge).
+    let counters_out = match (&services, board) {
+        (Some(s), true) => Some(s.bridge_record.publisher_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?),
+        _ => None,
+    };
     let can = &config.can;
     let watchdog_ns = if pacing == Pacing::Lockstep { 0 } else { (can.watchdog_timeout_s * 1e9) as u64 };
     let mut rig = Rig {
         plant: Plant::new(&config.plant),
-        drive: Drive::new(watchdog_ns),
+        drive: Drive::new(watchdog_ns, config.mpc.u_max_n * can.pulley_radius_m),
         mapping: Mapping::new(can),
         bus: &bus,
         cart: can.cart_node_id as u8,
@@ -118,6 +175,7 @@ pub fn run(config: &Config, run_id: Option<&str>, pacing: Pacing) -> Result<()> 
         plant_time_ns: 0,
         pacing,
         held: run_id.is_none(),
+        counters: BusCounters::default(),
     };
     let samples = config.samples() as u64;
     let pairs = can.pairs_per_sample(config.mpc.dt_s);
@@ -125,11 +183,23 @@ pub fn run(config: &Config, run_id: Option<&str>, pacing: Pacing) -> Result<()> 
     let tick_ns = period_ns / pairs;
     let deadline_ns = (config.run.deadline_us * 1e3).round() as u64;
     let heartbeat_ns = (can.heartbeat_period_s * 1e9) as u64;
+    // Until START the drive and the encoder say they are there (idle); what is sent to them
+    // waits in the socket for sample 0.
     let start_ns = match &commands {
-        Some(commands) => match commands.wait_for_start()? {
-            Some(start_ns) => start_ns,
-            None => return Ok(()),
-        },
+        Some(commands) => {
+            let mut next_beat_ns = now_ns();
+            let beat = || {
+                if now_ns() >= next_beat_ns {
+                    next_beat_ns = now_ns() + heartbeat_ns;
+                    rig.send_heartbeats()?;
+                }
+                Ok(())
+            };
+            match commands.wait_for_start_while(beat)? {
+                Some(start_ns) => start_ns,
+                None => return Ok(()),
+            }
+        }
         None => now_ns() + 100_000_000,
     };
 
@@ -137,7 +207,7 @@ pub fn run(config: &Config, run_id: Option<&str>, pacing: Pacing) -> Result<()> 
     rig.plant_time_ns = start_ns;
     let mut next_heartbeat_ns = start_ns;
     'samples: for k in 0..samples {
-        let mut sampled = (0u64, [0.0; 4]);
+        let mut sampled = (0u64, [0.0; 4], 0u64);
         let mut answer: Option<Answer> = None;
         let scheduled_ns = start_ns + k * period_ns;
         for tick in 0..pairs {
@@ -147,9 +217,9 @@ pub fn run(config: &Config, run_id: Option<&str>, pacing: Pacing) -> Result<()> 
             }
             let woke_ns = now_ns();
             rig.advance_to(woke_ns);
-            rig.send_estimates()?;
+            let estimates_sent_ns = rig.send_estimates()?;
             if tick == 0 {
-                sampled = (woke_ns, rig.plant.state());
+                sampled = (woke_ns, rig.plant.state(), estimates_sent_ns);
             }
             if now_ns() >= next_heartbeat_ns {
                 rig.send_heartbeats()?;
@@ -170,14 +240,17 @@ pub fn run(config: &Config, run_id: Option<&str>, pacing: Pacing) -> Result<()> 
                         if let Some((frame_index, rx_ns)) = rig.on_arrival(&arrival)
                             && answer.is_none()
                         {
-                            answer = Some(Answer { frame_index, rx_ns, applied_ns: arrival.read_ns });
+                            let flags = rig.drive.last_torque_flags;
+                            answer = Some(Answer { frame_index, rx_ns, applied_ns: arrival.read_ns, flags });
                             await_answer = false;
                         }
                     }
                     None if await_answer => {
-                        if stop_requested(commands.as_ref())? || parent_is_gone() {
+                        if stop_requested(commands.as_ref(), board.then_some(&mut rig.drive))? || parent_is_gone() {
                             break 'samples;
                         }
+                        // Stopped, the drive awaits no answer: the plant goes on with zero force.
+                        await_answer &= !rig.drive.stopped;
                     }
                     None => break,
                 }
@@ -205,6 +278,8 @@ pub fn run(config: &Config, run_id: Option<&str>, pacing: Pacing) -> Result<()> 
             applied_ns: answered.applied_ns,
             missed: u32::from(!in_time),
             safe: u32::from(rig.drive.axis_state != codec::AXIS_STATE_CLOSED_LOOP),
+            force_flags: answered.flags | if rig.drive.stopped { hil_core::safety::SAFE_STATE } else { 0 },
+            estimates_sent_ns: sampled.2,
             friction_n: [friction.coulomb_n, friction.viscous_n, friction.normal_n],
             torque_frame_index: answered.frame_index,
             torque_frame_rx_ns: answered.rx_ns,
@@ -215,20 +290,52 @@ pub fn run(config: &Config, run_id: Option<&str>, pacing: Pacing) -> Result<()> 
         if let Some(records) = &records {
             records.send_copy(record).map_err(|e| anyhow::anyhow!("sending a record: {e:?}"))?;
         }
-        if stop_requested(commands.as_ref())? || (records.is_some() && parent_is_gone()) {
+        if stop_requested(commands.as_ref(), board.then_some(&mut rig.drive))?
+            || (records.is_some() && parent_is_gone())
+        {
             break;
         }
+    }
+
+    // After the run: the drive's counters, when they are the run's.
+    if let Some(out) = &counters_out {
+        let injected = bus.injected();
+        let counters = BusCounters {
+            injected_dropped_rx: injected.dropped_rx,
+            injected_dropped_tx: injected.dropped_tx,
+            injected_corrupted: injected.corrupted,
+            ..rig.counters
+        };
+        let record = BridgeRecord {
+            kind: BridgeRecord::DRIVE_EXIT,
+            seq: rig.drive.torque_clamped,
+            from_ns: now_ns(),
+            counters,
+            torque_frame_index: rig.drive.torque_frames,
+            axis_state: rig.drive.axis_state,
+            axis_error: rig.drive.axis_error,
+            ..BridgeRecord::default()
+        };
+        out.send_copy(record).map_err(|e| anyhow::anyhow!("sending the drive's counters: {e:?}"))?;
     }
     Ok(())
 }
 
-/// True on STOP. A drive on a bus does not hear hil-bench's SAFE: can-bridge does, and the
-/// drive's own watchdog covers a bridge that is gone.
-fn stop_requested(commands: Option<&Commands>) -> Result<bool> {
+/// True on STOP. A drive on a bus does not hear hil-bench's SAFE when can-bridge is there (the
+/// bridge does, and the drive's own watchdog covers a bridge that is gone); with the controller
+/// on the bus itself (`e_stop`) SAFE is the rig's emergency stop: the drive goes idle and stays so.
+fn stop_requested(commands: Option<&Commands>, e_stop: Option<&mut Drive>) -> Result<bool> {
     let Some(commands) = commands else { return Ok(false) };
+    let mut e_stop = e_stop;
     while let Some(c) = commands.poll()? {
-        if c.kind == Command::STOP {
-            return Ok(true);
+        match c.kind {
+            Command::STOP => return Ok(true),
+            Command::SAFE => {
+                if let Some(drive) = e_stop.as_deref_mut() {
+                    drive.emergency_stop();
+                }
+            }
+            _ => {}
         }
     }
     Ok(false)

@@ -24,6 +24,10 @@ struct Args {
     /// ODrive nodes of `[can]` (through can-bridge).
     #[arg(long, value_enum, default_value = "shm")]
     io: Io,
+    /// A bus fault to inject at the drive's socket (hil-bench passes them on when the controller
+    /// is on the bus itself): can-drop:…, can-corrupt:….
+    #[arg(long = "fault", value_name = "SPEC", requires = "io")]
+    faults: Vec<hil_core::fault::Fault>,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -41,7 +45,7 @@ fn main() -> ExitCode {
             match (args.io, &args.run_id) {
                 (Io::Shm, Some(run_id)) => run(&config, run_id, pacing),
                 (Io::Shm, None) => anyhow::bail!("--standalone needs --io can"),
-                (Io::Can, run_id) => plant_proc::emulator::run(&config, run_id.as_deref(), pacing),
+                (Io::Can, run_id) => plant_proc::emulator::run(&config, run_id.as_deref(), pacing, &args.faults),
             }
         });
     match result {

@@ -76,19 +76,32 @@ pub fn csv_rows(path: &std::path::Path) -> Vec<bench::csv::Row> {
     bench::csv::read_rows(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
 
-/// Whether a real-time run kept its deadlines well enough (at most 10 % missed) for the checks
-/// that need answers in time: stabilization, an answer in a fault's window. A machine too slow
-/// for that (an emulated guest of one vCPU on a busy host missed every deadline) is said so, and
+/// Whether a real-time run kept its deadlines well enough for the checks that need answers in
+/// time (stabilization, an answer in a fault's window): its start-up (the misses before the first
+/// answer in time, when the drive is still idle) at most 0.25 s, and at most 10 % missed after it.
+/// A machine too slow for that (an emulated guest of one vCPU on a busy host) is said so, and
 /// those checks are skipped; the checks on every answer that did come are not.
 pub fn kept_deadlines(report: &serde_json::Value) -> bool {
-    let rate = report["deadline"]["rate"].as_f64().expect("a real-time report's deadline.rate");
-    if rate > 0.1 {
+    let d = &report["deadline"];
+    let rate = d["rate_after_start_up"].as_f64().expect("a real-time report's deadline.rate_after_start_up");
+    let dt_s = report["config"]["mpc"]["dt_s"].as_f64().expect("the report's config.mpc.dt_s");
+    let start_up_s = d["start_up_misses"].as_u64().expect("deadline.start_up_misses") as f64 * dt_s;
+    eprintln!(
+        "start-up: {} misses ({start_up_s:.2} s) before the first answer in time; {:.1} % missed after it",
+        d["start_up_misses"],
+        rate * 100.0
+    );
+    if start_up_s > 0.25 {
         eprintln!(
-            "{:.0} % of the deadlines missed on this machine: what needs answers in time is not judged",
+            "a start-up of {start_up_s:.2} s on this machine (no answer in time): what needs answers in time is not judged"
+        );
+    } else if rate > 0.1 {
+        eprintln!(
+            "{:.0} % of the deadlines after the start-up missed on this machine: what needs answers in time is not judged",
             rate * 100.0
         );
     }
-    rate <= 0.1
+    start_up_s <= 0.25 && rate <= 0.1
 }
 
 /// A JSON file, parsed.

@@ -256,7 +256,7 @@ fn frame_handling_on_the_bus_allocates_nothing() {
     let mapping = Mapping::new(&config.can);
     let (drive_side, bridge_side) = (Bus::open("vcan0").unwrap(), Bus::open("vcan0").unwrap());
     let mut assembler = Assembler::new(mapping, 0, 1, 1);
-    let mut drive = Drive::new(0);
+    let mut drive = Drive::new(0, 1e9);
     let mut cycle = |k: u64| {
         let (cart, cart_vel) = mapping.cart_rev(0.01 * k as f64, 0.1);
         let (pend, pend_vel) = mapping.pendulum_rev(0.001 * k as f64, -0.2);
@@ -501,4 +501,146 @@ fn the_python_lqr_stabilizes_the_can_loop_as_the_built_in_lqr_does() {
         assert!(r["safety"]["holds"].as_bool().unwrap(), "{name}");
         assert_settled_if_in_time(name, &rows, &r);
     }
+}
+
+/// `hil-bench run --mode can --controller bus` with the program `board` (python, and its
+/// arguments) on vcan0 for `duration_s`, and `more` flags; returns the exit status's success, the
+/// report, the CSV's rows and stderr.
+fn board_run(name: &str, board: &str, duration_s: &str, more: &[&str]) -> (bool, serde_json::Value, Vec<Row>, String) {
+    let dir = scratch(name);
+    let (report, csv) = (dir.join("report.json"), dir.join("run.csv"));
+    let command = format!("{} {board}", hil_tests::python().display());
+    let mut args = vec!["run", "--mode", "can", "--can-if", "vcan0", "--controller", "bus"];
+    args.extend(["--controller-cmd", &command, "--duration", duration_s]);
+    // Python's start-up (numpy, python-can) takes tens of seconds on an emulated CPU.
+    args.extend(["--set", "run.connect_timeout_s=600"]);
+    args.extend(more);
+    args.extend(["--report", report.to_str().unwrap(), "--csv", csv.to_str().unwrap()]);
+    let out = hil_bench(&args);
+    let stderr = String::from_utf8_lossy(&out.stderr).to_string();
+    let rows = if csv.exists() { csv_rows(&csv) } else { Vec::new() };
+    let r = if report.exists() { json(&report) } else { serde_json::Value::Null };
+    (out.status.success(), r, rows, stderr)
+}
+
+fn example(name: &str) -> String {
+    hil_tests::workspace().join("python/examples").join(name).display().to_string()
+}
+
+fn test_board(args: &str) -> String {
+    format!("{} {args}", hil_tests::workspace().join("tests/controllers/can_board.py").display())
+}
+
+#[test]
+#[ignore = "needs vcan0: run tests/vcan-vm/run"]
+fn the_example_board_holds_the_pendulum_from_0_3_rad_and_is_reported_as_a_board() {
+    let (ok, r, rows, stderr) = board_run("board-holds", &example("can_ecu.py"), "6", &["--x0", "0,0,0.3,0"]);
+    assert!(ok, "{stderr}");
+    assert_eq!(rows.len(), 120);
+    assert!(r["mode"].as_str().unwrap().contains("controller on the bus"), "{}", r["mode"]);
+    assert_eq!(r["controller"]["kind"], "bus");
+    let names: Vec<&str> = r["processes"].as_array().unwrap().iter().map(|p| p["name"].as_str().unwrap()).collect();
+    assert_eq!(names, ["plant-proc", "controller-proc"], "the drive emulator and the board's program");
+    let hops: Vec<&str> = r["hops"].as_array().unwrap().iter().map(|h| h["name"].as_str().unwrap()).collect();
+    assert_eq!(hops, ["loop_sample_to_applied", "plant_wakeup_lateness", "can_drive_read", "can_board_answer"]);
+    let hop = |name: &str| r["hops"].as_array().unwrap().iter().find(|h| h["name"] == name).unwrap().clone();
+    let (answer, whole) = (hop("can_board_answer"), hop("loop_sample_to_applied"));
+    eprintln!("board answer {answer}\nwhole loop {whole}");
+    // Every sample answered in time has its answer time, and the answer comes before its
+    // application: the board's answer is within the whole loop.
+    let in_time = 120 - r["deadline"]["misses"].as_u64().unwrap();
+    assert_eq!(answer["count"].as_u64(), Some(in_time));
+    assert!(answer["p50_us"].as_f64() <= whole["p50_us"].as_f64(), "{answer} {whole}");
+    let can = &r["can"];
+    assert_eq!(can["counted_by"], "the drive emulator", "{can}");
+    // The drive took every torque frame, the engaging commands, nothing it could not use.
+    assert!(can["torque_frames"].as_u64().unwrap() >= in_time, "{can}");
+    assert_eq!(can["frames_wrong_length"].as_u64().unwrap() + can["frames_wrong_format"].as_u64().unwrap(), 0);
+    assert!(r["safety"]["holds"].as_bool().unwrap(), "{}", r["safety"]);
+    assert!(r["can"]["drive_watchdog_at_s"].is_null(), "the board fed the watchdog: {can}");
+    assert_settled_if_in_time("the example board", &rows, &r);
+}
+
+#[test]
+#[ignore = "needs vcan0: run tests/vcan-vm/run"]
+fn in_lockstep_the_example_board_equals_sim_with_the_lqr_up_to_the_f32_frames() {
+    let dir = scratch("board-lockstep");
+    let sim_csv = dir.join("sim.csv");
+    let x0 = ["--x0", "0,0,0.3,0", "--duration", "5"];
+    let (ok, _, board, stderr) = board_run(
+        "board-lockstep-run",
+        &example("can_ecu.py"),
+        "5",
+        &["--lockstep", "--x0", "0,0,0.3,0", "--set", "can.pendulum_cpr=0"],
+    );
+    assert!(ok, "{stderr}");
+    let mut sim_args = vec!["sim", "--controller", "lqr", "--csv", sim_csv.to_str().unwrap()];
+    sim_args.extend(x0);
+    assert!(hil_bench(&sim_args).status.success());
+    let sim = csv_rows(&sim_csv);
+    assert_eq!(board.len(), sim.len());
+    let max_diff = |f: fn(&Row) -> f64| board.iter().zip(&sim).map(|(x, s)| (f(x) - f(s)).abs()).fold(0.0, f64::max);
+    let (dy, dtheta, du) = (max_diff(|r| r.state[0]), max_diff(|r| r.state[2]), max_diff(|r| r.force_n));
+    eprintln!(
+        "board lockstep vs sim --controller lqr over {} samples: y {dy:.3e} m, theta {dtheta:.3e} rad, u {du:.3e} N",
+        sim.len()
+    );
+    // The same tolerance as the bridge's CAN loop: f32 frames, amplified a little by the loop.
+    assert!(dy < 1e-4 && dtheta < 1e-4 && du < 1e-2, "differences beyond f32 rounding");
+    assert!(dy > 0.0 || dtheta > 0.0 || du > 0.0, "bit-identical: the frames cannot have been f32");
+}
+
+#[test]
+#[ignore = "needs vcan0: run tests/vcan-vm/run"]
+fn a_board_that_falls_silent_is_idled_by_the_drives_watchdog() {
+    let (ok, r, rows, stderr) = board_run("board-silent", &test_board("--silent-after 1"), "3", &["--x0", "0,0,0.2,0"]);
+    assert!(ok, "{stderr}");
+    let can = &r["can"];
+    eprintln!("{can}\n{}", r["safety"]);
+    let watchdog_s = r["config"]["can"]["watchdog_timeout_s"].as_f64().unwrap();
+    let fired_s = can["drive_watchdog_at_s"].as_f64().expect("the drive's watchdog fired");
+    // Its last answer was sample 19's (t < 1 s): the watchdog fires watchdog_timeout_s after it
+    // came, seen at the next sample's record (four periods of slack for a slow machine).
+    assert!(fired_s > 0.95 && fired_s <= 1.0 + watchdog_s + 4.0 * 0.05, "watchdog at {fired_s} s");
+    assert!(rows.iter().filter(|r| r.t_s > fired_s).all(|r| r.force_n == 0.0), "force after the watchdog");
+    assert!(r["safety"]["holds"].as_bool().unwrap());
+    assert!(r["safety"]["zero_force_from_s"].as_f64().is_some_and(|s| s <= fired_s + 1e-9), "{}", r["safety"]);
+}
+
+#[test]
+#[ignore = "needs vcan0: run tests/vcan-vm/run"]
+fn a_board_that_never_engages_the_drive_fails_the_run_naming_the_interface() {
+    let (ok, _, rows, stderr) =
+        board_run("board-never", &test_board("--never-engage"), "2", &["--set", "run.connect_timeout_s=20"]);
+    assert!(!ok, "{stderr}");
+    assert!(stderr.contains("did not engage the cart drive") && stderr.contains("vcan0"), "{stderr}");
+    assert!(stderr.contains("Set_Axis_State") && stderr.contains("0x007"), "{stderr}");
+    assert!(rows.is_empty(), "no sample without a controller");
+}
+
+#[test]
+#[ignore = "needs vcan0: run tests/vcan-vm/run"]
+fn a_board_answering_every_tenth_sample_late_misses_those_samples() {
+    let (ok, r, rows, stderr) =
+        board_run("board-late", &test_board("--late-every 10 --late-s 0.030"), "5", &["--x0", "0,0,0.2,0"]);
+    assert!(ok, "{stderr}");
+    let d = &r["deadline"];
+    eprintln!("{d}");
+    let missed: std::collections::BTreeSet<u64> =
+        d["first_missed_seqs"].as_array().unwrap().iter().map(|s| s.as_u64().unwrap()).collect();
+    let start_up = d["start_up_misses"].as_u64().unwrap();
+    // 30 ms after its estimates, past the 25 ms deadline, whatever the machine: each of them missed.
+    let late: std::collections::BTreeSet<u64> = (start_up..rows.len() as u64).filter(|k| k % 10 == 9).collect();
+    let not_missed: Vec<_> = late.difference(&missed).collect();
+    assert!(not_missed.is_empty(), "late answers counted in time: {not_missed:?}");
+    let others: Vec<_> = missed.iter().filter(|k| **k >= start_up && !late.contains(k)).collect();
+    if kept_deadlines(&r) {
+        // A loaded machine may miss others too; most samples are on time.
+        eprintln!("other misses on this machine: {others:?}");
+        assert!(others.len() <= rows.len() / 10, "{others:?}");
+    }
+    assert!(
+        r["deadline"]["causes"]["applied_late"].as_u64().unwrap() + r["deadline"]["never_answered"].as_u64().unwrap()
+            >= late.len() as u64
+    );
 }

@@ -50,7 +50,9 @@ pub struct RunArgs {
     /// Your controller in the loop, in controller-proc's place: CMD runs through `/bin/sh -c` in
     /// this folder, finds the run in its environment (HIL_RUN_ID, HIL_CONFIG, HIL_IOX2_CONFIG,
     /// ...) and speaks docs/protocol.md, e.g. 'python3 python/examples/lqr.py'.
-    #[arg(long, value_name = "CMD", conflicts_with = "controller")]
+    /// With `--controller bus` CMD is the program on the CAN bus (a stand-in for a board): it
+    /// finds HIL_CAN_IF, HIL_CONFIG, HIL_CART_NODE and HIL_PENDULUM_NODE in its environment.
+    #[arg(long, value_name = "CMD")]
     pub controller_cmd: Option<String>,
     /// First measure the host's floor for this long (e.g. 5s): a bare timer thread per loop CPU
     /// with the loop's knobs; the report's host_floor compares the loop with it.
@@ -105,7 +107,31 @@ pub fn prepare(args: &RunArgs) -> Result<PreparedRun, UsageError> {
     let config = args.config.load(&sets)?;
     super::shared::check_some_samples(&config, args.run.duration.as_deref())?;
     let mode = if args.lockstep { crate::loops::Mode::Lockstep } else { crate::loops::Mode::RealTime };
+    let on_bus = config.controller.kind == hil_core::ControllerKind::Bus;
+    if let (Some(_), Some(flag)) = (&args.controller_cmd, args.run.controller)
+        && flag != super::shared::ControllerArg::Bus
+    {
+        return Err(UsageError::Message(format!(
+            "--controller-cmd is the controller, and so is --controller {}: give one (or --controller bus with \
+             --controller-cmd for a program on the CAN bus)",
+            format!("{flag:?}").to_lowercase()
+        )));
+    }
     let kind = match (args.mode, args.drive) {
+        (LoopArg::Can, DriveArg::Emulator) if on_bus => crate::loops::LoopKind::CanBoard,
+        (LoopArg::Sil, _) if on_bus => {
+            return Err(UsageError::Message(
+                "controller.kind = \"bus\" (--controller bus) is a controller on the CAN bus: it needs --mode can"
+                    .into(),
+            ));
+        }
+        (LoopArg::Can, DriveArg::External) if on_bus => {
+            return Err(UsageError::Message(
+                "--controller bus with --drive external leaves nothing of the bench's on the bus: a board is tested \
+                 against the drive emulator (--drive emulator)"
+                    .into(),
+            ));
+        }
         (LoopArg::Sil, DriveArg::Emulator) => crate::loops::LoopKind::Sil,
         (LoopArg::Can, DriveArg::Emulator) => crate::loops::LoopKind::Can,
         (LoopArg::Can, DriveArg::External) if args.lockstep => {
@@ -116,9 +142,19 @@ pub fn prepare(args: &RunArgs) -> Result<PreparedRun, UsageError> {
             return Err(UsageError::Message("--drive external needs --mode can".into()));
         }
     };
+    let pairs = config.can.pairs_per_sample(config.mpc.dt_s);
+    if kind == crate::loops::LoopKind::CanBoard && mode == crate::loops::Mode::Lockstep && pairs > 1 {
+        return Err(UsageError::Message(format!(
+            "--lockstep --controller bus needs one encoder pair per sample, and can.encoder_rate_hz = {} sends {pairs}: \
+             the plant waits for the answer to each sample's pair, and a board answering the others would be \
+             answering out of step (set can.encoder_rate_hz = 0)",
+            config.can.encoder_rate_hz
+        )));
+    }
     crate::faults::check(&args.faults, kind, mode, &config).map_err(UsageError::Message)?;
     let external = args.controller_cmd.as_deref();
     match external {
+        _ if on_bus => {}
         Some(command) => crate::faults::check_external(&args.faults, command).map_err(UsageError::Message)?,
         None => check_controller(&config)?,
     }

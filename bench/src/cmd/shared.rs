@@ -41,8 +41,9 @@ pub struct LoopArgs {
     /// (10, 10s, 1.5m, 500ms) [default: run.duration_s, 10].
     #[arg(long, value_name = "TIME", allow_hyphen_values = true)]
     pub duration: Option<String>,
-    /// The controller (sets controller.kind): the paper's MPC, the LQR of [controller], or none
-    /// (u = 0 N, for open-loop checks) [default: controller.kind, mpc].
+    /// The controller (sets controller.kind): the paper's MPC, the LQR of [controller], none
+    /// (u = 0 N, for open-loop checks), or `bus`: a board on the CAN bus (`run --mode can`,
+    /// optionally started with --controller-cmd) [default: controller.kind, mpc].
     #[arg(long, value_enum)]
     pub controller: Option<ControllerArg>,
 }
@@ -62,6 +63,7 @@ impl LoopArgs {
                 ControllerArg::Mpc => "mpc",
                 ControllerArg::Lqr => "lqr",
                 ControllerArg::None => "none",
+                ControllerArg::Bus => "bus",
             };
             sets.push(format!("controller.kind={kind}"));
         }
@@ -95,6 +97,8 @@ pub enum ControllerArg {
     Mpc,
     Lqr,
     None,
+    /// A board (or a program standing in for one) on the CAN bus: `run --mode can` only.
+    Bus,
 }
 
 /// Refuses a loop of no sample (a duration shorter than one control period), naming `--duration`

@@ -1,4 +1,5 @@
-//! The CAN loop's part of the report: can-bridge's frame counters and safety actions.
+//! The CAN loop's part of the report: can-bridge's frame counters and safety actions (with the
+//! controller on the bus itself: the drive emulator's counters).
 
 use hil_core::messages::{BridgeRecord, BusCounters, PlantRecord};
 use serde::Serialize;
@@ -7,6 +8,9 @@ use serde::Serialize;
 #[derive(Serialize, Debug, Clone, PartialEq)]
 pub struct CanSummary {
     pub interface: String,
+    /// Who counted the frames: "can-bridge", or "the drive emulator" when the controller is on
+    /// the bus itself (its frames are the ones counted).
+    pub counted_by: String,
     /// Frames taken off the bus, used and refused by reason (can-bridge's final counts).
     pub frames_used: u64,
     pub frames_unknown_id: u64,
@@ -20,7 +24,9 @@ pub struct CanSummary {
     pub frames_wrong_format: u64,
     pub error_frames: u64,
     pub bus_off: u64,
-    /// States can-bridge published, torque frames it sent, forces it clamped to u_max_n.
+    /// States can-bridge published, torque frames it sent, forces it clamped to u_max_n (with
+    /// the controller on the bus: the torque frames the drive received, and those it clamped to
+    /// its limit, u_max_n times the pulley radius).
     pub states_published: u64,
     pub torque_frames: u64,
     pub forces_clamped: u64,
@@ -46,11 +52,14 @@ pub struct CanStats {
     events: Vec<(f64, String)>,
     events_not_kept: u64,
     drive_watchdog_at_s: Option<f64>,
+    /// The controller is on the bus itself: the drive emulator counts.
+    board: bool,
 }
 
 impl CanStats {
-    pub fn new(start_ns: u64) -> CanStats {
-        CanStats { start_ns, ..CanStats::default() }
+    /// `board`: the controller is on the bus itself, and the drive emulator counts the frames.
+    pub fn new(start_ns: u64, board: bool) -> CanStats {
+        CanStats { start_ns, board, ..CanStats::default() }
     }
 
     fn at(&self, ns: u64) -> f64 {
@@ -62,6 +71,12 @@ impl CanStats {
             BridgeRecord::EVENT_EXIT => {
                 self.counters = b.counters;
                 self.exited = true;
+            }
+            BridgeRecord::DRIVE_EXIT => {
+                self.counters = b.counters;
+                self.exited = true;
+                self.torque_frames = b.torque_frame_index;
+                self.forces_clamped = b.seq;
             }
             // After its exit record no state changes its final counts.
             BridgeRecord::STATE => {
@@ -109,6 +124,7 @@ impl CanStats {
         }
         CanSummary {
             interface: interface.into(),
+            counted_by: if self.board { "the drive emulator" } else { "can-bridge" }.into(),
             frames_used: c.used,
             frames_unknown_id: c.unknown_id,
             frames_wrong_length: c.wrong_length,

@@ -12,6 +12,13 @@ pub struct DeadlineSummary {
     pub misses: u64,
     /// misses / samples.
     pub rate: f64,
+    /// The misses before the first sample answered in time, counted in `misses` too: the loop's
+    /// start (a controller still starting; on CAN the drive idle until its first force). All of
+    /// them when no sample was answered in time.
+    pub start_up_misses: u64,
+    /// The rate after the start-up: (misses - start_up_misses) / (samples - start_up_misses);
+    /// 0 when no sample was answered in time.
+    pub rate_after_start_up: f64,
     /// Latest answer beyond its deadline (as sent by the controller), µs; 0 without misses.
     pub worst_lateness_us: f64,
     /// Misses whose answer never reached the plant at all.
@@ -70,6 +77,8 @@ pub struct DeadlineStats {
     samples: u64,
     burst: u64,
     previous_missed_seq: Option<u64>,
+    /// A sample has been answered in time: the start-up is over.
+    started: bool,
     /// The latest answers so far, as (lateness ns, seq), the least late first out.
     worst: std::collections::BinaryHeap<std::cmp::Reverse<(u64, u64)>>,
 }
@@ -82,6 +91,8 @@ impl DeadlineStats {
                 deadline_us,
                 misses: 0,
                 rate: 0.0,
+                start_up_misses: 0,
+                rate_after_start_up: 0.0,
                 worst_lateness_us: 0.0,
                 never_answered: 0,
                 first_missed_seqs: Vec::new(),
@@ -94,6 +105,7 @@ impl DeadlineStats {
             samples: 0,
             burst: 0,
             previous_missed_seq: None,
+            started: false,
             worst: std::collections::BinaryHeap::with_capacity(WORST_MISSES_KEPT + 1),
         }
     }
@@ -102,10 +114,12 @@ impl DeadlineStats {
     pub fn push(&mut self, r: &PlantRecord, answer: Option<&ForceMsg>) {
         self.samples += 1;
         if r.missed == 0 {
+            self.started = true;
             return;
         }
         let summary = &mut self.summary;
         summary.misses += 1;
+        summary.start_up_misses += u64::from(!self.started);
         if summary.first_missed_seqs.len() < FIRST_MISSES_KEPT {
             summary.first_missed_seqs.push(r.seq);
         }
@@ -154,6 +168,9 @@ impl DeadlineStats {
         let mut summary = self.summary;
         summary.never_answered = summary.causes.never_answered;
         summary.rate = if self.samples == 0 { 0.0 } else { summary.misses as f64 / self.samples as f64 };
+        let after = self.samples - summary.start_up_misses;
+        summary.rate_after_start_up =
+            if after == 0 { 0.0 } else { (summary.misses - summary.start_up_misses) as f64 / after as f64 };
         let mut worst: Vec<(u64, u64)> = self.worst.into_iter().map(|std::cmp::Reverse(w)| w).collect();
         worst.sort_by(|a, b| b.cmp(a));
         summary.worst_misses =
@@ -216,6 +233,7 @@ mod tests {
         let answers: Vec<Option<ForceMsg>> = samples.iter().map(|s| s.1).collect();
         let d = deadline_summary(&records, &answers, 500.0);
         assert_eq!(d.misses, 6);
+        assert_eq!((d.start_up_misses, d.rate_after_start_up), (0, 0.75), "sample 0 in time");
         assert_eq!(d.first_missed_seqs, [1, 2, 4, 5, 6, 7]);
         assert_eq!((d.bursts, d.longest_burst), (2, 4), "runs 1-2 and 4-7");
         let expected = MissCauses {
@@ -234,6 +252,21 @@ mod tests {
         assert_eq!(d.worst_misses.first().map(|w| w.seq), Some(5), "the latest answer first");
         let seqs: Vec<u64> = d.worst_misses.iter().map(|w| w.seq).collect();
         assert_eq!(seqs.len(), 5, "every miss with an answer, {seqs:?}");
+    }
+
+    /// The misses before the first answer in time are the start-up's, said apart; later ones are
+    /// not, however long their burst.
+    #[test]
+    fn the_misses_before_the_first_answer_in_time_are_the_start_ups() {
+        let missed = [true, true, true, false, true, true, false, false];
+        let records: Vec<PlantRecord> =
+            missed.iter().enumerate().map(|(k, &m)| sample(k as u64, m, 5, None).0).collect();
+        let d = deadline_summary(&records, &[], 500.0);
+        assert_eq!((d.misses, d.start_up_misses), (5, 3));
+        assert!((d.rate_after_start_up - 2.0 / 5.0).abs() < 1e-15, "{}", d.rate_after_start_up);
+        // Never answered in time: every miss is the start-up's, and no rate after it.
+        let d = deadline_summary(&records[..3], &[], 500.0);
+        assert_eq!((d.misses, d.start_up_misses, d.rate_after_start_up), (3, 3, 0.0));
     }
 
     /// The first 1000 and the worst 100 of many misses, whatever their number.

@@ -190,19 +190,34 @@ const CAN_SPANS: [(&str, &str); 4] = [
 const NOT_SEEN_WITH_A_REAL_DRIVE: [&str; 4] =
     ["plant_wakeup_lateness", "can_encoder_to_bridge", "can_frame_to_drive", "can_drive_read"];
 
+/// The hops of a loop whose controller is on the bus itself (no bridge, no process of ours
+/// between the frames): the whole loop, the plant's wake-up, the board's answer, the drive's read.
+const SEEN_WITH_A_BOARD: [&str; 4] =
+    ["loop_sample_to_applied", "plant_wakeup_lateness", "can_board_answer", "can_drive_read"];
+
+/// The board's answer: its solve and the bus's transport, which the bus's stamps cannot tell apart.
+const BOARD_ANSWER: (&str, &str) = (
+    "can_board_answer",
+    "encoder estimates written (drive emulator) -> the board's Set_Input_Torque received (kernel stamp): its solve and the bus, not told apart",
+);
+
 impl HopSet {
     /// The hops of the shared-memory loop (`can` false) or of the CAN loop (`real_drive`: only
-    /// what this host sees of it).
-    pub fn new(can: bool, real_drive: bool, clock: IntervalClock) -> HopSet {
+    /// what this host sees of it; `board`: the controller on the bus itself).
+    pub fn new(can: bool, real_drive: bool, board: bool, clock: IntervalClock) -> HopSet {
         let mut hops: Vec<Hop> = SPANS
             .iter()
             .map(|&(name, description)| {
                 // In the CAN loop the state is "sampled" where can-bridge received the pair's
                 // first encoder frame, and sent where the bridge published it.
-                let description = if can && name == "state_publish" {
-                    "encoder frame received (bridge, kernel stamp) -> state published by can-bridge"
-                } else {
-                    description
+                let description = match name {
+                    "state_publish" if can => {
+                        "encoder frame received (bridge, kernel stamp) -> state published by can-bridge"
+                    }
+                    "loop_sample_to_applied" if board => {
+                        "encoder estimates sampled (drive emulator) -> the board's torque applied: the whole loop"
+                    }
+                    _ => description,
                 };
                 Hop::new(name, description, clock)
             })
@@ -212,6 +227,10 @@ impl HopSet {
         }
         if real_drive {
             hops.retain(|h| !NOT_SEEN_WITH_A_REAL_DRIVE.contains(&h.name));
+        }
+        if board {
+            hops.push(Hop::new(BOARD_ANSWER.0, BOARD_ANSWER.1, clock));
+            hops.retain(|h| SEEN_WITH_A_BOARD.contains(&h.name));
         }
         HopSet { hops, can }
     }
@@ -233,10 +252,12 @@ impl HopSet {
     pub fn record(&mut self, r: &PlantRecord, torque: Option<&BridgeRecord>) {
         let spans = spans(r);
         // The shared hops come first, in SPANS' order (a real drive's loop lacks the lateness,
-        // the last of them).
+        // a board's all but two): each found at its place or after it.
+        let mut at = 0;
         for (i, (from_ns, to_ns)) in spans.into_iter().enumerate() {
-            if let Some(hop) = self.hops.get_mut(i).filter(|h| h.name == SPANS[i].0) {
-                hop.record(r.scheduled_ns, from_ns, to_ns);
+            if let Some(offset) = self.hops[at..].iter().position(|h| h.name == SPANS[i].0) {
+                at += offset;
+                self.hops[at].record(r.scheduled_ns, from_ns, to_ns);
             }
         }
         if !self.can || r.missed != 0 || r.torque_frame_index == 0 {
@@ -250,6 +271,9 @@ impl HopSet {
         }
         if let Some(hop) = self.hop("can_drive_read") {
             hop.record(r.scheduled_ns, r.torque_frame_rx_ns, r.applied_ns);
+        }
+        if let Some(hop) = self.hop(BOARD_ANSWER.0) {
+            hop.record(r.scheduled_ns, r.estimates_sent_ns, r.torque_frame_rx_ns);
         }
     }
 
@@ -272,7 +296,7 @@ impl HopSet {
 
 /// The hops of the shared-memory loop filled from records in hand.
 pub fn hops_from_records(records: &[PlantRecord], can: bool, clock: IntervalClock) -> Vec<Hop> {
-    let mut set = HopSet::new(can, false, clock);
+    let mut set = HopSet::new(can, false, false, clock);
     records.iter().for_each(|r| set.record(r, None));
     set.hops.truncate(SPANS.len());
     set.hops

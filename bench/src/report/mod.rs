@@ -82,6 +82,7 @@ impl ControllerSummary {
             }
             (None, ControllerKind::Lqr) => &[ForceMsg::PATH_LQR],
             (None, ControllerKind::None) => &[ForceMsg::PATH_NONE],
+            (None, ControllerKind::Bus) => &[],
         };
         let mut counts: std::collections::BTreeMap<String, u64> =
             own.iter().map(|&code| (ForceMsg::path_name(code).to_string(), 0)).collect();
@@ -89,11 +90,13 @@ impl ControllerSummary {
             *counts.entry(name.to_string()).or_insert(0) += count;
         }
         let kind = match command {
+            Some(_) if config.controller.kind == ControllerKind::Bus => "bus",
             Some(_) => "external",
             None => match config.controller.kind {
                 ControllerKind::Mpc => "mpc",
                 ControllerKind::Lqr => "lqr",
                 ControllerKind::None => "none",
+                ControllerKind::Bus => "bus",
             },
         };
         ControllerSummary { kind: kind.into(), command: command.map(str::to_string), paths: counts }

@@ -54,6 +54,13 @@ fn deadline(s: &mut String, report: &RunReport) {
     if let Some(floor) = &report.host_floor {
         let _ = writeln!(s, "  {}", floor.line());
     }
+    if d.start_up_misses > 0 {
+        let _ = writeln!(
+            s,
+            "    {} of them before the first answer in time (the start-up); after it the rate is {:.2e}",
+            d.start_up_misses, d.rate_after_start_up
+        );
+    }
     if d.misses > 0 {
         let c = &d.causes;
         let _ = writeln!(
@@ -76,7 +83,12 @@ fn safety_and_faults(s: &mut String, report: &RunReport) {
     let c = &report.head.controller;
     let paths: Vec<String> = c.paths.iter().map(|(name, n)| format!("{name} {n}")).collect();
     let command = c.command.as_ref().map_or(String::new(), |cmd| format!(" `{cmd}`"));
-    let _ = writeln!(s, "  controller {}{command}: answers in time by path: {}", c.kind, paths.join(", "));
+    if c.kind == "bus" {
+        // A board's answers are torque frames: nothing says how it computed them.
+        let _ = writeln!(s, "  controller on the bus{command}");
+    } else {
+        let _ = writeln!(s, "  controller {}{command}: answers in time by path: {}", c.kind, paths.join(", "));
+    }
     let g = &report.safety;
     let at = |t: Option<f64>| t.map_or("-".to_string(), |t| format!("{t:.3} s"));
     let _ = writeln!(
@@ -98,11 +110,14 @@ fn safety_and_faults(s: &mut String, report: &RunReport) {
 }
 
 fn can(s: &mut String, c: &super::CanSummary) {
+    let states = match c.counted_by.as_str() {
+        "can-bridge" => format!("{} states published, ", c.states_published),
+        _ => "counted by the drive emulator: ".into(),
+    };
     let _ = writeln!(
         s,
-        "  CAN {}: {} states published, {} torque frames ({} clamped); frames used {}, refused: unknown id {}, wrong length {}, non-finite {}, wrong format {}, error frames {} (bus off {})",
+        "  CAN {}: {states}{} torque frames ({} clamped); frames used {}, refused: unknown id {}, wrong length {}, non-finite {}, wrong format {}, error frames {} (bus off {})",
         c.interface,
-        c.states_published,
         c.torque_frames,
         c.forces_clamped,
         c.frames_used,

@@ -106,7 +106,8 @@ impl<'a> Collector<'a> {
         let period_s = config.mpc.dt_s;
         let hold = ((HOLD_S / period_s).ceil() as usize).clamp(64, 32_768);
         let clock = report::IntervalClock { start_ns, interval_ns: (config.run.hlog_interval_s * 1e9).round() as u64 };
-        let mut hops = report::HopSet::new(kind.on_can(), kind == LoopKind::CanExternal, clock);
+        let mut hops =
+            report::HopSet::new(kind.on_can(), kind == LoopKind::CanExternal, kind == LoopKind::CanBoard, clock);
         if let Some(stem) = outputs.hlog_stem {
             hops.open_logs(stem)?;
         }
@@ -132,7 +133,7 @@ impl<'a> Collector<'a> {
             deadline: report::DeadlineStats::new(config.run.deadline_us),
             safety: report::SafetyStats::new(config, start_ns),
             faults: report::FaultStats::new(config, faults, kind.on_can()),
-            can: report::CanStats::new(start_ns),
+            can: report::CanStats::new(start_ns, kind == LoopKind::CanBoard),
             paths: report::PathCounter::default(),
             csv,
         })
@@ -391,5 +392,11 @@ fn mode_name(mode: Mode, kind: LoopKind, config: &Config) -> String {
         (Mode::RealTime, LoopKind::Can) => format!("real-time, CAN on {}", config.can.interface),
         (Mode::Lockstep, LoopKind::Can) => format!("lockstep, CAN on {}", config.can.interface),
         (_, LoopKind::CanExternal) => format!("real-time, CAN on {}, external drive", config.can.interface),
+        (Mode::RealTime, LoopKind::CanBoard) => {
+            format!("real-time, CAN on {}, controller on the bus", config.can.interface)
+        }
+        (Mode::Lockstep, LoopKind::CanBoard) => {
+            format!("lockstep, CAN on {}, controller on the bus", config.can.interface)
+        }
     }
 }

@@ -3,6 +3,7 @@
 //! Set-up (services, taps, the processes), supervision until the last sample, then the stop of
 //! every process, whatever happened, and the results.
 
+mod board;
 mod collect;
 mod process;
 mod rehearse;
@@ -52,15 +53,19 @@ pub fn run(
     controller_cmd: Option<&str>,
     outputs: Outputs,
 ) -> Result<RunOutcome> {
-    // Set-up. The CAN loop needs its interface: say so before starting anything.
-    if kind.on_can() {
-        can_bridge::bus::Bus::open(&config.can.interface).with_context(|| {
+    // Set-up. The CAN loop needs its interface: say so before starting anything. With the
+    // controller on the bus, the socket stays open: the board's first frames are watched on it.
+    let board_bus = if kind.on_can() {
+        let bus = can_bridge::bus::Bus::open(&config.can.interface).with_context(|| {
             format!(
                 "the CAN loop needs can.interface = {:?} (this kernel may have no CAN: tests/vcan-vm/run runs the loop in a VM)",
                 config.can.interface
             )
         })?;
-    }
+        (kind == LoopKind::CanBoard).then_some(bus)
+    } else {
+        None
+    };
     let run_id = format!("{}-{}", std::process::id(), now_ns() % 1_000_000_000_000);
     let node = ipc::node(&format!("bench-{run_id}"))?;
     clean_up_dead_nodes(&node);
@@ -84,6 +89,7 @@ pub fn run(
     let mut actions = crate::faults::schedule(faults);
     let controller = match controller_cmd {
         Some(cmd) => format!("the controller `{cmd}`"),
+        None if kind == LoopKind::CanBoard => format!("the controller on {} (--controller bus)", config.can.interface),
         None => "controller-proc".into(),
     };
     let run = Run {
@@ -98,12 +104,17 @@ pub fn run(
         controller: &controller,
         faults,
         outputs,
+        board_bus: board_bus.as_ref(),
     };
     let supervised = supervise::supervise(&run, &mut procs, &mut actions);
 
     // After the run, whatever happened: stop everyone, reap, remove the run folder. Stopped by a
     // signal before START, a process that never connected cannot hear STOP: it is killed soon.
     let before_start = matches!(&supervised, Ok(s) if s.interrupted == Some(supervise::Phase::Connecting));
+    // A program on the bus hears no STOP (it speaks CAN only): SIGTERM, to idle the drive and go.
+    if kind == LoopKind::CanBoard {
+        procs.iter().filter(|p| p.command.is_some() && p.ended.is_none()).for_each(|p| p.signal(libc::SIGTERM));
+    }
     stop_processes(&mut procs, &commands, if before_start { Duration::from_millis(300) } else { EXIT_TIMEOUT });
     let _ = std::fs::remove_dir_all(&run_dir);
     // A process killed (by a fault, or for not stopping) leaves its ports behind.
@@ -226,13 +237,22 @@ fn spawn_processes(started: &Started) -> Result<Vec<Proc>> {
         eprintln!("hil-bench: the system refused keep_cpu_awake for the controller's CPU: {e}; going on without it");
     }
     let mut procs = Vec::with_capacity(processes(kind).len());
-    for (name, extra_args) in processes(kind) {
+    for (name, extra_args) in processes_of(kind, controller_cmd) {
         let mut args: Vec<String> = extra_args.iter().map(|a| a.to_string()).collect();
-        for fault in faults.iter().filter(|f| f.injected_by_target() && f.target().process() == *name) {
+        // With a board on the bus the drive emulator's socket takes the bus faults.
+        let injects = |f: &Fault| match kind {
+            LoopKind::CanBoard => *name == "plant-proc" && f.injected_by_target(),
+            _ => f.injected_by_target() && f.target().process() == *name,
+        };
+        for fault in faults.iter().filter(|f| injects(f)) {
             args.extend(["--fault".to_string(), fault.to_string()]);
         }
         let lockstep = mode == Mode::Lockstep;
         let spawned = match controller_cmd {
+            Some(command) if *name == "controller-proc" && kind == LoopKind::CanBoard => {
+                let env = process::board_env(config, run_id, config_path, lockstep);
+                Proc::spawn_external(command, &env, rt)
+            }
             Some(command) if *name == "controller-proc" => {
                 let iceoryx2_config = config_path.with_file_name("iceoryx2.toml");
                 let env = process::external_env(run_id, config_path, &iceoryx2_config, lockstep);
@@ -251,13 +271,22 @@ fn spawn_processes(started: &Started) -> Result<Vec<Proc>> {
     Ok(procs)
 }
 
-/// The loop's processes, with their own arguments.
+/// The loop's processes, with their own arguments (with a board on the bus, the program
+/// standing in for it stands in controller-proc's place).
 fn processes(kind: LoopKind) -> &'static [(&'static str, &'static [&'static str])] {
     match kind {
         LoopKind::Sil => &[("plant-proc", &[]), ("controller-proc", &[])],
         LoopKind::Can => &[("plant-proc", &["--io", "can"]), ("can-bridge", &[]), ("controller-proc", &[])],
         LoopKind::CanExternal => &[("can-bridge", &[]), ("controller-proc", &[])],
+        LoopKind::CanBoard => &[("plant-proc", &["--io", "can"]), ("controller-proc", &[])],
     }
+}
+
+/// The processes hil-bench starts: with a board on the bus and no `--controller-cmd`, the
+/// drive emulator alone (the board is not ours to start).
+fn processes_of(kind: LoopKind, controller_cmd: Option<&str>) -> &'static [(&'static str, &'static [&'static str])] {
+    let all = processes(kind);
+    if kind == LoopKind::CanBoard && controller_cmd.is_none() { &all[..1] } else { all }
 }
 
 /// The report a run of this loop, mode, faults and controller writes, with nothing measured:
@@ -272,7 +301,7 @@ pub fn skeleton(
     // Without outputs there is nothing to open, nothing that can fail.
     let collector = collect::Collector::new(config, kind, faults, 0, Outputs::default()).expect("no output to open");
     let mut report = report_of(config, mode, kind, collector, faults, controller_cmd);
-    report.processes = processes(kind)
+    report.processes = processes_of(kind, controller_cmd)
         .iter()
         .map(|&(name, _)| report::ProcessSummary {
             name: name.into(),

@@ -251,6 +251,26 @@ pub fn external_env(
     ]
 }
 
+/// What a program standing in for a board on the bus finds in its environment: the interface,
+/// the run's configuration, the two nodes, whether the plant waits for each answer, the run's id
+/// and hil-bench's pid.
+pub fn board_env(
+    config: &hil_core::Config,
+    run_id: &str,
+    config_path: &Path,
+    lockstep: bool,
+) -> Vec<(&'static str, String)> {
+    vec![
+        ("HIL_CAN_IF", config.can.interface.clone()),
+        ("HIL_CONFIG", config_path.display().to_string()),
+        ("HIL_CART_NODE", config.can.cart_node_id.to_string()),
+        ("HIL_PENDULUM_NODE", config.can.pendulum_node_id.to_string()),
+        ("HIL_LOCKSTEP", if lockstep { "1" } else { "0" }.to_string()),
+        ("HIL_RUN_ID", run_id.to_string()),
+        ("HIL_BENCH_PID", std::process::id().to_string()),
+    ]
+}
+
 /// Where plant-proc and controller-proc are: `$HIL_BIN_DIR`, or beside this executable.
 pub fn bin_dir() -> Result<PathBuf> {
     if let Some(dir) = std::env::var_os("HIL_BIN_DIR") {

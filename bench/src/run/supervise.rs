@@ -64,6 +64,9 @@ pub struct Run<'a> {
     pub faults: &'a [hil_core::fault::Fault],
     /// Where the CSV and the .hlog files are written as the run goes.
     pub outputs: Outputs<'a>,
+    /// With the controller on the bus: hil-bench's socket on it, open before anything started,
+    /// on which the board's engaging of the drive is awaited.
+    pub board_bus: Option<&'a can_bridge::bus::Bus>,
 }
 
 /// How the supervised part of a run went, and what it collected.
@@ -103,7 +106,11 @@ impl Phase {
 /// Connects, starts and supervises the run until its last sample (or a death, an interrupt, a
 /// failed tap); `actions` get the times their signals were sent.
 pub fn supervise<'a>(run: &Run<'a>, procs: &mut [Proc], actions: &mut [Action]) -> Result<Supervised<'a>> {
-    if !wait_until_connected(run, procs)? || !super::rehearse::rehearse(run, procs)? {
+    let ready = |procs: &mut [Proc]| match run.board_bus {
+        Some(bus) => super::board::wait_for_board(run, bus, procs),
+        None => super::rehearse::rehearse(run, procs),
+    };
+    if !wait_until_connected(run, procs)? || !ready(procs)? {
         // Interrupted before the loop started: nothing was measured, nobody needs a safe state.
         let collector = Collector::new(run.config, run.kind, run.faults, now_ns(), run.outputs)?;
         let phase = Some(Phase::Connecting);
@@ -200,6 +207,8 @@ fn wait_until_connected(run: &Run, procs: &mut [Proc]) -> Result<bool> {
         LoopKind::Sil => run.services.missing_ports(2, 1, true, false),
         LoopKind::Can => run.services.missing_ports(3, 1, true, true),
         LoopKind::CanExternal => run.services.missing_ports(2, 1, false, true),
+        // The drive emulator alone: its commands, its records, its counters at the end.
+        LoopKind::CanBoard => run.services.missing_drive_ports(),
     };
     // Generous by default (30 s): an emulated CPU, as in the CAN test bed, takes seconds.
     let timeout = Duration::from_secs_f64(run.config.run.connect_timeout_s);
@@ -230,7 +239,10 @@ fn wait_until_connected(run: &Run, procs: &mut [Proc]) -> Result<bool> {
 /// Sends START for sample 0 in 100 ms; returns its time.
 fn send_start(run: &Run, procs: &[Proc]) -> Result<u64> {
     let start_ns = now_ns() + 100_000_000;
-    let names: Vec<String> = procs.iter().map(Proc::label).collect();
+    let mut names: Vec<String> = procs.iter().map(Proc::label).collect();
+    if run.kind == LoopKind::CanBoard && !names.iter().any(|n| n == run.controller) {
+        names.push(run.controller.to_string());
+    }
     eprintln!("hil-bench: run {}: {} connected; sample 0 in 100 ms", run.run_id, names.join(", "));
     run.commands
         .send_copy(Command { kind: Command::START, start_ns })
@@ -311,7 +323,7 @@ impl<'a> Watch<'a> {
         // On CAN the drive's own watchdog may be what makes it safe (a dead bridge): record past it.
         let after_death = match run.kind {
             LoopKind::Sil => Duration::ZERO,
-            LoopKind::Can | LoopKind::CanExternal => {
+            LoopKind::Can | LoopKind::CanExternal | LoopKind::CanBoard => {
                 Duration::from_secs_f64(run.config.can.watchdog_timeout_s.max(run.config.can.force_timeout_s))
             }
         };
@@ -351,6 +363,8 @@ impl<'a> Watch<'a> {
     fn lockstep_stall(&self, run: &Run) -> String {
         let awaited = self.current_sample(self.progress_recorded);
         let answered = match self.last_answer_seq {
+            // A board's answers are frames to the drive, which hil-bench does not read.
+            _ if run.kind == LoopKind::CanBoard => "; no Set_Input_Torque came after its encoder estimates".into(),
             Some(seq) if seq != awaited => format!("; its last answer was for seq {seq}"),
             Some(_) => "; its answer came but the plant did not go on".into(),
             None => "; it sent no answer at all".into(),
