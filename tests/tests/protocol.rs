@@ -79,7 +79,8 @@ fn rust_messages() -> Vec<Message> {
                 torque_frame_index,
                 torque_frame_rx_ns,
                 axis_state,
-                axis_error
+                axis_error,
+                estimates_sent_ns
             ]
         ),
         message!(
