@@ -22,7 +22,21 @@ pub fn run(config: &Config, run_id: &str, lockstep: bool, faults: &[Fault]) -> R
     let mut controller = BuiltIn::new(config, config.controller.kind)?;
     let period_ns = (config.mpc.dt_s * 1e9).round() as u64;
     warm_up(config, &mut forces)?;
-    let Some(start_ns) = commands.wait_for_start_rehearsing(|| rehearse(config, &states, &mut forces))? else {
+    // Until START, a rehearsal state is answered whenever one is there (looked for between the
+    // command polls, never waited for: a wait here would swallow the first states of a run whose
+    // START came meanwhile, as in the 1-vCPU CAN guest, where hil-bench sends REHEARSE again
+    // before the first rehearsal's answer).
+    // (Connections made every 10 ms meanwhile: the plant or the bridge may come after us.)
+    let mut connect_at_ns = 0;
+    let rehearsing = || {
+        if now_ns() >= connect_at_ns {
+            connect_at_ns = now_ns() + 10_000_000;
+            states.connect()?;
+            forces.connect()?;
+        }
+        rehearse(config, &states, &mut forces)
+    };
+    let Some(start_ns) = commands.wait_for_start_while(rehearsing)? else {
         return Ok(());
     };
     // START means every process is connected: make the connections now, not on sample 0.
@@ -69,13 +83,11 @@ pub fn run(config: &Config, run_id: &str, lockstep: bool, faults: &[Fault]) -> R
     }
 }
 
-/// Answers the rehearsal state (sent on REHEARSE, before START) on a controller of its own, as
-/// [`warm_up`] does: the run's controller keeps no trace of it, so lockstep still equals sim.
+/// Answers the rehearsal state (sent on REHEARSE, before START) if one is waiting, on a controller
+/// of its own, as [`warm_up`] does: the run's controller keeps no trace of it, so lockstep still
+/// equals sim.
 fn rehearse(config: &Config, states: &Inbox<StateMsg>, forces: &mut Outbox<ForceMsg>) -> Result<()> {
-    states.connect()?;
-    forces.connect()?;
-    let until_ns = now_ns() + (config.run.connect_timeout_s * 1e9) as u64;
-    let Some(state) = states.wait(None, until_ns, |s| s.seq == StateMsg::REHEARSAL_SEQ)? else { return Ok(()) };
+    let Some(state) = states.newest(&|s: &StateMsg| s.seq == StateMsg::REHEARSAL_SEQ)? else { return Ok(()) };
     let received_ns = now_ns();
     let mut controller = BuiltIn::new(config, config.controller.kind)?;
     let answer = controller.answer(&state.state);

@@ -235,6 +235,11 @@ fn warn_unread_by_run(args: &RunArgs, kind: crate::loops::LoopKind, mode: crate:
             );
         }
     }
+    if kind == LoopKind::CanBoard {
+        let bridged = |table: &str, key: &str| !matches!((table, key), ("can", "force_timeout_s" | "bridge_cpu"));
+        args.config
+            .warn_unread(bridged, "there is no can-bridge with --controller bus (the drive's watchdog is its safety)");
+    }
     if mode == Mode::Lockstep {
         let waits = |table: &str, key: &str| !matches!((table, key), ("run", "deadline_us" | "force_timeout_s"));
         args.config.warn_unread(waits, "in lockstep the plant waits for every answer: no deadline, no force timeout");

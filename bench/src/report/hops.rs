@@ -337,15 +337,18 @@ fn spans(r: &PlantRecord) -> [(u64, u64); 8] {
         return [(0, 0), (0, 0), (0, 0), (0, 0), (0, 0), (0, 0), (0, 0), lateness];
     }
     let solve_ns = f.step_ns();
+    // Without the controller's message (a board on the bus sends none; a tap that lost it) there
+    // is no step to time and none to take off the loop.
+    let answered = f.sent_ns != 0;
     [
         (f.sampled_ns, f.received_ns),
         (f.sampled_ns, f.state_sent_ns),
         (f.state_sent_ns, f.received_ns),
         // Solve time is a duration: counted from 1 so that a 0 ns step still counts.
-        (1, 1 + solve_ns),
+        if answered { (1, 1 + solve_ns) } else { (0, 0) },
         (f.sent_ns, r.applied_ns),
         (r.woke_ns, r.applied_ns),
-        (r.woke_ns + solve_ns, r.applied_ns),
+        if answered { (r.woke_ns + solve_ns, r.applied_ns) } else { (0, 0) },
         lateness,
     ]
 }
