@@ -31,7 +31,11 @@ try:
     while True:
         m = bus.recv()
         node, cmd = m.arbitration_id >> 5, m.arbitration_id & 0x1F
-        if cmd != ENCODER_ESTIMATES or m.is_extended_id or len(m.data) != 8:
+        if m.is_extended_id or len(m.data) != 8:
+            continue
+        if node == cart and cmd == HEARTBEAT and m.data[4] == IDLE and not any(m.data[:4]):
+            send(SET_AXIS_STATE, struct.pack("<Ixxxx", CLOSED_LOOP))  # idle, no error: a lost frame
+        if cmd != ENCODER_ESTIMATES:
             continue
         pos_rev, vel_rev_s = struct.unpack("<ff", m.data)
         if node == cart:  # the cart's pair comes first, then the pendulum's: a sample

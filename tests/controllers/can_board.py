@@ -4,6 +4,8 @@ python/examples/lqr_gain.py, as python/examples/can_ecu.py, with one of
     --never-engage       listens, sends nothing (the drive is never put in closed loop)
     --silent-after S     answers the samples before S seconds (of samples), then nothing
     --late-every N       sleeps --late-s (default 0.030) before answering samples N-1, 2N-1, ...
+    --oversize-from S    from S seconds on, for --oversize-for (default 0.2 s), asks for 1000
+                         times the force limit
 
 It counts the samples from the first encoder pair it sees (it engages before the run starts,
 so its count is the plant's)."""
@@ -20,6 +22,8 @@ parser.add_argument("--never-engage", action="store_true")
 parser.add_argument("--silent-after", type=float)
 parser.add_argument("--late-every", type=int)
 parser.add_argument("--late-s", type=float, default=0.030)
+parser.add_argument("--oversize-from", type=float)
+parser.add_argument("--oversize-for", type=float, default=0.2)
 args = parser.parse_args()
 
 with open(os.environ["HIL_CONFIG"], "rb") as f:
@@ -37,7 +41,11 @@ def answer_samples() -> None:
     while True:
         m = bus.recv()
         node, cmd = m.arbitration_id >> 5, m.arbitration_id & 0x1F
-        if cmd != 0x09 or len(m.data) != 8:
+        if len(m.data) != 8:
+            continue
+        if node == cart and cmd == 0x01 and m.data[4] == 1 and not any(m.data[:4]):
+            send(0x07, struct.pack("<Ixxxx", 8))  # idle without an error: the engaging was lost
+        if cmd != 0x09:
             continue
         pos_rev, vel_rev_s = struct.unpack("<ff", m.data)
         if node == cart:
@@ -50,6 +58,9 @@ def answer_samples() -> None:
             if args.late_every and k_sample % args.late_every == args.late_every - 1:
                 time.sleep(args.late_s)
             force_n = min(max(-float(k @ x), -u_max), u_max)
+            t_s = k_sample * dt_s
+            if args.oversize_from is not None and args.oversize_from <= t_s < args.oversize_from + args.oversize_for:
+                force_n = 1000 * u_max
             send(0x0E, struct.pack("<fxxxx", force_n * c["pulley_radius_m"]))
 
 

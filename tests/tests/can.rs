@@ -633,14 +633,39 @@ fn a_board_answering_every_tenth_sample_late_misses_those_samples() {
     let late: std::collections::BTreeSet<u64> = (start_up..rows.len() as u64).filter(|k| k % 10 == 9).collect();
     let not_missed: Vec<_> = late.difference(&missed).collect();
     assert!(not_missed.is_empty(), "late answers counted in time: {not_missed:?}");
+    // Others are this machine's (a loaded one misses some); said, not judged: the designed misses
+    // alone make the rate 10 %, so kept_deadlines cannot tell a slow machine from a wrong count.
     let others: Vec<_> = missed.iter().filter(|k| **k >= start_up && !late.contains(k)).collect();
-    if kept_deadlines(&r) {
-        // A loaded machine may miss others too; most samples are on time.
-        eprintln!("other misses on this machine: {others:?}");
-        assert!(others.len() <= rows.len() / 10, "{others:?}");
-    }
+    eprintln!("other misses on this machine: {others:?}");
     assert!(
         r["deadline"]["causes"]["applied_late"].as_u64().unwrap() + r["deadline"]["never_answered"].as_u64().unwrap()
             >= late.len() as u64
     );
+}
+
+#[test]
+#[ignore = "needs vcan0: run tests/vcan-vm/run"]
+fn a_board_on_a_lossy_bus_asking_for_too_much_torque_is_counted_and_safety_holds() {
+    let board = test_board("--oversize-from 1 --oversize-for 0.2");
+    let (ok, r, rows, stderr) = board_run("board-lossy", &board, "3", &["--x0", "0,0,0.2,0", "--fault", "can-drop:5%"]);
+    assert!(ok, "{stderr}");
+    let (can, safety) = (&r["can"], &r["safety"]);
+    eprintln!("{can}\n{safety}");
+    assert_eq!(can["counted_by"], "the drive emulator");
+    // The drive's socket lost frames both ways: ~60 torque frames read, ~120 estimates and ~60
+    // heartbeats written; none lost at 5 % has a chance below 1e-4 either way.
+    assert!(
+        can["injected_dropped_rx"].as_u64().unwrap() > 0 && can["injected_dropped_tx"].as_u64().unwrap() > 0,
+        "{can}"
+    );
+    // Four answers of 1000 times the limit (all four lost: 6e-6): each clamped by the drive.
+    let u_max = safety["u_max_n"].as_f64().unwrap();
+    assert!(can["forces_clamped"].as_u64().unwrap() >= 1, "{can}");
+    assert!(safety["forces_clamped"].as_u64().unwrap() <= can["forces_clamped"].as_u64().unwrap(), "{safety}");
+    assert_eq!(safety["holds"], true, "{safety}");
+    assert!(
+        rows.iter().all(|r| r.force_n.is_finite() && r.force_n.abs() <= u_max),
+        "a force beyond ±{u_max} N applied"
+    );
+    assert!(rows.iter().any(|r| (r.force_n.abs() - u_max).abs() < 1e-3), "the clamped torque applied at the limit");
 }
