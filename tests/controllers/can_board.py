@@ -6,6 +6,8 @@ python/examples/lqr_gain.py, as python/examples/can_ecu.py, with one of
     --late-every N       sleeps --late-s (default 0.030) before answering samples N-1, 2N-1, ...
     --oversize-from S    from S seconds on, for --oversize-for (default 0.2 s), asks for 1000
                          times the force limit
+    --garbage            after engaging, sends the drive frames it cannot use: a 3-byte and a
+                         NaN Set_Input_Torque, the torque id as a 29-bit and as a remote frame
 
 It counts the samples from the first encoder pair it sees (it engages before the run starts,
 so its count is the plant's)."""
@@ -24,6 +26,7 @@ parser.add_argument("--late-every", type=int)
 parser.add_argument("--late-s", type=float, default=0.030)
 parser.add_argument("--oversize-from", type=float)
 parser.add_argument("--oversize-for", type=float, default=0.2)
+parser.add_argument("--garbage", action="store_true")
 args = parser.parse_args()
 
 with open(os.environ["HIL_CONFIG"], "rb") as f:
@@ -71,6 +74,12 @@ try:
         pass
     send(0x18, b"")
     send(0x07, struct.pack("<Ixxxx", 8))
+    if args.garbage:
+        torque_id = cart << 5 | 0x0E
+        send(0x0E, b"\x00\x00\x00")
+        send(0x0E, struct.pack("<fxxxx", float("nan")))
+        bus.send(can.Message(arbitration_id=torque_id, data=bytes(8), is_extended_id=True))
+        bus.send(can.Message(arbitration_id=torque_id, is_remote_frame=True, dlc=8, is_extended_id=False))
     answer_samples()
 finally:
     bus.shutdown()

@@ -645,8 +645,8 @@ fn a_board_answering_every_tenth_sample_late_misses_those_samples() {
 
 #[test]
 #[ignore = "needs vcan0: run tests/vcan-vm/run"]
-fn a_board_on_a_lossy_bus_asking_for_too_much_torque_is_counted_and_safety_holds() {
-    let board = test_board("--oversize-from 1 --oversize-for 0.2");
+fn a_board_on_a_lossy_bus_asking_for_too_much_torque_or_sending_garbage_is_counted_and_safety_holds() {
+    let board = test_board("--oversize-from 1 --oversize-for 0.2 --garbage");
     let (ok, r, rows, stderr) = board_run("board-lossy", &board, "3", &["--x0", "0,0,0.2,0", "--fault", "can-drop:5%"]);
     assert!(ok, "{stderr}");
     let (can, safety) = (&r["can"], &r["safety"]);
@@ -668,4 +668,16 @@ fn a_board_on_a_lossy_bus_asking_for_too_much_torque_is_counted_and_safety_holds
         "a force beyond ±{u_max} N applied"
     );
     assert!(rows.iter().any(|r| (r.force_n.abs() - u_max).abs() < 1e-3), "the clamped torque applied at the limit");
+    // The four frames the drive cannot use, each counted by its reason (each may be lost on the
+    // way in: 5 %), none of them applied.
+    let counted = |key: &str| can[key].as_u64().unwrap();
+    let (lost_rx, refused) = (
+        counted("injected_dropped_rx"),
+        counted("frames_wrong_length") + counted("frames_non_finite") + counted("frames_wrong_format"),
+    );
+    assert!(refused + lost_rx >= 4 && refused >= 1, "{can}");
+    assert!(
+        counted("frames_wrong_length") <= 1 && counted("frames_non_finite") <= 1 && counted("frames_wrong_format") <= 2,
+        "{can}"
+    );
 }
