@@ -1,7 +1,7 @@
 //! The bridge's receive side as a plain struct: frames in, counted, and turned into the
 //! state message the controller reads once both encoders have reported.
 
-use crate::bus::{Arrival, Received};
+use crate::bus::Arrival;
 use crate::codec::{DecodeError, Message, decode};
 use crate::mapping::Mapping;
 use hil_core::messages::BusCounters;
@@ -56,18 +56,7 @@ impl Assembler {
     /// Takes one arrival; returns a state when it completes a pair that is due.
     pub fn on_arrival(&mut self, arrival: &Arrival) -> Option<Assembled> {
         let c = &mut self.counters;
-        let (id, extended, payload) = match &arrival.frame {
-            Received::Data { id, extended, len, data } => (*id, *extended, &data[..*len as usize]),
-            Received::Remote { .. } => {
-                c.wrong_format += 1;
-                return None;
-            }
-            Received::Error { bus_off } => {
-                c.error_frames += 1;
-                c.bus_off += u64::from(*bus_off);
-                return None;
-            }
-        };
+        let (id, extended, payload) = arrival.frame.data_or_count(c)?;
         match decode(id, extended, false, payload) {
             Ok((node, Message::EncoderEstimates { pos_rev, vel_rev_s })) if node == self.cart_node => {
                 c.used += 1;
@@ -104,6 +93,7 @@ impl Assembler {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::bus::Received;
     use crate::codec::{CMD_GET_ENCODER_ESTIMATES, encode, frame_id};
 
     fn data(frame: crate::codec::Frame, rx_ns: u64) -> Arrival {

@@ -21,6 +21,25 @@ pub enum Received {
     Error { bus_off: bool },
 }
 
+impl Received {
+    /// A data frame's (raw id, 29-bit?, payload); a remote or error frame is counted in
+    /// `counters` (wrong format; error frames and bus-off) and gives None.
+    pub fn data_or_count(&self, counters: &mut hil_core::messages::BusCounters) -> Option<(u32, bool, &[u8])> {
+        match self {
+            Received::Data { id, extended, len, data } => Some((*id, *extended, &data[..*len as usize])),
+            Received::Remote { .. } => {
+                counters.wrong_format += 1;
+                None
+            }
+            Received::Error { bus_off } => {
+                counters.error_frames += 1;
+                counters.bus_off += u64::from(*bus_off);
+                None
+            }
+        }
+    }
+}
+
 /// One received frame and when it arrived.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Arrival {
@@ -91,6 +110,20 @@ impl Bus {
     /// Loses `drop_share` of the frames read and of those written, and flips one payload bit in
     /// `corrupt_share` of the frames read (a flaky bus, for fault injection); `seed` fixes the
     /// pattern.
+    /// The bus faults among `faults` (can-drop, can-corrupt; the others are not the bus's).
+    pub fn with_fault_specs(self, faults: &[hil_core::fault::Fault], seed: u64) -> Bus {
+        use hil_core::fault::Fault;
+        let (mut drop_share, mut corrupt_share) = (0.0, 0.0);
+        for fault in faults {
+            match *fault {
+                Fault::CanDrop { share } => drop_share = share,
+                Fault::CanCorrupt { share } => corrupt_share = share,
+                _ => {}
+            }
+        }
+        self.with_faults(drop_share, corrupt_share, seed)
+    }
+
     pub fn with_faults(mut self, drop_share: f64, corrupt_share: f64, seed: u64) -> Bus {
         self.faults.drop_share = drop_share;
         self.faults.corrupt_share = corrupt_share;

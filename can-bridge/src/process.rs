@@ -40,15 +40,7 @@ struct Shared {
 /// Runs the bridge until STOP. `lockstep`: the force timeout is off (answers may take any time).
 /// `faults`: the bus faults to inject (can-drop, can-corrupt; others are not the bridge's).
 pub fn run(config: &Config, run_id: &str, lockstep: bool, faults: &[Fault]) -> Result<()> {
-    let (mut drop_share, mut corrupt_share) = (0.0, 0.0);
-    for fault in faults {
-        match *fault {
-            Fault::CanDrop { share } => drop_share = share,
-            Fault::CanCorrupt { share } => corrupt_share = share,
-            _ => {}
-        }
-    }
-    let bus = Arc::new(Bus::open(&config.can.interface)?.with_faults(drop_share, corrupt_share, 0x5eed));
+    let bus = Arc::new(Bus::open(&config.can.interface)?.with_fault_specs(faults, 0x5eed));
     let shared = Arc::new(Shared::default());
     let receiver = {
         let (bus, shared, config, run_id) = (bus.clone(), shared.clone(), config.clone(), run_id.to_string());

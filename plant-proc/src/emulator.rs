@@ -10,7 +10,7 @@ use crate::Plant;
 use crate::drive::Drive;
 use crate::process::Pacing;
 use anyhow::Result;
-use can_bridge::bus::{Arrival, Bus, Received};
+use can_bridge::bus::{Arrival, Bus};
 use can_bridge::codec::{self, AXIS_STATE_IDLE, Message};
 use can_bridge::mapping::Mapping;
 use hil_core::fault::Fault;
@@ -86,18 +86,7 @@ impl Rig<'_> {
     /// was one.
     fn on_arrival(&mut self, arrival: &Arrival) -> Option<(u64, u64)> {
         let c = &mut self.counters;
-        let (id, extended, payload) = match &arrival.frame {
-            Received::Data { id, extended, len, data } => (*id, *extended, &data[..*len as usize]),
-            Received::Remote { .. } => {
-                c.wrong_format += 1;
-                return None;
-            }
-            Received::Error { bus_off } => {
-                c.error_frames += 1;
-                c.bus_off += u64::from(*bus_off);
-                return None;
-            }
-        };
+        let (id, extended, payload) = arrival.frame.data_or_count(c)?;
         let message = match codec::decode(id, extended, false, payload) {
             Ok((node, m @ (Message::SetInputTorque { .. } | Message::SetAxisState { .. } | Message::ClearErrors)))
                 if node == self.cart =>
@@ -138,15 +127,7 @@ pub fn run(config: &Config, run_id: Option<&str>, pacing: Pacing, faults: &[Faul
     // Set-up: every allocation happens here. The bus first: the bridge's first commands come
     // as soon as the run starts. Standalone (no run id): a rig of its own on the bus, for a
     // bridge that believes it talks to real hardware.
-    let (mut drop_share, mut corrupt_share) = (0.0, 0.0);
-    for fault in faults {
-        match *fault {
-            Fault::CanDrop { share } => drop_share = share,
-            Fault::CanCorrupt { share } => corrupt_share = share,
-            _ => {}
-        }
-    }
-    let bus = Bus::open(&config.can.interface)?.with_faults(drop_share, corrupt_share, 0xd21e);
+    let bus = Bus::open(&config.can.interface)?.with_fault_specs(faults, 0xd21e);
     let board = config.controller.kind == ControllerKind::Bus;
     let node = run_id.map(|id| hil_core::ipc::process_node(&format!("plant-{id}"))).transpose()?;
     let services = match (&node, run_id) {
