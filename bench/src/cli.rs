@@ -2,7 +2,7 @@
 //! dispatch to them.
 
 use crate::cmd::{self, compare::CompareArgs, host_check::HostCheckArgs, reproduce::ReproduceArgs, run::RunArgs};
-use crate::cmd::{shared::ConfigArgs, sim::SimArgs, soak::SoakArgs, test::TestArgs};
+use crate::cmd::{join::JoinArgs, shared::ConfigArgs, sim::SimArgs, soak::SoakArgs, test::TestArgs};
 use clap::{Parser, Subcommand};
 use hil_core::Config;
 
@@ -46,6 +46,9 @@ pub enum Command {
     /// Two reports (or two `test` folders, case by case) side by side: per hop p50/p99/p99.9/max,
     /// misses, CPU per process, metrics; exit 1 when a figure got worse beyond the threshold.
     Compare(CompareArgs),
+    /// On another computer: join a bench's run (`run --controller remote --listen ENDPOINT`)
+    /// over Zenoh and answer it with a controller here (the MPC, the LQR, or --controller-cmd).
+    Join(JoinArgs),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
@@ -58,6 +61,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Test(args) => cmd::test::run(&args, &check),
         Command::HostCheck(args) => cmd::host_check::run(&args),
         Command::Compare(args) => cmd::compare::run(&args),
+        Command::Join(args) => cmd::join::run(&args),
     }
 }
 
@@ -79,6 +83,7 @@ pub fn check(args: &[String]) -> Result<Option<Config>, String> {
         Command::HostCheck(args) => cmd::host_check::prepare(args).map(|(config, _)| Some(config)),
         Command::Test(args) => cmd::test::prepare(args, &check).map(|_| None),
         Command::Compare(args) => cmd::compare::prepare(args).map(|()| None),
+        Command::Join(args) => cmd::join::prepare(args).map(|_| None),
     };
     checked.map_err(|e| e.to_string())
 }

@@ -18,6 +18,7 @@ pub mod output;
 pub mod plan;
 pub mod plot;
 pub mod progress;
+pub mod remote;
 pub mod report;
 pub mod reproduce;
 pub mod run;

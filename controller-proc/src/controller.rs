@@ -43,6 +43,10 @@ pub enum BuildError {
         "controller.kind = \"bus\" is a controller on the CAN bus (hil-bench run --mode can), not one controller-proc runs: choose mpc, lqr or none"
     )]
     OnTheBus,
+    #[error(
+        "controller.kind = \"remote\" is a controller on another computer (hil-bench join there runs one), not one controller-proc runs here: choose mpc, lqr or none"
+    )]
+    Remote,
 }
 
 /// Why the controller `kind` cannot be built from `config`, or nothing: every controller's
@@ -60,6 +64,7 @@ pub fn explain(config: &Config, kind: ControllerKind) -> Result<(), BuildError> 
         }
         ControllerKind::None => {}
         ControllerKind::Bus => return Err(BuildError::OnTheBus),
+        ControllerKind::Remote => return Err(BuildError::Remote),
     }
     Ok(())
 }
@@ -80,6 +85,7 @@ impl BuiltIn {
             ControllerKind::Lqr => BuiltIn::Lqr(Box::new(lqr_of(config)?)),
             ControllerKind::None => BuiltIn::None,
             ControllerKind::Bus => return Err(BuildError::OnTheBus),
+            ControllerKind::Remote => return Err(BuildError::Remote),
         })
     }
 

@@ -123,13 +123,17 @@ pub enum ControllerKind {
     /// standing in for one, that engages the cart drive and answers the encoder estimates with
     /// Set_Input_Torque frames; hil-bench starts no controller process of its own.
     Bus,
+    /// A controller on another computer (`hil-bench run` and `hil-bench join` there): remote-link
+    /// carries the run's services over Zenoh (`[remote]`).
+    Remote,
 }
 
 /// `[controller]`: what answers the plant.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ControllerConfig {
-    /// The controller: "mpc", "lqr", "none", or "bus" (a board on the CAN bus, `run --mode can`).
+    /// The controller: "mpc", "lqr", "none", "bus" (a board on the CAN bus, `run --mode can`) or
+    /// "remote" (on another computer, `[remote]`).
     pub kind: ControllerKind,
     /// LQR state weights on y (1/m^2), y_dot (s^2/m^2), theta (1/rad^2), theta_dot (s^2/rad^2).
     pub lqr_q: [f64; 4],
@@ -232,6 +236,42 @@ pub struct CanConfig {
     pub bridge_cpu: usize,
 }
 
+/// `[remote]`: a controller on another computer, its run's services carried over Zenoh by
+/// remote-link (`hil-bench run --controller remote`, `hil-bench join` on the target).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RemoteConfig {
+    /// The Zenoh endpoint the bench listens on for a target, e.g. "tcp/192.168.1.10:7447"
+    /// ("" until set: no default listens on every interface).
+    pub listen: String,
+    /// What a target must present to join ("" : hil-bench makes one for the run and prints it).
+    pub token: String,
+    /// CPU for the bench's remote-link (with `run.pin_cpus`).
+    pub link_cpu: usize,
+}
+
+impl RemoteConfig {
+    /// Why `endpoint` is not a Zenoh endpoint the link can use (`tcp/` or `udp/` HOST:PORT).
+    pub fn endpoint_problem(endpoint: &str) -> Option<String> {
+        let Some((_, address)) = endpoint.split_once('/').filter(|(proto, _)| matches!(*proto, "tcp" | "udp")) else {
+            return Some("tcp/HOST:PORT or udp/HOST:PORT, e.g. \"tcp/192.168.1.10:7447\"".into());
+        };
+        let port_ok = address
+            .rsplit_once(':')
+            .is_some_and(|(host, port)| !host.is_empty() && port.parse::<u16>().is_ok_and(|p| p > 0));
+        (!port_ok || address.contains(char::is_whitespace)).then(|| {
+            format!("a HOST:PORT after {:?}, the port 1..=65535, e.g. \"tcp/192.168.1.10:7447\"", &endpoint[..4])
+        })
+    }
+
+    /// Why `token` cannot be a join token (it travels as a query parameter).
+    pub fn token_problem(token: &str) -> Option<&'static str> {
+        let ok = token.len() <= 128
+            && token.chars().all(|c| c.is_ascii_graphic() && !matches!(c, '&' | ';' | '=' | '#' | '?'));
+        (!ok).then_some("up to 128 printable ASCII characters other than & ; = # ?")
+    }
+}
+
 impl CanConfig {
     /// Encoder pairs per control period (>= 1).
     pub fn pairs_per_sample(&self, dt_s: f64) -> u64 {
@@ -248,6 +288,7 @@ pub struct Config {
     pub controller: ControllerConfig,
     pub run: RunConfig,
     pub can: CanConfig,
+    pub remote: RemoteConfig,
 }
 
 /// A configuration that cannot be used; every variant names where the problem is.
@@ -273,7 +314,7 @@ const ENUM_KEYS: &[(&str, &str, &[&str])] = &[
     ("mpc", "output_constraints", &["drop", "soft", "off"]),
     ("mpc", "qp_solver", &["active-set", "clarabel"]),
     ("run", "wait", &["block", "spin", "predictive"]),
-    ("controller", "kind", &["mpc", "lqr", "none", "bus"]),
+    ("controller", "kind", &["mpc", "lqr", "none", "bus", "remote"]),
 ];
 
 impl Default for Config {
@@ -490,6 +531,30 @@ impl Config {
         }
         check_count("run.fifo_priority", r.fifo_priority, r.fifo_priority <= 99, "0 (off) or 1..=99")?;
         check_count("run.timer_slack_ns", r.timer_slack_ns, r.timer_slack_ns <= 1_000_000_000, "0..=1e9")?;
+
+        let remote = &self.remote;
+        if !remote.listen.is_empty()
+            && let Some(allowed) = RemoteConfig::endpoint_problem(&remote.listen)
+        {
+            return Err(ConfigError::OutOfRange {
+                key: "remote.listen".into(),
+                value: format!("{:?}", remote.listen),
+                allowed,
+            });
+        }
+        if let Some(allowed) = RemoteConfig::token_problem(&remote.token) {
+            return Err(ConfigError::OutOfRange {
+                key: "remote.token".into(),
+                value: format!("{:?}", remote.token),
+                allowed: allowed.into(),
+            });
+        }
+        check_count(
+            "remote.link_cpu",
+            remote.link_cpu,
+            remote.link_cpu < cpus || !r.pin_cpus,
+            &format!("0 <= cpu < {cpus} (this host's CPUs)"),
+        )?;
 
         let c = &self.can;
         if c.interface.is_empty() || c.interface.len() >= 16 || c.interface.contains(['/', ' ', '\0']) {

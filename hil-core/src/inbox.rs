@@ -10,21 +10,28 @@ use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
+use iceoryx2::service::Service;
 
 /// Longest single block, so a waiting process still looks at its commands, ns.
 const MAX_BLOCK_NS: u64 = 10_000_000;
 
-/// A subscriber (buffer of one: the newest message wins) and the event that announces it.
-pub struct Inbox<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> {
-    subscriber: Subscriber<ipc::Service, T, ()>,
-    listener: Listener<ipc::Service>,
+/// A subscriber (buffer of one: the newest message wins) and the event that announces it. Its
+/// ports are `S`'s: `ipc::Service` in a loop's thread, `ipc_threadsafe::Service` where another
+/// thread (remote-link's Zenoh callbacks) sends or receives.
+pub struct Inbox<T: std::fmt::Debug + ZeroCopySend + Copy + 'static, S: Service = ipc::Service> {
+    subscriber: Subscriber<S, T, ()>,
+    listener: Listener<S>,
     strategy: WaitStrategy,
     margin_ns: u64,
     spin_ns: u64,
 }
 
-impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Inbox<T> {
-    pub fn new(channel: &crate::ipc::Channel<T>, wakeup: &crate::ipc::Wakeup, run: &RunConfig) -> Result<Inbox<T>> {
+impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static, S: Service> Inbox<T, S> {
+    pub fn new(
+        channel: &crate::ipc::ChannelOf<S, T>,
+        wakeup: &crate::ipc::WakeupOf<S>,
+        run: &RunConfig,
+    ) -> Result<Inbox<T, S>> {
         Ok(Inbox {
             subscriber: channel
                 .subscriber_builder()
@@ -100,18 +107,18 @@ fn block_timeout(remaining_ns: u64) -> core::time::Duration {
     core::time::Duration::from_micros(remaining_ns.min(MAX_BLOCK_NS).div_ceil(1000).max(1))
 }
 
-type Loan<T> = iceoryx2::sample_mut_uninit::SampleMutUninit<ipc::Service, core::mem::MaybeUninit<T>, ()>;
+type Loan<T, S> = iceoryx2::sample_mut_uninit::SampleMutUninit<S, core::mem::MaybeUninit<T>, ()>;
 
 /// A publisher and the event that wakes blocked receivers. A sample can be loaned ahead
 /// ([`Outbox::prepare`], while the process is idle) so that sending costs only the write.
-pub struct Outbox<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> {
-    publisher: Publisher<ipc::Service, T, ()>,
-    notifier: Notifier<ipc::Service>,
-    loaned: Option<Loan<T>>,
+pub struct Outbox<T: std::fmt::Debug + ZeroCopySend + Copy + 'static, S: Service = ipc::Service> {
+    publisher: Publisher<S, T, ()>,
+    notifier: Notifier<S>,
+    loaned: Option<Loan<T, S>>,
 }
 
-impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Outbox<T> {
-    pub fn new(channel: &crate::ipc::Channel<T>, wakeup: &crate::ipc::Wakeup) -> Result<Outbox<T>> {
+impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static, S: Service> Outbox<T, S> {
+    pub fn new(channel: &crate::ipc::ChannelOf<S, T>, wakeup: &crate::ipc::WakeupOf<S>) -> Result<Outbox<T, S>> {
         Ok(Outbox {
             publisher: channel
                 .publisher_builder()

@@ -1,7 +1,7 @@
 //! The iceoryx2 services of one run, under `hil/<run-id>/...`, each created by hil-bench and
 //! opened by the processes with the same fixed limits: no history, newest sample wins.
 
-use crate::messages::{BridgeRecord, Command, ForceMsg, PlantRecord, StateMsg};
+use crate::messages::{BridgeRecord, Command, ForceMsg, LinkRecord, PlantRecord, StateMsg};
 use anyhow::{Context, Result};
 use iceoryx2::prelude::*;
 use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenError;
@@ -11,6 +11,10 @@ use iceoryx2::service::port_factory::{event, publish_subscribe};
 pub type Channel<T> = publish_subscribe::PortFactory<ipc::Service, T, ()>;
 /// Event service (wake-ups for the `block` and `predictive` wait strategies).
 pub type Wakeup = event::PortFactory<ipc::Service>;
+/// The same, with the ports of service type `S` (`ipc_threadsafe::Service`: ports other threads
+/// may use; the services in shared memory are the same).
+pub type ChannelOf<S, T> = publish_subscribe::PortFactory<S, T, ()>;
+pub type WakeupOf<S> = event::PortFactory<S>;
 
 /// Largest buffer a subscriber may ask for; the loop's own subscribers ask for 1 (newest
 /// wins), hil-bench's taps for more so that they see every sample between two polls.
@@ -23,6 +27,8 @@ pub struct RunServices {
     pub record: Channel<PlantRecord>,
     /// can-bridge's records (CAN loop only).
     pub bridge_record: Channel<BridgeRecord>,
+    /// remote-link's records (a controller on another computer only).
+    pub link_record: Channel<LinkRecord>,
     pub command: Channel<Command>,
     pub state_wakeup: Wakeup,
     pub force_wakeup: Wakeup,
@@ -89,6 +95,7 @@ impl RunServices {
             force: channel(node, &service_name(run_id, "controller", "force"), access, TAP_BUFFER)?,
             record: channel(node, &service_name(run_id, "plant", "record"), access, TAP_BUFFER)?,
             bridge_record: channel(node, &service_name(run_id, "bridge", "record"), access, TAP_BUFFER)?,
+            link_record: channel(node, &service_name(run_id, "link", "record"), access, TAP_BUFFER)?,
             command: channel(node, &service_name(run_id, "bench", "command"), access, 8)?,
             state_wakeup: wakeup(node, &service_name(run_id, "plant", "state-wakeup"), access)?,
             force_wakeup: wakeup(node, &service_name(run_id, "controller", "force-wakeup"), access)?,
@@ -98,12 +105,12 @@ impl RunServices {
 
 /// Creates or opens one publish-subscribe service of a run with the run's fixed limits. Opening
 /// one whose message type (name, size or alignment) differs from `T` is refused, naming both.
-pub fn channel<T: std::fmt::Debug + ZeroCopySend + Copy + 'static>(
-    node: &Node<ipc::Service>,
+pub fn channel<S: iceoryx2::service::Service, T: std::fmt::Debug + ZeroCopySend + Copy + 'static>(
+    node: &Node<S>,
     name: &str,
     access: Access,
     max_buffer: usize,
-) -> Result<Channel<T>> {
+) -> Result<ChannelOf<S, T>> {
     let service_name: ServiceName = name.try_into().with_context(|| format!("service name {name:?}"))?;
     let builder = node
         .service_builder(&service_name)
@@ -134,7 +141,7 @@ pub fn channel<T: std::fmt::Debug + ZeroCopySend + Copy + 'static>(
     }
 }
 
-fn wakeup(node: &Node<ipc::Service>, name: &str, access: Access) -> Result<Wakeup> {
+pub fn wakeup<S: iceoryx2::service::Service>(node: &Node<S>, name: &str, access: Access) -> Result<WakeupOf<S>> {
     let service_name: ServiceName = name.try_into().with_context(|| format!("service name {name:?}"))?;
     let builder = node.service_builder(&service_name).event().max_notifiers(2).max_listeners(4).max_nodes(8);
     match access {
@@ -156,6 +163,11 @@ pub fn process_node(name: &str) -> Result<Node<ipc::Service>> {
 }
 
 fn node_with(name: &str, signals: SignalHandlingMode) -> Result<Node<ipc::Service>> {
+    node_of::<ipc::Service>(name, signals)
+}
+
+/// A node of service type `S` (`ipc_threadsafe::Service` for ports shared between threads).
+pub fn node_of<S: iceoryx2::service::Service>(name: &str, signals: SignalHandlingMode) -> Result<Node<S>> {
     // iceoryx2 warns that it runs on its default configuration; only errors matter here.
     set_log_level_from_env_or(LogLevel::Error);
     let node_name: NodeName = name.try_into().with_context(|| format!("node name {name:?}"))?;
@@ -163,7 +175,7 @@ fn node_with(name: &str, signals: SignalHandlingMode) -> Result<Node<ipc::Servic
         .name(&node_name)
         .config(&user_config()?)
         .signal_handling_mode(signals)
-        .create::<ipc::Service>()
+        .create::<S>()
         .map_err(|e| anyhow::anyhow!("creating iceoryx2 node {name}: {e:?}"))?;
     restrict_shared_files();
     Ok(node)

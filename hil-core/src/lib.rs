@@ -11,5 +11,5 @@ pub mod safety;
 
 pub use config::{
     Config, ConfigError, ControllerConfig, ControllerKind, MpcConfig, OutputConstraints, PlantConfig, PlantModel,
-    QpSolver, RunConfig, WaitStrategy,
+    QpSolver, RemoteConfig, RunConfig, WaitStrategy,
 };

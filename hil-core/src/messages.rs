@@ -163,6 +163,54 @@ impl BridgeRecord {
     pub const DRIVE_EXIT: u32 = 14;
 }
 
+/// What the bench's remote-link did: one record per answer it carried back from the target, and
+/// one per event (remote-link -> hil-bench). Stamps of two clocks are never mixed: `state_put_ns`
+/// and `force_taken_ns` are the bench's, `target_turn_ns` a duration the target measured on its own.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("pendulum_hil::LinkRecord/v1")]
+pub struct LinkRecord {
+    /// [`LinkRecord::ANSWER`] or one of the events.
+    pub kind: u32,
+    /// Answer: the sample it answers.
+    pub seq: u64,
+    /// Answer: when the link put the state on the network (t1), ns, bench clock. Events: when
+    /// it happened.
+    pub state_put_ns: u64,
+    /// Answer: when the link took the force off the network (t4), ns, bench clock.
+    pub force_taken_ns: u64,
+    /// Answer: the target's whole turn, state taken off the network to force put on it
+    /// (t3 - t2), ns, target clock.
+    pub target_turn_ns: u64,
+    /// Answer: the controller's own step within that turn, ns.
+    pub step_ns: u64,
+    /// States put on the network so far.
+    pub states_put: u64,
+    /// Forces taken off the network so far (those carried to the plant and the others).
+    pub forces_taken: u64,
+    /// Forces that answered no state the link still remembered (too late, or unknown), dropped.
+    pub forces_unmatched: u64,
+    /// Samples of another type or length, refused.
+    pub refused: u64,
+    /// Injected faults: states withheld (`drop:link`), states held back (`delay:link`).
+    pub dropped_by_fault: u64,
+    pub delayed_by_fault: u64,
+    /// Join queries with a wrong token, refused.
+    pub wrong_tokens: u64,
+}
+
+impl LinkRecord {
+    pub const ANSWER: u32 = 1;
+    /// A target joined.
+    pub const EVENT_JOINED: u32 = 10;
+    /// A join with a wrong token was refused.
+    pub const EVENT_WRONG_TOKEN: u32 = 11;
+    /// The target left (its liveliness token is gone: it exited, or the network failed).
+    pub const EVENT_TARGET_LEFT: u32 = 12;
+    /// Sent at exit with the final counters.
+    pub const EVENT_EXIT: u32 = 13;
+}
+
 /// Commands from hil-bench to the processes.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]

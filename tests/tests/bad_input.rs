@@ -204,8 +204,8 @@ fn a_process_with_another_message_layout_is_refused_with_a_clear_error() {
     let name = ipc::service_name(&run_id, "plant", "state");
     let other = ipc::process_node(&format!("other-{run_id}")).unwrap();
     for (error, type_name) in [
-        (ipc::channel::<LongerState>(&other, &name, Access::Open, 1).err(), "pendulum_hil::StateMsg/v1"),
-        (ipc::channel::<OlderState>(&other, &name, Access::Open, 1).err(), "pendulum_hil::StateMsg/v0"),
+        (ipc::channel::<_, LongerState>(&other, &name, Access::Open, 1).err(), "pendulum_hil::StateMsg/v1"),
+        (ipc::channel::<_, OlderState>(&other, &name, Access::Open, 1).err(), "pendulum_hil::StateMsg/v0"),
     ] {
         let text = format!("{:#}", error.expect("a service of another layout was opened"));
         eprintln!("{text}");

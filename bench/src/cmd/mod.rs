@@ -5,6 +5,7 @@
 pub mod compare;
 pub mod config;
 pub mod host_check;
+pub mod join;
 pub mod reproduce;
 pub mod run;
 pub mod shared;

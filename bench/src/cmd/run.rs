@@ -54,6 +54,14 @@ pub struct RunArgs {
     /// finds HIL_CAN_IF, HIL_CONFIG, HIL_CART_NODE and HIL_PENDULUM_NODE in its environment.
     #[arg(long, value_name = "CMD")]
     pub controller_cmd: Option<String>,
+    /// With `--controller remote`: the Zenoh endpoint a target joins on (sets remote.listen), e.g.
+    /// tcp/192.168.1.10:7447; on the target, `hil-bench join ENDPOINT --token TOKEN`.
+    #[arg(long, value_name = "ENDPOINT")]
+    pub listen: Option<String>,
+    /// With `--controller remote`: the token a target must present (sets remote.token; without
+    /// one, a token is made for the run and printed).
+    #[arg(long, value_name = "TOKEN")]
+    pub token: Option<String>,
     /// First measure the host's floor for this long (e.g. 5s): a bare timer thread per loop CPU
     /// with the loop's knobs; the report's host_floor compares the loop with it.
     #[arg(long, value_name = "TIME")]
@@ -101,6 +109,12 @@ pub fn prepare(args: &RunArgs) -> Result<PreparedRun, UsageError> {
     if let Some(interface) = &args.can_if {
         sets.push(format!("can.interface={interface:?}"));
     }
+    if let Some(listen) = &args.listen {
+        sets.push(format!("remote.listen={listen:?}"));
+    }
+    if let Some(token) = &args.token {
+        sets.push(format!("remote.token={token:?}"));
+    }
     if let Some(text) = &args.hlog_interval {
         sets.push(format!("run.hlog_interval_s={:?}", duration_flag("--hlog-interval", text, "1s, 100ms")?));
     }
@@ -108,6 +122,10 @@ pub fn prepare(args: &RunArgs) -> Result<PreparedRun, UsageError> {
     super::shared::check_some_samples(&config, args.run.duration.as_deref())?;
     let mode = if args.lockstep { crate::loops::Mode::Lockstep } else { crate::loops::Mode::RealTime };
     let on_bus = config.controller.kind == hil_core::ControllerKind::Bus;
+    let remote = config.controller.kind == hil_core::ControllerKind::Remote;
+    if remote {
+        check_remote(args, &config)?;
+    }
     if let (Some(_), Some(flag)) = (&args.controller_cmd, args.run.controller)
         && flag != super::shared::ControllerArg::Bus
     {
@@ -154,7 +172,7 @@ pub fn prepare(args: &RunArgs) -> Result<PreparedRun, UsageError> {
     crate::faults::check(&args.faults, kind, mode, &config).map_err(UsageError::Message)?;
     let external = args.controller_cmd.as_deref();
     match external {
-        _ if on_bus => {}
+        _ if on_bus || remote => {}
         Some(command) => crate::faults::check_external(&args.faults, command).map_err(UsageError::Message)?,
         None => check_controller(&config)?,
     }
@@ -191,9 +209,18 @@ pub fn prepare(args: &RunArgs) -> Result<PreparedRun, UsageError> {
 }
 
 pub fn run(args: &RunArgs) -> anyhow::Result<()> {
-    let PreparedRun { config, mode, kind, baseline_s } = prepare(args)?;
+    let PreparedRun { mut config, mode, kind, baseline_s } = prepare(args)?;
     if args.list_paths {
         return Ok(());
+    }
+    if config.controller.kind == hil_core::ControllerKind::Remote {
+        if config.remote.token.is_empty() {
+            config.remote.token = crate::remote::make_token()?;
+        }
+        eprintln!(
+            "hil-bench: waiting for a target; on it run: hil-bench join {} --token {}",
+            config.remote.listen, config.remote.token
+        );
     }
     warn_unread_by_run(args, kind, mode);
     let external = args.controller_cmd.as_deref();
@@ -220,6 +247,32 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         return Err(RunFailed(outcome.report.head.outcome.clone()).into());
     }
     judged
+}
+
+/// What a run with a controller on another computer needs: an endpoint to listen on, given; no
+/// program of ours in the controller's place; the faults the link can carry.
+fn check_remote(args: &RunArgs, config: &Config) -> Result<(), UsageError> {
+    if config.remote.listen.is_empty() {
+        return Err(UsageError::Message(
+            "--controller remote needs --listen ENDPOINT (remote.listen): the address a target joins on, e.g. \
+             tcp/192.168.1.10:7447 (no default: nothing listens on every interface unasked)"
+                .into(),
+        ));
+    }
+    if args.controller_cmd.is_some() {
+        return Err(UsageError::Message(
+            "--controller-cmd runs a controller here, and --controller remote is one on another computer: give it to \
+             `hil-bench join` there"
+                .into(),
+        ));
+    }
+    if let Some(f) = args.faults.iter().find(|f| f.target() == hil_core::fault::Target::Controller) {
+        return Err(UsageError::Message(format!(
+            "--fault {f}: the controller is on another computer, and faults on it through the link are not built yet \
+             (issue 28); the plant's and the bridge's faults work"
+        )));
+    }
+    Ok(())
 }
 
 /// The keys and flags a run of this loop and mode ignores: the bus in the shared-memory loop; the

@@ -42,8 +42,9 @@ pub struct LoopArgs {
     #[arg(long, value_name = "TIME", allow_hyphen_values = true)]
     pub duration: Option<String>,
     /// The controller (sets controller.kind): the paper's MPC, the LQR of [controller], none
-    /// (u = 0 N, for open-loop checks), or `bus`: a board on the CAN bus (`run --mode can`,
-    /// optionally started with --controller-cmd) [default: controller.kind, mpc].
+    /// (u = 0 N, for open-loop checks), `bus`: a board on the CAN bus (`run --mode can`,
+    /// optionally started with --controller-cmd), or `remote`: on another computer (`run
+    /// --listen`, `hil-bench join` there) [default: controller.kind, mpc].
     #[arg(long, value_enum)]
     pub controller: Option<ControllerArg>,
 }
@@ -64,6 +65,7 @@ impl LoopArgs {
                 ControllerArg::Lqr => "lqr",
                 ControllerArg::None => "none",
                 ControllerArg::Bus => "bus",
+                ControllerArg::Remote => "remote",
             };
             sets.push(format!("controller.kind={kind}"));
         }
@@ -99,6 +101,8 @@ pub enum ControllerArg {
     None,
     /// A board (or a program standing in for one) on the CAN bus: `run --mode can` only.
     Bus,
+    /// A controller on another computer, which joins with `hil-bench join` (`run --listen`).
+    Remote,
 }
 
 /// Refuses a loop of no sample (a duration shorter than one control period), naming `--duration`

@@ -4,7 +4,7 @@
 use hdrhistogram::Histogram;
 use hdrhistogram::serialization::V2DeflateSerializer;
 use hdrhistogram::serialization::interval_log::{IntervalLogWriterBuilder, Tag};
-use hil_core::messages::{BridgeRecord, PlantRecord};
+use hil_core::messages::{BridgeRecord, LinkRecord, PlantRecord};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -195,6 +195,19 @@ const NOT_SEEN_WITH_A_REAL_DRIVE: [&str; 4] =
 const SEEN_WITH_A_BOARD: [&str; 4] =
     ["loop_sample_to_applied", "plant_wakeup_lateness", "can_board_answer", "can_drive_read"];
 
+/// A controller on another computer: the hops of the link, never a target stamp minus a bench one.
+const REMOTE_SPANS: [(&str, &str); 3] = [
+    (
+        "remote_round_trip",
+        "state put on the network by the bench's link (t1) -> its force taken off the network there (t4): bench clock",
+    ),
+    (
+        "remote_target",
+        "the target's turn: state taken off the network (t2) -> force put on it (t3), a duration on the target's clock",
+    ),
+    ("network", "the round trip minus the target's turn: both ways over the network and both links' Zenoh stacks"),
+];
+
 /// The board's answer: its solve and the bus's transport, which the bus's stamps cannot tell apart.
 const BOARD_ANSWER: (&str, &str) = (
     "can_board_answer",
@@ -204,7 +217,7 @@ const BOARD_ANSWER: (&str, &str) = (
 impl HopSet {
     /// The hops of the shared-memory loop (`can` false) or of the CAN loop (`real_drive`: only
     /// what this host sees of it; `board`: the controller on the bus itself).
-    pub fn new(can: bool, real_drive: bool, board: bool, clock: IntervalClock) -> HopSet {
+    pub fn new(can: bool, real_drive: bool, board: bool, remote: bool, clock: IntervalClock) -> HopSet {
         let mut hops: Vec<Hop> = SPANS
             .iter()
             .map(|&(name, description)| {
@@ -227,6 +240,9 @@ impl HopSet {
         }
         if real_drive {
             hops.retain(|h| !NOT_SEEN_WITH_A_REAL_DRIVE.contains(&h.name));
+        }
+        if remote {
+            hops.extend(REMOTE_SPANS.iter().map(|&(name, description)| Hop::new(name, description, clock)));
         }
         if board {
             hops.push(Hop::new(BOARD_ANSWER.0, BOARD_ANSWER.1, clock));
@@ -277,6 +293,28 @@ impl HopSet {
         }
     }
 
+    /// One answer the bench's remote-link carried back: its round trip, the target's turn and
+    /// the network between; Some(whether the network time was positive) when it was timed.
+    pub fn link(&mut self, l: &LinkRecord) -> Option<bool> {
+        if l.kind != LinkRecord::ANSWER || l.state_put_ns == 0 || l.force_taken_ns < l.state_put_ns {
+            return None;
+        }
+        let round_trip_ns = l.force_taken_ns - l.state_put_ns;
+        let network_ns = round_trip_ns.checked_sub(l.target_turn_ns).filter(|&n| n > 0);
+        let at = l.state_put_ns;
+        if let Some(hop) = self.hop(REMOTE_SPANS[0].0) {
+            hop.record(at, l.state_put_ns, l.force_taken_ns);
+        }
+        // Durations, counted from 1 (as the solve): a 0 ns turn still counts.
+        if let Some(hop) = self.hop(REMOTE_SPANS[1].0) {
+            hop.record(at, 1, 1 + l.target_turn_ns);
+        }
+        if let (Some(network_ns), Some(hop)) = (network_ns, self.hop(REMOTE_SPANS[2].0)) {
+            hop.record(at, 1, 1 + network_ns);
+        }
+        Some(network_ns.is_some())
+    }
+
     /// One torque frame can-bridge wrote.
     pub fn torque(&mut self, t: &BridgeRecord) {
         if let Some(hop) = self.hop("can_force_to_frame") {
@@ -296,7 +334,7 @@ impl HopSet {
 
 /// The hops of the shared-memory loop filled from records in hand.
 pub fn hops_from_records(records: &[PlantRecord], can: bool, clock: IntervalClock) -> Vec<Hop> {
-    let mut set = HopSet::new(can, false, false, clock);
+    let mut set = HopSet::new(can, false, false, false, clock);
     records.iter().for_each(|r| set.record(r, None));
     set.hops.truncate(SPANS.len());
     set.hops

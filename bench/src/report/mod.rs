@@ -6,6 +6,7 @@ mod can;
 mod deadline;
 mod files;
 mod hops;
+mod remote;
 mod render;
 mod safety;
 
@@ -13,6 +14,7 @@ pub use can::{CanStats, CanSummary};
 pub use deadline::{DeadlineStats, DeadlineSummary, LateSample, MissCauses, deadline_summary};
 pub use files::{hlog_stem, replace_dir, write_atomically, write_json};
 pub use hops::{Hop, HopSet, HopSummary, IntervalClock, Intervals, hops_from_records, sample_latencies_us, summarize};
+pub use remote::{RemoteStats, RemoteSummary};
 pub use render::render;
 pub use safety::{FaultReport, FaultStats, RunFacts, SafetyStats, SafetySummary};
 
@@ -82,7 +84,7 @@ impl ControllerSummary {
             }
             (None, ControllerKind::Lqr) => &[ForceMsg::PATH_LQR],
             (None, ControllerKind::None) => &[ForceMsg::PATH_NONE],
-            (None, ControllerKind::Bus) => &[],
+            (None, ControllerKind::Bus | ControllerKind::Remote) => &[],
         };
         let mut counts: std::collections::BTreeMap<String, u64> =
             own.iter().map(|&code| (ForceMsg::path_name(code).to_string(), 0)).collect();
@@ -97,6 +99,7 @@ impl ControllerSummary {
                 ControllerKind::Lqr => "lqr",
                 ControllerKind::None => "none",
                 ControllerKind::Bus => "bus",
+                ControllerKind::Remote => "remote",
             },
         };
         ControllerSummary { kind: kind.into(), command: command.map(str::to_string), paths: counts }
@@ -192,6 +195,8 @@ pub struct RunReport {
     pub processes: Vec<ProcessSummary>,
     /// The CAN loop's bus and safety figures (absent in the shared-memory loop).
     pub can: Option<CanSummary>,
+    /// A controller on another computer: the link's figures (absent otherwise).
+    pub remote: Option<RemoteSummary>,
     /// What each Rerun sink received (empty without `--rerun`).
     pub rerun: Vec<recorder::SinkSummary>,
     /// What each injected fault (`--fault`) did.

@@ -11,7 +11,7 @@ use crate::report::{self, RunReport};
 use crate::trajectory::TrajectoryStats;
 use hil_core::Config;
 use hil_core::fault::Fault;
-use hil_core::messages::{BridgeRecord, ForceMsg, PlantRecord};
+use hil_core::messages::{BridgeRecord, ForceMsg, LinkRecord, PlantRecord};
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 
@@ -56,6 +56,8 @@ pub struct Collector<'a> {
     safety: report::SafetyStats,
     faults: report::FaultStats,
     can: report::CanStats,
+    /// A controller on another computer: the link's figures.
+    remote: Option<report::RemoteStats>,
     paths: report::PathCounter,
     csv: Option<csv::Stream>,
 }
@@ -106,8 +108,14 @@ impl<'a> Collector<'a> {
         let period_s = config.mpc.dt_s;
         let hold = ((HOLD_S / period_s).ceil() as usize).clamp(64, 32_768);
         let clock = report::IntervalClock { start_ns, interval_ns: (config.run.hlog_interval_s * 1e9).round() as u64 };
-        let mut hops =
-            report::HopSet::new(kind.on_can(), kind == LoopKind::CanExternal, kind == LoopKind::CanBoard, clock);
+        let remote = config.controller.kind == hil_core::ControllerKind::Remote;
+        let mut hops = report::HopSet::new(
+            kind.on_can(),
+            kind == LoopKind::CanExternal,
+            kind == LoopKind::CanBoard,
+            remote,
+            clock,
+        );
         if let Some(stem) = outputs.hlog_stem {
             hops.open_logs(stem)?;
         }
@@ -134,6 +142,7 @@ impl<'a> Collector<'a> {
             safety: report::SafetyStats::new(config, start_ns),
             faults: report::FaultStats::new(config, faults, kind.on_can()),
             can: report::CanStats::new(start_ns, kind == LoopKind::CanBoard),
+            remote: remote.then(|| report::RemoteStats::new(&config.remote.listen)),
             paths: report::PathCounter::default(),
             csv,
         })
@@ -195,6 +204,14 @@ impl<'a> Collector<'a> {
                 }
             }
             _ => {}
+        }
+    }
+
+    /// One of remote-link's records.
+    pub fn link(&mut self, l: &LinkRecord) {
+        let timed = if l.seq < self.samples { self.hops.link(l) } else { None };
+        if let Some(remote) = &mut self.remote {
+            remote.link(l, timed);
         }
     }
 
@@ -368,6 +385,7 @@ pub fn collect(
         soak: None,
         host_floor: None,
         can: kind.on_can().then(|| collector.can.finish(&config.can.interface)),
+        remote: collector.remote.take().map(|r| r.summary),
         config: config.clone(),
     };
     Collected {

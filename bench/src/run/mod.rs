@@ -5,7 +5,7 @@
 
 mod board;
 mod collect;
-mod process;
+pub(crate) mod process;
 mod rehearse;
 mod supervise;
 
@@ -90,6 +90,9 @@ pub fn run(
     let controller = match controller_cmd {
         Some(cmd) => format!("the controller `{cmd}`"),
         None if kind == LoopKind::CanBoard => format!("the controller on {} (--controller bus)", config.can.interface),
+        None if config.controller.kind == hil_core::ControllerKind::Remote => {
+            format!("the remote controller (a target joining on {})", config.remote.listen)
+        }
         None => "controller-proc".into(),
     };
     let run = Run {
@@ -238,6 +241,7 @@ fn spawn_processes(started: &Started) -> Result<Vec<Proc>> {
     }
     let mut procs = Vec::with_capacity(processes(kind).len());
     for (name, extra_args) in processes_of(kind, controller_cmd) {
+        let name = &in_place_of_controller(name, config);
         let mut args: Vec<String> = extra_args.iter().map(|a| a.to_string()).collect();
         // With a board on the bus the drive emulator's socket takes the bus faults.
         let injects = |f: &Fault| match kind {
@@ -282,6 +286,16 @@ fn processes(kind: LoopKind) -> &'static [(&'static str, &'static [&'static str]
     }
 }
 
+/// The process that stands in controller-proc's place: remote-link for a controller on another
+/// computer (the bench's end of the link), else controller-proc.
+fn in_place_of_controller(name: &'static str, config: &Config) -> &'static str {
+    if name == "controller-proc" && config.controller.kind == hil_core::ControllerKind::Remote {
+        "remote-link"
+    } else {
+        name
+    }
+}
+
 /// The processes hil-bench starts: with a board on the bus and no `--controller-cmd`, the
 /// drive emulator alone (the board is not ours to start).
 fn processes_of(kind: LoopKind, controller_cmd: Option<&str>) -> &'static [(&'static str, &'static [&'static str])] {
@@ -304,7 +318,7 @@ pub fn skeleton(
     report.processes = processes_of(kind, controller_cmd)
         .iter()
         .map(|&(name, _)| report::ProcessSummary {
-            name: name.into(),
+            name: in_place_of_controller(name, config).into(),
             command: controller_cmd.filter(|_| name == "controller-proc").map(str::to_string),
             pid: 0,
             ended: String::new(),

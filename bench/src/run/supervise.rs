@@ -9,7 +9,7 @@ use crate::loops::{LoopKind, Mode};
 use anyhow::{Result, bail};
 use hil_core::Config;
 use hil_core::ipc::{self, RunServices};
-use hil_core::messages::{BridgeRecord, Command, ForceMsg, PlantRecord};
+use hil_core::messages::{BridgeRecord, Command, ForceMsg, LinkRecord, PlantRecord};
 use hil_core::rt::now_ns;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
@@ -22,6 +22,7 @@ pub struct Taps {
     pub records: Subscriber<Ipc, PlantRecord, ()>,
     pub forces: Subscriber<Ipc, ForceMsg, ()>,
     pub bridge: Subscriber<Ipc, BridgeRecord, ()>,
+    pub link: Subscriber<Ipc, LinkRecord, ()>,
     /// Fed without waiting.
     pub live: Option<recorder::Recorder>,
 }
@@ -32,6 +33,7 @@ impl Taps {
             records: tap(&services.record, "record")?,
             forces: tap(&services.force, "force")?,
             bridge: tap(&services.bridge_record, "bridge record")?,
+            link: tap(&services.link_record, "link record")?,
             live,
         })
     }
@@ -222,8 +224,22 @@ fn wait_until_connected(run: &Run, procs: &mut [Proc]) -> Result<bool> {
             // The controller's own ports missing: it is the one at fault, not the others.
             let missing_now = missing();
             let controller_at_fault = missing_now.iter().any(|m| m.starts_with("the controller's"));
-            let names: Vec<String> =
-                procs.iter().filter(|p| !controller_at_fault || p.name == "controller-proc").map(Proc::label).collect();
+            let remote = run.config.controller.kind == hil_core::ControllerKind::Remote;
+            if remote && controller_at_fault {
+                // remote-link opens the force publisher when a target has joined.
+                bail!(
+                    "no target joined on {} within run.connect_timeout_s = {} s (on the target: hil-bench join {} \
+                     --token TOKEN; is the port open in the bench's firewall?)",
+                    run.config.remote.listen,
+                    run.config.run.connect_timeout_s,
+                    run.config.remote.listen
+                );
+            }
+            let names: Vec<String> = procs
+                .iter()
+                .filter(|p| !controller_at_fault || matches!(p.name, "controller-proc" | "remote-link"))
+                .map(Proc::label)
+                .collect();
             bail!(
                 "{} did not connect within run.connect_timeout_s = {} s (missing: {})",
                 names.join(", "),
@@ -430,7 +446,8 @@ impl<'a> Watch<'a> {
             }
             records.answer(f);
         })?;
-        drain(&run.taps.bridge, "bridge record", |b| records.bridge(b))
+        drain(&run.taps.bridge, "bridge record", |b| records.bridge(b))?;
+        drain(&run.taps.link, "link record", |l| records.link(l))
     }
 
     /// A process that ended during the run: the safe state for the others.

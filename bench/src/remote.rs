@@ -1,0 +1,204 @@
+//! A controller on another computer, the target's side: `hil-bench join` starts remote-link's
+//! target end, which joins the bench's run and makes a local one, then the controller for it
+//! (controller-proc, or the user's program), and acts on the faults the bench sends through it.
+
+use crate::run::process::{self, Proc};
+use anyhow::{Context, Result, bail};
+use hil_core::ControllerKind;
+use std::io::BufRead;
+use std::os::unix::process::CommandExt;
+use std::path::Path;
+use std::process::{Child, Stdio};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+/// A run's join token: 128 random bits as 32 hex digits.
+pub fn make_token() -> Result<String> {
+    use std::io::Read;
+    let mut bytes = [0u8; 16];
+    std::fs::File::open("/dev/urandom")
+        .and_then(|mut f| f.read_exact(&mut bytes))
+        .context("reading /dev/urandom for the run's token")?;
+    Ok(bytes.iter().map(|b| format!("{b:02x}")).collect())
+}
+
+/// What `hil-bench join` runs on the target.
+pub struct Join<'a> {
+    pub endpoint: &'a str,
+    pub token: &'a str,
+    /// The built-in controller to run, when `controller_cmd` is None.
+    pub controller: ControllerKind,
+    pub controller_cmd: Option<&'a str>,
+    /// How long to keep asking the bench, and to wait for the run's end after the last word.
+    pub timeout: Duration,
+}
+
+/// Joins the bench's run and answers it until the bench's STOP; an error when the link or the
+/// controller failed.
+pub fn join(j: &Join) -> Result<()> {
+    // Set-up: a local run folder (private: it holds the bench's configuration), the link.
+    let local_run_id = format!("join-{}-{}", std::process::id(), hil_core::rt::now_ns() % 1_000_000_000_000);
+    let run_dir = std::env::temp_dir().join(format!("hil-{local_run_id}"));
+    std::fs::create_dir_all(&run_dir).with_context(|| format!("creating {}", run_dir.display()))?;
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::set_permissions(&run_dir, std::fs::Permissions::from_mode(0o700))?;
+    let result = join_in(j, &local_run_id, &run_dir);
+    let _ = std::fs::remove_dir_all(&run_dir);
+    result
+}
+
+fn join_in(j: &Join, local_run_id: &str, run_dir: &Path) -> Result<()> {
+    let bins = process::bin_dir()?;
+    let exe = bins.join("remote-link");
+    let mut link = std::process::Command::new(&exe)
+        .arg("target")
+        .arg(j.endpoint)
+        .args(["--token", j.token, "--local-run-id", local_run_id])
+        .arg("--run-dir")
+        .arg(run_dir)
+        .arg("--timeout-s")
+        .arg(j.timeout.as_secs_f64().to_string())
+        .process_group(0)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .spawn()
+        .with_context(|| format!("starting {} (build it: cargo build --release -p remote-link)", exe.display()))?;
+    let lines = read_lines(&mut link);
+    let result = supervise(j, &mut link, &lines, local_run_id, run_dir);
+    // After the run, whatever happened: the link goes too.
+    let _ = kill_and_reap(&mut link, Duration::from_secs(3));
+    result
+}
+
+/// The link's words on its standard output, line by line.
+fn read_lines(link: &mut Child) -> mpsc::Receiver<String> {
+    let (send, receive) = mpsc::channel();
+    if let Some(out) = link.stdout.take() {
+        std::thread::spawn(move || {
+            for line in std::io::BufReader::new(out).lines().map_while(Result::ok) {
+                if send.send(line).is_err() {
+                    break;
+                }
+            }
+        });
+    }
+    receive
+}
+
+fn supervise(
+    j: &Join,
+    link: &mut Child,
+    lines: &mpsc::Receiver<String>,
+    local_run_id: &str,
+    run_dir: &Path,
+) -> Result<()> {
+    // The bench's answer to the join, relayed by the link.
+    let (bench_run, lockstep) = loop {
+        if crate::interrupt::requested() {
+            return Err(crate::interrupt::Interrupted { phase: "while joining".into() }.into());
+        }
+        match lines.recv_timeout(Duration::from_millis(50)) {
+            Ok(line) => {
+                if let Some(rest) = line.strip_prefix("joined ") {
+                    let (run, mode) = rest.split_once(' ').unwrap_or((rest, "realtime"));
+                    break (run.to_string(), mode == "lockstep");
+                }
+            }
+            Err(mpsc::RecvTimeoutError::Timeout) => {}
+            Err(mpsc::RecvTimeoutError::Disconnected) => {
+                let status = link.wait()?;
+                bail!("remote-link could not join the bench on {} ({status})", j.endpoint);
+            }
+        }
+    };
+    // The bench's configuration, with this host's controller.
+    let config_path = run_dir.join("config.toml");
+    let mut config = hil_core::Config::load(Some(&config_path), &[]).context("the bench's configuration")?;
+    config.controller.kind = j.controller;
+    std::fs::write(&config_path, config.to_toml_string()).context("writing the local run's configuration")?;
+    let mut controller = match j.controller_cmd {
+        None => Proc::spawn("controller-proc", &process::bin_dir()?, local_run_id, &config_path, lockstep, &[])?,
+        Some(command) => {
+            let iceoryx2_config = run_dir.join("iceoryx2.toml");
+            hil_core::ipc::write_iceoryx2_config(&iceoryx2_config)?;
+            let env = process::external_env(local_run_id, &config_path, &iceoryx2_config, lockstep);
+            let rt = hil_core::rt::RtRequest::from_run(&config.run, config.run.controller_cpu);
+            Proc::spawn_external(command, &env, rt)?
+        }
+    };
+    eprintln!(
+        "hil-bench join: joined run {bench_run} on {} ({}); {} answers it",
+        j.endpoint,
+        if lockstep { "lockstep" } else { "real time" },
+        controller.label()
+    );
+
+    // The run: the bench's faults on our controller, until the link ends (the bench's STOP).
+    let mut continue_at: Option<Instant> = None;
+    let mut said_ended = false;
+    let link_status = loop {
+        if crate::interrupt::requested() {
+            controller.kill();
+            return Err(crate::interrupt::Interrupted { phase: "during the run".into() }.into());
+        }
+        while let Ok(line) = lines.try_recv() {
+            match line.split_once(' ').unwrap_or((line.as_str(), "")) {
+                ("kill", _) => {
+                    eprintln!("hil-bench join: the bench's fault: kill the controller");
+                    controller.signal(libc::SIGKILL);
+                }
+                ("stall", ns) => {
+                    let for_ns: u64 = ns.parse().unwrap_or(0);
+                    eprintln!("hil-bench join: the bench's fault: stop the controller for {} ms", for_ns / 1_000_000);
+                    controller.signal(libc::SIGSTOP);
+                    continue_at = Some(Instant::now() + Duration::from_nanos(for_ns));
+                }
+                _ => {}
+            }
+        }
+        if continue_at.is_some_and(|at| Instant::now() >= at) {
+            controller.signal(libc::SIGCONT);
+            continue_at = None;
+        }
+        if controller.poll() && !said_ended {
+            said_ended = true;
+            eprintln!("hil-bench join: {} ended ({})", controller.label(), controller.summary(0, true).ended);
+        }
+        if let Some(status) = link.try_wait()? {
+            break status;
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    };
+    // The link forwarded the bench's STOP (or the bench is gone and it said STOP itself).
+    controller.signal(libc::SIGCONT);
+    let until = Instant::now() + Duration::from_secs(3);
+    while controller.ended.is_none() && Instant::now() < until {
+        controller.poll();
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    controller.kill();
+    if !link_status.success() {
+        bail!("remote-link ended: {link_status} (its message is above)");
+    }
+    match controller.ended {
+        Some((status, _, _)) if !status.success() && !said_ended => {
+            bail!("{} ended: {}{}", controller.label(), controller.summary(0, true).ended, controller.stderr_tail())
+        }
+        _ => Ok(()),
+    }
+}
+
+/// Lets `child` end within `grace`, then kills its group; reaps it.
+fn kill_and_reap(child: &mut Child, grace: Duration) -> Result<()> {
+    let until = Instant::now() + grace;
+    while child.try_wait()?.is_none() {
+        if Instant::now() >= until {
+            // SAFETY: a signal to the group our own unreaped child leads.
+            unsafe { libc::kill(-(child.id() as i32), libc::SIGKILL) };
+            child.wait()?;
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    Ok(())
+}

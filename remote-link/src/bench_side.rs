@@ -1,0 +1,318 @@
+//! The bench's end of the link, in controller-proc's place: the run's states and commands out
+//! to Zenoh, the target's forces back in, each answer recorded with the bench's stamps t1 (state
+//! put) and t4 (force taken) and the target's own turn (t3 - t2) as a duration.
+
+use crate::sample::Expect;
+use crate::session::{self, End, JOIN_KEY};
+use crate::wire::{JOIN_TYPE_NAME, Wire, WireCommand, WireForce, WireState, encode};
+use anyhow::{Context, Result};
+use hil_core::Config;
+use hil_core::inbox::{Inbox, Outbox};
+use hil_core::ipc::{self, Access, Commands, RunServices, parent_is_gone, service_name};
+use hil_core::messages::{Command, ForceMsg, LinkRecord, StateMsg};
+use hil_core::rt::now_ns;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::prelude::SignalHandlingMode;
+use iceoryx2::service::ipc_threadsafe::Service as Shared;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+use zenoh::Wait;
+use zenoh::sample::SampleKind;
+
+/// States remembered for the answers still to come (a power of two: the slot is seq's low bits).
+const REMEMBERED: usize = 64;
+
+/// What the link knows of one state it put on the network.
+#[derive(Clone, Copy, Default)]
+struct Stamps {
+    seq: u64,
+    sampled_ns: u64,
+    plant_sent_ns: u64,
+    /// When the link took it off shared memory, ns.
+    taken_ns: u64,
+    /// t1: when the link put it on the network, ns.
+    put_ns: u64,
+    valid: bool,
+}
+
+/// What the Zenoh callbacks and the link's thread share.
+struct Link {
+    stamps: Mutex<[Stamps; REMEMBERED]>,
+    /// The force publisher to the plant, made once a target joined.
+    forces: Mutex<Option<Outbox<ForceMsg, Shared>>>,
+    records: Mutex<Publisher<Shared, LinkRecord, ()>>,
+    joined: AtomicBool,
+    target_left: AtomicBool,
+    stopping: AtomicBool,
+    states_put: AtomicU64,
+    forces_taken: AtomicU64,
+    forces_unmatched: AtomicU64,
+    refused: AtomicU64,
+    wrong_tokens: AtomicU64,
+    /// The first refusal's text, reported once.
+    first_refusal: Mutex<Option<String>>,
+}
+
+impl Link {
+    fn counters(&self, kind: u32, at_ns: u64) -> LinkRecord {
+        LinkRecord {
+            kind,
+            state_put_ns: at_ns,
+            states_put: self.states_put.load(Ordering::Relaxed),
+            forces_taken: self.forces_taken.load(Ordering::Relaxed),
+            forces_unmatched: self.forces_unmatched.load(Ordering::Relaxed),
+            refused: self.refused.load(Ordering::Relaxed),
+            wrong_tokens: self.wrong_tokens.load(Ordering::Relaxed),
+            ..LinkRecord::default()
+        }
+    }
+
+    fn record(&self, record: LinkRecord) {
+        if let Ok(records) = self.records.lock() {
+            let _ = records.send_copy(record);
+        }
+    }
+
+    fn refuse(&self, what: String) {
+        self.refused.fetch_add(1, Ordering::Relaxed);
+        if let Ok(mut first) = self.first_refusal.lock()
+            && first.is_none()
+        {
+            eprintln!("remote-link: refused {what}");
+            *first = Some(what);
+        }
+    }
+
+    /// A force from the target: matched to its state, sent to the plant, recorded.
+    fn answer(&self, force: WireForce) {
+        let taken_ns = now_ns();
+        self.forces_taken.fetch_add(1, Ordering::Relaxed);
+        let stamps = self.stamps.lock().ok().map(|s| s[force.seq as usize % REMEMBERED]);
+        let Some(stamps) = stamps.filter(|s| s.valid && s.seq == force.seq) else {
+            self.forces_unmatched.fetch_add(1, Ordering::Relaxed);
+            return;
+        };
+        let message = ForceMsg {
+            seq: force.seq,
+            sampled_ns: stamps.sampled_ns,
+            state_sent_ns: stamps.plant_sent_ns,
+            // The bench's clock only: the controller "received" the state when the link took it,
+            // and "sent" the force when the link had it back; its own step is a duration.
+            received_ns: stamps.taken_ns,
+            sent_ns: 0,
+            force_n: force.force_n,
+            solve_ns: force.step_ns.max(1),
+            path: force.path,
+            iterations: force.iterations,
+        };
+        if let Ok(mut forces) = self.forces.lock()
+            && let Some(forces) = forces.as_mut()
+        {
+            let _ = forces.send(|| ForceMsg { sent_ns: now_ns(), ..message });
+            let _ = forces.prepare();
+        }
+        let mut record = self.counters(LinkRecord::ANSWER, stamps.put_ns);
+        record.seq = force.seq;
+        record.force_taken_ns = taken_ns;
+        record.target_turn_ns = force.target_sent_ns.saturating_sub(force.target_received_ns);
+        record.step_ns = force.step_ns;
+        self.record(record);
+    }
+}
+
+/// Carries the run `run_id` to the target that joins on `config.remote.listen` with
+/// `config.remote.token`, until STOP (Ok) or until the target leaves (an error naming it).
+pub fn run(config: &Config, run_id: &str, lockstep: bool) -> Result<()> {
+    let listen = config.remote.listen.as_str();
+    anyhow::ensure!(
+        !listen.is_empty(),
+        "remote.listen is not set: the endpoint a target joins on, e.g. tcp/192.168.1.10:7447"
+    );
+    anyhow::ensure!(!config.remote.token.is_empty(), "remote.token is not set (hil-bench makes one for each run)");
+
+    // Set-up: the run's services, then the network.
+    let node = ipc::process_node(&format!("link-{run_id}"))?;
+    let services = RunServices::new(&node, run_id, Access::Open)?;
+    let states = Inbox::<StateMsg>::new(&services.state, &services.state_wakeup, &config.run)?;
+    let commands = Commands::new(&services)?;
+    let shared_node = ipc::node_of::<Shared>(&format!("link-cb-{run_id}"), SignalHandlingMode::Disabled)?;
+    let records = ipc::channel::<Shared, LinkRecord>(
+        &shared_node,
+        &service_name(run_id, "link", "record"),
+        Access::Open,
+        ipc::TAP_BUFFER,
+    )?
+    .publisher_builder()
+    .create()
+    .map_err(|e| anyhow::anyhow!("creating the link record publisher: {e:?}"))?;
+    let link = Arc::new(Link {
+        stamps: Mutex::new([Stamps::default(); REMEMBERED]),
+        forces: Mutex::new(None),
+        records: Mutex::new(records),
+        joined: AtomicBool::new(false),
+        target_left: AtomicBool::new(false),
+        stopping: AtomicBool::new(false),
+        states_put: AtomicU64::new(0),
+        forces_taken: AtomicU64::new(0),
+        forces_unmatched: AtomicU64::new(0),
+        refused: AtomicU64::new(0),
+        wrong_tokens: AtomicU64::new(0),
+        first_refusal: Mutex::new(None),
+    });
+
+    let session = session::open(End::Listen(listen))?;
+    let state_key = session::key(run_id, "plant", "state");
+    let command_key = session::key(run_id, "bench", "command");
+    let state_out = session::loop_publisher(&session, &state_key, WireState::TYPE_NAME)?;
+    let command_out = session::loop_publisher(&session, &command_key, WireCommand::TYPE_NAME)?;
+    let _alive = session
+        .liveliness()
+        .declare_token(session::key(run_id, "bench", "alive"))
+        .wait()
+        .map_err(|e| anyhow::anyhow!("declaring the bench's liveliness token: {e}"))?;
+    // The target's forces, handled in Zenoh's thread as they come: no hand-off to ours.
+    let expect = Expect::<WireForce>::new();
+    let on_force = Arc::clone(&link);
+    let _forces_in = session
+        .declare_subscriber(session::key(run_id, "controller", "force"))
+        .callback(move |sample| match expect.message(&sample) {
+            Ok(force) => on_force.answer(force),
+            Err(refused) => on_force.refuse(format!("a force from the target: {refused}")),
+        })
+        .wait()
+        .map_err(|e| anyhow::anyhow!("declaring the force subscriber: {e}"))?;
+    // The target's presence: its token goes with its session (an exit, or a network that failed).
+    let on_presence = Arc::clone(&link);
+    let _presence = session
+        .liveliness()
+        .declare_subscriber(session::key(run_id, "target", "alive"))
+        .callback(move |sample| {
+            if sample.kind() == SampleKind::Delete && on_presence.joined.load(Ordering::Relaxed) {
+                on_presence.target_left.store(true, Ordering::Relaxed);
+            }
+        })
+        .wait()
+        .map_err(|e| anyhow::anyhow!("declaring the target's liveliness subscriber: {e}"))?;
+    let join_reply = join_reply(config, run_id, lockstep);
+    let on_join = Arc::clone(&link);
+    let token = config.remote.token.clone();
+    let _join = session
+        .declare_queryable(JOIN_KEY)
+        .callback(move |query| {
+            let presented = query.parameters().get("token").unwrap_or("");
+            let answer = if presented != token {
+                on_join.wrong_tokens.fetch_add(1, Ordering::Relaxed);
+                on_join.record(on_join.counters(LinkRecord::EVENT_WRONG_TOKEN, now_ns()));
+                eprintln!("remote-link: refused a target that presented a wrong token");
+                query.reply_err("wrong token: the bench's is printed by hil-bench run (or set with --token)").wait()
+            } else if on_join.joined.swap(true, Ordering::Relaxed) {
+                query.reply_err("a target has already joined this run").wait()
+            } else {
+                query.reply(JOIN_KEY, join_reply.as_str()).encoding(session::encoding(JOIN_TYPE_NAME)).wait()
+            };
+            if let Err(e) = answer {
+                eprintln!("remote-link: answering a join: {e}");
+            }
+        })
+        .wait()
+        .map_err(|e| anyhow::anyhow!("declaring the join queryable on {JOIN_KEY}: {e}"))?;
+    eprintln!("remote-link: listening on {listen} for a target (hil-bench join {listen} --token ...)");
+
+    // Until a target joins, no force publisher: hil-bench waits for it as for a local controller.
+    while !link.joined.load(Ordering::Relaxed) {
+        if let Some(c) = commands.poll()?
+            && c.kind == Command::STOP
+        {
+            return Ok(());
+        }
+        anyhow::ensure!(!parent_is_gone(), "hil-bench went away before a target joined");
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    let force_channel = ipc::channel::<Shared, ForceMsg>(
+        &shared_node,
+        &service_name(run_id, "controller", "force"),
+        Access::Open,
+        ipc::TAP_BUFFER,
+    )?;
+    let force_wakeup =
+        ipc::wakeup::<Shared>(&shared_node, &service_name(run_id, "controller", "force-wakeup"), Access::Open)?;
+    let mut forces = Outbox::<ForceMsg, Shared>::new(&force_channel, &force_wakeup)?;
+    forces.prepare()?;
+    *link.forces.lock().map_err(|_| anyhow::anyhow!("the force publisher's lock"))? = Some(forces);
+    link.record(link.counters(LinkRecord::EVENT_JOINED, now_ns()));
+    eprintln!("remote-link: a target joined");
+
+    // Per cycle: a state out as soon as it is there; the commands out as they come.
+    let mut command_number = 0u64;
+    let mut connect_at_ns = 0;
+    let result = loop {
+        if now_ns() >= connect_at_ns {
+            // The plant may come after us; the connections are made before sample 0 matters.
+            connect_at_ns = now_ns() + 10_000_000;
+            states.connect()?;
+            if let Ok(forces) = link.forces.lock()
+                && let Some(forces) = forces.as_ref()
+            {
+                forces.connect()?;
+            }
+        }
+        if let Some(state) = states.wait(None, now_ns() + 2_000_000, |_| true)? {
+            let taken_ns = now_ns();
+            let put_ns = now_ns();
+            if let Ok(mut stamps) = link.stamps.lock() {
+                stamps[state.seq as usize % REMEMBERED] = Stamps {
+                    seq: state.seq,
+                    sampled_ns: state.sampled_ns,
+                    plant_sent_ns: state.sent_ns,
+                    taken_ns,
+                    put_ns,
+                    valid: true,
+                };
+            }
+            let wire = WireState { seq: state.seq, sampled_ns: state.sampled_ns, sent_ns: put_ns, state: state.state };
+            let bytes: [u8; WireState::SIZE] = encode(&wire);
+            state_out.put(bytes).wait().map_err(|e| anyhow::anyhow!("putting a state: {e}"))?;
+            link.states_put.fetch_add(1, Ordering::Relaxed);
+        }
+        while let Some(c) = commands.poll()? {
+            command_number += 1;
+            let after_ns = if c.kind == Command::START { c.start_ns as i64 - now_ns() as i64 } else { 0 };
+            let wire = WireCommand { kind: c.kind, after_ns, number: command_number };
+            let bytes: [u8; WireCommand::SIZE] = encode(&wire);
+            command_out.put(bytes).wait().map_err(|e| anyhow::anyhow!("putting a command: {e}"))?;
+            if c.kind == Command::STOP {
+                link.stopping.store(true, Ordering::Relaxed);
+            }
+        }
+        if link.stopping.load(Ordering::Relaxed) {
+            break Ok(());
+        }
+        if link.target_left.load(Ordering::Relaxed) {
+            break Err(anyhow::anyhow!(
+                "the target left the run (its liveliness token on {listen} is gone: it exited, or the network failed)"
+            ));
+        }
+        if parent_is_gone() {
+            break Err(anyhow::anyhow!("hil-bench went away"));
+        }
+    };
+
+    // After the run: the final counters, then the session closes (the target sees the bench go).
+    link.record(link.counters(LinkRecord::EVENT_EXIT, now_ns()));
+    // Let STOP reach the target before the session goes.
+    std::thread::sleep(std::time::Duration::from_millis(50));
+    session.close().wait().map_err(|e| anyhow::anyhow!("closing the Zenoh session: {e}")).context("after the run")?;
+    result
+}
+
+/// What a target is told when it joins: the type name, the run id, the mode, the configuration
+/// (its token left out).
+fn join_reply(config: &Config, run_id: &str, lockstep: bool) -> String {
+    let mut shown = config.clone();
+    shown.remote.token.clear();
+    format!(
+        "{JOIN_TYPE_NAME}\n{run_id}\n{}\n{}",
+        if lockstep { "lockstep" } else { "realtime" },
+        shown.to_toml_string()
+    )
+}

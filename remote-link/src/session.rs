@@ -1,0 +1,71 @@
+//! The Zenoh session of either side: a peer with one explicit endpoint (the bench listens on
+//! it, the target connects to it), multicast scouting off, and the publishers of the link.
+
+use anyhow::{Context, Result};
+use zenoh::Wait;
+use zenoh::bytes::Encoding;
+use zenoh::pubsub::Publisher;
+use zenoh::qos::{CongestionControl, Priority};
+
+/// Which end of the link this session is.
+#[derive(Clone, Copy, Debug)]
+pub enum End<'a> {
+    /// The bench: listen on this endpoint only.
+    Listen(&'a str),
+    /// The target: connect to this endpoint, listen on none.
+    Connect(&'a str),
+}
+
+/// A peer session on `end`'s endpoint alone.
+pub fn open(end: End) -> Result<zenoh::Session> {
+    let mut config = zenoh::Config::default();
+    let (listen, connect) = match end {
+        End::Listen(endpoint) => (format!("[{endpoint:?}]"), "[]".to_string()),
+        End::Connect(endpoint) => ("[]".to_string(), format!("[{endpoint:?}]")),
+    };
+    let settings = [
+        ("mode", "\"peer\"".to_string()),
+        ("listen/endpoints", listen),
+        ("connect/endpoints", connect),
+        // A listener that cannot bind is an error now, not a silent retry.
+        ("listen/exit_on_failure", "true".to_string()),
+        // Found by its endpoint only: nothing is announced on, or taken from, the LAN.
+        ("scouting/multicast/enabled", "false".to_string()),
+        ("scouting/gossip/enabled", "false".to_string()),
+    ];
+    for (key, value) in &settings {
+        config.insert_json5(key, value).map_err(|e| anyhow::anyhow!("zenoh configuration {key} = {value}: {e}"))?;
+    }
+    let described = match end {
+        End::Listen(endpoint) => format!("listening on {endpoint}"),
+        End::Connect(endpoint) => format!("connecting to {endpoint}"),
+    };
+    zenoh::open(config).wait().map_err(|e| anyhow::anyhow!("opening the Zenoh session ({described}): {e}"))
+}
+
+/// The encoding of a key's samples: raw bytes, the type name as the schema.
+pub fn encoding(type_name: &str) -> Encoding {
+    Encoding::APPLICATION_OCTET_STREAM.with_schema(type_name.to_string())
+}
+
+/// A publisher of the loop: declared up front, not batched (express), dropping rather than
+/// queueing when the network is congested (the newest sample matters), at real-time priority.
+pub fn loop_publisher(session: &zenoh::Session, key: &str, type_name: &str) -> Result<Publisher<'static>> {
+    session
+        .declare_publisher(key.to_string())
+        .encoding(encoding(type_name))
+        .congestion_control(CongestionControl::Drop)
+        .priority(Priority::RealTime)
+        .express(true)
+        .wait()
+        .map_err(|e| anyhow::anyhow!("declaring the publisher on {key}: {e}"))
+        .context("the link's publishers")
+}
+
+/// The run's Zenoh keys: `hil/<run-id>/<part>/<channel>`, as its iceoryx2 services are named.
+pub fn key(run_id: &str, part: &str, channel: &str) -> String {
+    format!("hil/{run_id}/{part}/{channel}")
+}
+
+/// The key a target asks to join on (one bench per endpoint: the endpoint says which).
+pub const JOIN_KEY: &str = "hil/join";
