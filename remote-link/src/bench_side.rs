@@ -288,6 +288,7 @@ pub fn run(config: &Config, run_id: &str, lockstep: bool) -> Result<()> {
             break Ok(());
         }
         if link.target_left.load(Ordering::Relaxed) {
+            link.record(link.counters(LinkRecord::EVENT_TARGET_LEFT, now_ns()));
             break Err(anyhow::anyhow!(
                 "the target left the run (its liveliness token on {listen} is gone: it exited, or the network failed)"
             ));

@@ -1,6 +1,8 @@
 //! Shared helpers for the integration tests in `tests/tests/`, which exercise the plant, the
 //! controller and the bench together, in-process or as the real binaries.
 
+pub mod netns;
+
 use hil_core::Config;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::path::PathBuf;
@@ -30,6 +32,7 @@ pub fn bin(name: &str) -> PathBuf {
         "plant-proc" => &["hil-core/src", "can-bridge/src", "plant-proc/src"],
         "controller-proc" => &["hil-core/src", "controller-proc/src"],
         "can-bridge" => &["hil-core/src", "can-bridge/src"],
+        "remote-link" => &["hil-core/src", "remote-link/src"],
         _ => &["hil-core/src", "plant-proc/src", "controller-proc/src", "can-bridge/src", "bench/src"],
     };
     for src in sources {

@@ -335,6 +335,9 @@ pub fn collect(
         (Some("controller-proc"), _) if controller_cmd.is_some() => {
             format!("the controller `{}` died", controller_cmd.unwrap_or_default())
         }
+        (Some("remote-link"), _) if collector.remote.as_ref().is_some_and(|r| r.summary.target_left) => {
+            "the remote target left the run (remote-link ended)".into()
+        }
         (Some(name), _) => format!("{name} died"),
         (None, _) if broken.is_some() => format!("failed: {}", broken.as_deref().unwrap_or_default()),
         (None, Some(_)) => "interrupted".into(),

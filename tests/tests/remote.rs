@@ -1,0 +1,242 @@
+//! A controller on another computer: the bench in one network namespace, the target in another
+//! (its own /dev/shm and iceoryx2 folder: only the veth pair joins them), over remote-link's
+//! Zenoh session (tests/src/netns.rs). Needs root, as the project's machines and CI have.
+
+use hil_tests::netns::Hosts;
+use hil_tests::{bin, json, kept_deadlines, scratch};
+use std::process::{Child, Command, Output, Stdio};
+
+/// A token both sides are given.
+const TOKEN: &str = "test-token-28";
+
+fn spawn(what: &str, mut command: Command) -> Child {
+    eprintln!("$ {what}: {command:?}");
+    command.stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap_or_else(|e| panic!("{what}: {e}"))
+}
+
+fn finish(what: &str, child: Child) -> Output {
+    let out = child.wait_with_output().unwrap();
+    eprintln!(
+        "{what}: {}\nstdout:\n{}\nstderr:\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+/// `hil-bench run --controller remote` on the bench's host and `hil-bench join` on the target's,
+/// both to their end.
+fn bench_and_target(hosts: &Hosts, port: u16, run: &[&str], join: &[&str]) -> (Output, Output) {
+    let endpoint = hosts.endpoint(port);
+    let mut run_args = vec!["run", "--controller", "remote", "--listen", &endpoint, "--token", TOKEN];
+    run_args.extend_from_slice(run);
+    let bench = spawn("bench", hosts.on_bench(&bin("hil-bench"), &run_args));
+    let mut join_args = vec!["join", &endpoint, "--token", TOKEN];
+    join_args.extend_from_slice(join);
+    let target = spawn("target", hosts.on_target(&bin("hil-bench"), &join_args));
+    let target = finish("target", target);
+    (finish("bench", bench), target)
+}
+
+fn hop<'a>(report: &'a serde_json::Value, name: &str) -> &'a serde_json::Value {
+    report["hops"].as_array().unwrap().iter().find(|h| h["name"] == name).unwrap_or_else(|| panic!("no hop {name}"))
+}
+
+/// The three remote hops have a sample for every answer; the network is positive in each (the
+/// report counts those that were not) and below the round trip it is part of.
+fn check_remote_hops(report: &serde_json::Value, answers: u64) {
+    let remote = &report["remote"];
+    assert_eq!(remote["joined"], true, "{remote}");
+    assert_eq!(remote["network_not_positive"], 0, "{remote}");
+    let (round_trip, turn, network) =
+        (hop(report, "remote_round_trip"), hop(report, "remote_target"), hop(report, "network"));
+    for h in [round_trip, turn, network] {
+        assert!(h["count"].as_u64().unwrap() >= answers, "{h}");
+    }
+    assert_eq!(remote["answers_timed"], round_trip["count"], "every answer timed once");
+    assert!(network["min_us"].as_f64().unwrap() > 0.0, "{network}");
+    for p in ["p50_us", "p99_us", "max_us"] {
+        assert!(network[p].as_f64().unwrap() < round_trip[p].as_f64().unwrap(), "{p}: {network} vs {round_trip}");
+    }
+}
+
+#[test]
+fn lockstep_with_the_lqr_across_the_link_equals_sim_byte_for_byte() {
+    let dir = scratch("remote-lockstep");
+    let hosts = Hosts::new("ls");
+    let (csv, report) = (dir.join("run.csv"), dir.join("run.json"));
+    let (bench, target) = bench_and_target(
+        &hosts,
+        7447,
+        &["--lockstep", "--duration", "5", "--csv", csv.to_str().unwrap(), "--report", report.to_str().unwrap()],
+        &["--controller", "lqr"],
+    );
+    assert!(bench.status.success() && target.status.success());
+    let sim_csv = dir.join("sim.csv");
+    let sim =
+        hil_tests::hil_bench(&["sim", "--controller", "lqr", "--duration", "5", "--csv", sim_csv.to_str().unwrap()]);
+    assert!(sim.status.success());
+    assert!(std::fs::read(&csv).unwrap() == std::fs::read(&sim_csv).unwrap(), "the run's CSV differs from sim's");
+    let report = json(&report);
+    assert_eq!(report["controller"]["paths"]["lqr"], 100, "the target's LQR answered every sample");
+    check_remote_hops(&report, 100);
+    // The bench's processes: the plant and the link, none of the target's.
+    let names: Vec<&str> =
+        report["processes"].as_array().unwrap().iter().map(|p| p["name"].as_str().unwrap()).collect();
+    assert_eq!(names, ["plant-proc", "remote-link"]);
+}
+
+#[test]
+fn the_paper_mpc_on_the_target_holds_the_pendulum_in_real_time_at_20_hz() {
+    let dir = scratch("remote-realtime");
+    let hosts = Hosts::new("rt");
+    let report = dir.join("run.json");
+    // From 0.3 rad: the embedded default's 0.8 rad is within half a millisecond of falling (a
+    // local controller delayed 0.5 ms drops it at the rail's end), and the link adds about that.
+    let (bench, target) = bench_and_target(
+        &hosts,
+        7447,
+        &["--duration", "20", "--x0", "0,0,0.3,0", "--report", report.to_str().unwrap()],
+        &[],
+    );
+    assert!(bench.status.success() && target.status.success());
+    let report = json(&report);
+    assert_eq!(report["outcome"], "completed", "{}", report["outcome"]);
+    assert!(report["controller"]["paths"]["fast"].as_u64().unwrap() > 0, "the MPC answered: {}", report["controller"]);
+    let samples = report["samples_recorded"].as_u64().unwrap();
+    assert_eq!(samples, 400);
+    // The deadline is the bench's (sampled -> applied, on its clock), as with a local controller.
+    if kept_deadlines(&report) {
+        assert_eq!(report["deadline"]["misses"], 0, "{}", report["deadline"]);
+    }
+    assert!(report["metrics"]["max_abs_theta_rad"].as_f64().unwrap() < 0.35, "{}", report["metrics"]);
+    check_remote_hops(&report, samples - report["deadline"]["never_answered"].as_u64().unwrap_or(0));
+    // The whole loop contains the round trip, which contains the target's turn.
+    let whole = hop(&report, "loop_sample_to_applied")["p50_us"].as_f64().unwrap();
+    let round_trip = hop(&report, "remote_round_trip")["p50_us"].as_f64().unwrap();
+    assert!(round_trip < whole, "round trip p50 {round_trip} µs, whole loop {whole} µs");
+}
+
+#[test]
+fn a_wrong_token_is_refused_and_reported_and_the_right_one_then_joins() {
+    let dir = scratch("remote-token");
+    let hosts = Hosts::new("tk");
+    let endpoint = hosts.endpoint(7447);
+    let report = dir.join("run.json");
+    let bench = spawn(
+        "bench",
+        hosts.on_bench(
+            &bin("hil-bench"),
+            &[
+                "run",
+                "--lockstep",
+                "--duration",
+                "1",
+                "--controller",
+                "remote",
+                "--listen",
+                &endpoint,
+                "--token",
+                TOKEN,
+            ]
+            .into_iter()
+            .chain(["--report", report.to_str().unwrap()])
+            .collect::<Vec<_>>(),
+        ),
+    );
+    let wrong =
+        finish("wrong", spawn("wrong", hosts.on_target(&bin("hil-bench"), &["join", &endpoint, "--token", "not-it"])));
+    assert!(!wrong.status.success());
+    let said = String::from_utf8_lossy(&wrong.stderr);
+    assert!(said.contains("refused") && said.contains("wrong token"), "{said}");
+    let right =
+        finish("right", spawn("right", hosts.on_target(&bin("hil-bench"), &["join", &endpoint, "--token", TOKEN])));
+    assert!(right.status.success());
+    let bench = finish("bench", bench);
+    assert!(bench.status.success());
+    assert!(String::from_utf8_lossy(&bench.stderr).contains("wrong token"));
+    let report = json(&report);
+    assert_eq!(report["remote"]["wrong_tokens"], 1, "{}", report["remote"]);
+    assert_eq!(report["outcome"], "completed");
+}
+
+#[test]
+fn the_target_killed_mid_run_brings_the_safe_state_and_the_report_names_it() {
+    let dir = scratch("remote-killed");
+    let hosts = Hosts::new("kl");
+    let endpoint = hosts.endpoint(7447);
+    let report = dir.join("run.json");
+    let run_args =
+        ["run", "--duration", "30", "--controller", "remote", "--listen", &endpoint, "--token", TOKEN, "--report"];
+    let mut bench_cmd = hosts.on_bench(&bin("hil-bench"), &run_args);
+    bench_cmd.arg(&report);
+    let bench = spawn("bench", bench_cmd);
+    let mut target = spawn("target", hosts.on_target(&bin("hil-bench"), &["join", &endpoint, "--token", TOKEN]));
+    // The run under way on the target (its controller answering), then the target's link killed:
+    // its Zenoh session goes with it, as a target computer that crashed.
+    let mut err = std::io::BufReader::new(target.stderr.take().unwrap());
+    let mut line = String::new();
+    while !line.contains("answers it") {
+        line.clear();
+        assert!(std::io::BufRead::read_line(&mut err, &mut line).unwrap() > 0, "the target never joined");
+    }
+    std::thread::sleep(std::time::Duration::from_secs(3));
+    let join_pid = target.id();
+    let link_pid = hil_tests::child_pid(join_pid, "remote-link");
+    // SAFETY: a signal to a process of this test's.
+    unsafe { libc::kill(link_pid as i32, libc::SIGKILL) };
+    let target = finish("target", target);
+    assert!(!target.status.success(), "the target's join says its link died");
+    let bench = finish("bench", bench);
+    assert!(!bench.status.success(), "the run failed");
+    let said = String::from_utf8_lossy(&bench.stderr);
+    assert!(said.contains("the target left"), "the bench names the target: {said}");
+    let report = json(&report);
+    let outcome = report["outcome"].as_str().unwrap();
+    assert_eq!(outcome, "the remote target left the run (remote-link ended)");
+    assert_eq!(report["remote"]["target_left"], true, "{}", report["remote"]);
+    assert!(report["samples_recorded"].as_u64().unwrap() < 600, "it ended early");
+    assert_eq!(report["safety"]["holds"], true, "{}", report["safety"]);
+    let link = report["processes"].as_array().unwrap().iter().find(|p| p["name"] == "remote-link").unwrap();
+    assert_eq!(link["died"], true, "{link}");
+}
+
+#[test]
+fn a_bench_that_no_target_joins_says_where_it_listened() {
+    let hosts = Hosts::new("nj");
+    let endpoint = hosts.endpoint(7447);
+    let out = hosts
+        .on_bench(
+            &bin("hil-bench"),
+            &["run", "--controller", "remote", "--listen", &endpoint, "--set", "run.connect_timeout_s=2"],
+        )
+        .output()
+        .unwrap();
+    let said = String::from_utf8_lossy(&out.stderr);
+    eprintln!("{said}");
+    assert!(!out.status.success());
+    assert!(said.contains(&format!("no target joined on {endpoint}")), "{said}");
+    // Made for the run and printed, with the command the target runs.
+    assert!(said.contains(&format!("hil-bench join {endpoint} --token ")), "{said}");
+}
+
+#[test]
+fn remote_needs_an_endpoint_and_refuses_a_bad_one_by_name() {
+    let out = hil_tests::hil_bench(&["run", "--controller", "remote"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--listen ENDPOINT"));
+    let out = hil_tests::hil_bench(&["run", "--controller", "remote", "--listen", "192.168.1.10:7447"]);
+    assert_eq!(out.status.code(), Some(2));
+    let said = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        said.contains("remote.listen") && said.contains("192.168.1.10:7447") && said.contains("tcp/HOST:PORT"),
+        "{said}"
+    );
+    let out = hil_tests::hil_bench(&["join", "tcp/10.0.0.1:0", "--token", "x"]);
+    assert_eq!(out.status.code(), Some(2));
+    let out =
+        hil_tests::hil_bench(&["run", "--controller", "remote", "--listen", "tcp/127.0.0.1:7447", "--token", "a b"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("remote.token"));
+}
