@@ -251,10 +251,11 @@ pub struct RemoteConfig {
 }
 
 impl RemoteConfig {
-    /// Why `endpoint` is not a Zenoh endpoint the link can use (`tcp/` or `udp/` HOST:PORT).
+    /// Why `endpoint` is not a Zenoh endpoint the link can use (`tcp/HOST:PORT`: the link is
+    /// built with Zenoh's TCP transport alone).
     pub fn endpoint_problem(endpoint: &str) -> Option<String> {
-        let Some((_, address)) = endpoint.split_once('/').filter(|(proto, _)| matches!(*proto, "tcp" | "udp")) else {
-            return Some("tcp/HOST:PORT or udp/HOST:PORT, e.g. \"tcp/192.168.1.10:7447\"".into());
+        let Some((_, address)) = endpoint.split_once('/').filter(|(proto, _)| *proto == "tcp") else {
+            return Some("tcp/HOST:PORT, e.g. \"tcp/192.168.1.10:7447\" (the link speaks Zenoh over TCP)".into());
         };
         let port_ok = address
             .rsplit_once(':')

@@ -240,3 +240,56 @@ fn remote_needs_an_endpoint_and_refuses_a_bad_one_by_name() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("remote.token"));
 }
+
+/// A real-time run from 0.3 rad answered by `target` (a command on the target's host); its report.
+fn python_on_target(tag: &str, target: impl FnOnce(&Hosts, &str) -> Command) -> serde_json::Value {
+    let dir = scratch(&format!("remote-{tag}"));
+    let hosts = Hosts::new(tag);
+    let endpoint = hosts.endpoint(7447);
+    let report = dir.join("run.json");
+    let mut bench_cmd = hosts.on_bench(
+        &bin("hil-bench"),
+        &["run", "--duration", "10", "--x0", "0,0,0.3,0", "--controller", "remote", "--listen", &endpoint],
+    );
+    bench_cmd.args(["--token", TOKEN, "--report"]).arg(&report);
+    let bench = spawn("bench", bench_cmd);
+    let target = finish("target", spawn("target", target(&hosts, &endpoint)));
+    let bench = finish("bench", bench);
+    assert!(bench.status.success() && target.status.success());
+    let report = json(&report);
+    assert_eq!(report["outcome"], "completed");
+    let samples = report["samples_recorded"].as_u64().unwrap();
+    assert_eq!(samples, 200);
+    if kept_deadlines(&report) {
+        assert_eq!(report["deadline"]["misses"], 0, "{}", report["deadline"]);
+    }
+    // Held: never beyond its start (plus the first period's fall before any force), not fallen.
+    assert!(report["metrics"]["max_abs_theta_rad"].as_f64().unwrap() < 0.31, "{}", report["metrics"]);
+    assert_eq!(report["metrics"]["fell"], false, "{}", report["metrics"]);
+    check_remote_hops(&report, samples - report["deadline"]["never_answered"].as_u64().unwrap_or(0));
+    report
+}
+
+#[test]
+fn the_python_package_with_hil_remote_joins_directly_and_holds_the_pendulum() {
+    let report = python_on_target("py", |hosts, endpoint| {
+        let script = hil_tests::workspace().join("python/examples/lqr.py");
+        let mut c = hosts.on_target(&hil_tests::python(), &[script.to_str().unwrap()]);
+        c.env("HIL_REMOTE", endpoint).env("HIL_TOKEN", TOKEN);
+        c
+    });
+    assert_eq!(report["controller"]["paths"]["external"], 200, "{}", report["controller"]);
+}
+
+#[test]
+fn join_with_controller_cmd_runs_the_python_example_on_the_target() {
+    let report = python_on_target("pc", |hosts, endpoint| {
+        let command = format!(
+            "{} {}",
+            hil_tests::python().display(),
+            hil_tests::workspace().join("python/examples/lqr.py").display()
+        );
+        hosts.on_target(&bin("hil-bench"), &["join", endpoint, "--token", TOKEN, "--controller-cmd", &command])
+    });
+    assert_eq!(report["controller"]["paths"]["external"], 200, "{}", report["controller"]);
+}

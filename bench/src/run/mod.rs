@@ -5,6 +5,7 @@
 
 mod board;
 mod collect;
+mod connect;
 pub(crate) mod process;
 mod rehearse;
 mod supervise;

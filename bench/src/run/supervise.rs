@@ -6,7 +6,7 @@ use super::collect::{Collector, Outputs};
 use super::process::Proc;
 use crate::faults::Action;
 use crate::loops::{LoopKind, Mode};
-use anyhow::{Result, bail};
+use anyhow::Result;
 use hil_core::Config;
 use hil_core::ipc::{self, RunServices};
 use hil_core::messages::{BridgeRecord, Command, ForceMsg, LinkRecord, PlantRecord};
@@ -112,7 +112,7 @@ pub fn supervise<'a>(run: &Run<'a>, procs: &mut [Proc], actions: &mut [Action]) 
         Some(bus) => super::board::wait_for_board(run, bus, procs),
         None => super::rehearse::rehearse(run, procs),
     };
-    if !wait_until_connected(run, procs)? || !ready(procs)? {
+    if !super::connect::wait_until_connected(run, procs)? || !ready(procs)? {
         // Interrupted before the loop started: nothing was measured, nobody needs a safe state.
         let collector = Collector::new(run.config, run.kind, run.faults, now_ns(), run.outputs)?;
         let phase = Some(Phase::Connecting);
@@ -200,56 +200,6 @@ pub fn supervise<'a>(run: &Run<'a>, procs: &mut [Proc], actions: &mut [Action]) 
     }
     let unsent_answers = (watch.unsent_answers, watch.first_unsent);
     Ok(Supervised { collector: records, end_ns, died: watch.died, interrupted, broken, unsent_answers })
-}
-
-/// Waits until every subscriber is connected: iceoryx2 drops what is sent before. False when
-/// a signal came first.
-fn wait_until_connected(run: &Run, procs: &mut [Proc]) -> Result<bool> {
-    let missing = || match run.kind {
-        LoopKind::Sil => run.services.missing_ports(2, 1, true, false),
-        LoopKind::Can => run.services.missing_ports(3, 1, true, true),
-        LoopKind::CanExternal => run.services.missing_ports(2, 1, false, true),
-        // The drive emulator alone: its commands, its records, its counters at the end.
-        LoopKind::CanBoard => run.services.missing_drive_ports(),
-    };
-    // Generous by default (30 s): an emulated CPU, as in the CAN test bed, takes seconds.
-    let timeout = Duration::from_secs_f64(run.config.run.connect_timeout_s);
-    let waiting_since = Instant::now();
-    while !missing().is_empty() {
-        if crate::interrupt::requested() {
-            return Ok(false);
-        }
-        super::process::fail_if_one_ended(procs, "before connecting")?;
-        if waiting_since.elapsed() > timeout {
-            // The controller's own ports missing: it is the one at fault, not the others.
-            let missing_now = missing();
-            let controller_at_fault = missing_now.iter().any(|m| m.starts_with("the controller's"));
-            let remote = run.config.controller.kind == hil_core::ControllerKind::Remote;
-            if remote && controller_at_fault {
-                // remote-link opens the force publisher when a target has joined.
-                bail!(
-                    "no target joined on {} within run.connect_timeout_s = {} s (on the target: hil-bench join {} \
-                     --token TOKEN; is the port open in the bench's firewall?)",
-                    run.config.remote.listen,
-                    run.config.run.connect_timeout_s,
-                    run.config.remote.listen
-                );
-            }
-            let names: Vec<String> = procs
-                .iter()
-                .filter(|p| !controller_at_fault || matches!(p.name, "controller-proc" | "remote-link"))
-                .map(Proc::label)
-                .collect();
-            bail!(
-                "{} did not connect within run.connect_timeout_s = {} s (missing: {})",
-                names.join(", "),
-                run.config.run.connect_timeout_s,
-                missing_now.join(", ")
-            );
-        }
-        std::thread::sleep(Duration::from_millis(1));
-    }
-    Ok(true)
 }
 
 /// Sends START for sample 0 in 100 ms; returns its time.

@@ -1,5 +1,6 @@
 """Your controller in a pendulum-hil loop: `connect()` joins the hil-bench run that started this
-process, `states()` yields each state, `send()` answers it with a force (docs/protocol.md)."""
+process (or, with HIL_REMOTE, a bench on another computer over Zenoh), `states()` yields each
+state, `send()` answers it with a force (docs/protocol.md)."""
 
 from .link import Link, LinkError, State, connect
 from .messages import (

@@ -331,7 +331,16 @@ class Link:
         self.close()
 
 
-def connect(environ: Optional[Mapping[str, str]] = None) -> Link:
+def connect(environ: Optional[Mapping[str, str]] = None, remote: Optional[str] = None, token: Optional[str] = None) -> Any:
     """Joins the run named in the environment hil-bench gave this process (HIL_RUN_ID,
-    HIL_CONFIG, HIL_IOX2_CONFIG, ...): opens its services and connects; then wait in `states()`."""
+    HIL_CONFIG, HIL_IOX2_CONFIG, ...): opens its services and connects; then wait in `states()`.
+    With `remote` (or HIL_REMOTE in the environment), an endpoint such as tcp/192.168.1.10:7447,
+    it joins the bench there over Zenoh instead, presenting `token` (or HIL_TOKEN): a `RemoteLink`
+    with the same `config`, `states()` and `send()` (`pip install './python[remote]'`)."""
+    env = os.environ if environ is None else environ
+    endpoint = remote or env.get("HIL_REMOTE")
+    if endpoint:
+        from .remote import RemoteLink
+
+        return RemoteLink(endpoint, token or env.get("HIL_TOKEN", ""))
     return Link(environ)
