@@ -25,6 +25,7 @@ pub fn check(faults: &[Fault], kind: LoopKind, mode: Mode, config: &Config) -> R
             Target::Plant => kind != LoopKind::CanExternal,
             // With a board the drive emulator's socket takes the bus faults.
             Target::Bridge => kind != LoopKind::Sil && (kind != LoopKind::CanBoard || bus_fault),
+            Target::Link => config.controller.kind == hil_core::ControllerKind::Remote,
         };
         if !present {
             let why = match (fault.target(), kind) {
@@ -35,6 +36,9 @@ pub fn check(faults: &[Fault], kind: LoopKind, mode: Mode, config: &Config) -> R
                 (Target::Controller, _) => {
                     "the controller is on the CAN bus (--controller bus): hil-bench cannot signal it or alter its answers \
                      (can-drop and can-corrupt act on the bus)"
+                }
+                (Target::Link, _) => {
+                    "there is no remote link: the link's faults need a controller on another computer (--controller remote)"
                 }
                 _ => "there is no plant-proc with --drive external",
             };

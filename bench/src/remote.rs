@@ -134,35 +134,33 @@ fn supervise(
     );
 
     // The run: the bench's faults on our controller, until the link ends (the bench's STOP).
-    let mut continue_at: Option<Instant> = None;
     let mut said_ended = false;
+    let mut stopped = false;
     let link_status = loop {
         if crate::interrupt::requested() {
             controller.kill();
             return Err(crate::interrupt::Interrupted { phase: "during the run".into() }.into());
         }
         while let Ok(line) = lines.try_recv() {
-            match line.split_once(' ').unwrap_or((line.as_str(), "")) {
-                ("kill", _) => {
-                    eprintln!("hil-bench join: the bench's fault: kill the controller");
-                    controller.signal(libc::SIGKILL);
-                }
-                ("stall", ns) => {
-                    let for_ns: u64 = ns.parse().unwrap_or(0);
-                    eprintln!("hil-bench join: the bench's fault: stop the controller for {} ms", for_ns / 1_000_000);
-                    controller.signal(libc::SIGSTOP);
-                    continue_at = Some(Instant::now() + Duration::from_nanos(for_ns));
-                }
-                _ => {}
+            stopped |= line == "stopped";
+            // The bench's faults (kill:controller, stall:controller) reach the controller here.
+            if let Some(signal) = line.strip_prefix("signal ").and_then(|n| n.parse::<i32>().ok())
+                && matches!(signal, libc::SIGKILL | libc::SIGSTOP | libc::SIGCONT)
+            {
+                eprintln!("hil-bench join: the bench's fault: signal {signal} to {}", controller.label());
+                controller.signal(signal);
             }
         }
-        if continue_at.is_some_and(|at| Instant::now() >= at) {
-            controller.signal(libc::SIGCONT);
-            continue_at = None;
-        }
-        if controller.poll() && !said_ended {
+        if controller.poll() && !stopped && !said_ended {
+            // A controller gone mid-run: the target leaves, and the bench goes to the safe state.
             said_ended = true;
-            eprintln!("hil-bench join: {} ended ({})", controller.label(), controller.summary(0, true).ended);
+            eprintln!(
+                "hil-bench join: {} ended during the run ({}); leaving the run",
+                controller.label(),
+                controller.summary(0, true).ended
+            );
+            // SAFETY: a signal to the group our own unreaped child leads.
+            unsafe { libc::kill(-(link.id() as i32), libc::SIGTERM) };
         }
         if let Some(status) = link.try_wait()? {
             break status;
@@ -177,11 +175,19 @@ fn supervise(
         std::thread::sleep(Duration::from_millis(5));
     }
     controller.kill();
+    if said_ended {
+        bail!(
+            "{} ended during the run ({}){}",
+            controller.label(),
+            controller.summary(0, true).ended,
+            controller.stderr_tail()
+        );
+    }
     if !link_status.success() {
         bail!("remote-link ended: {link_status} (its message is above)");
     }
     match controller.ended {
-        Some((status, _, _)) if !status.success() && !said_ended => {
+        Some((status, _, _)) if !status.success() => {
             bail!("{} ended: {}{}", controller.label(), controller.summary(0, true).ended, controller.stderr_tail())
         }
         _ => Ok(()),

@@ -9,6 +9,8 @@
 //! force:controller=1e6@2s..2.1s   the controller answers this force (N; nan, inf and -inf too)
 //! can-drop:5%                     can-bridge loses 5 % of the frames it reads and of those it writes
 //! can-corrupt:1%                  1 % of the frames can-bridge reads arrive with a payload bit flipped
+//! delay:link=5ms@1s..2s           the bench's remote-link holds each state 5 ms before it goes out
+//! drop:link@1s+500ms              the bench's remote-link sends no state for 500 ms (and takes no force)
 //! ```
 //! Times count from sample 0 and take a unit: s, ms or us.
 
@@ -20,6 +22,8 @@ pub enum Target {
     Controller,
     Plant,
     Bridge,
+    /// The bench's remote-link (a controller on another computer).
+    Link,
 }
 
 impl Target {
@@ -29,6 +33,7 @@ impl Target {
             Target::Controller => "controller-proc",
             Target::Plant => "plant-proc",
             Target::Bridge => "can-bridge",
+            Target::Link => "remote-link",
         }
     }
 
@@ -37,6 +42,7 @@ impl Target {
             Target::Controller => "controller",
             Target::Plant => "plant",
             Target::Bridge => "bridge",
+            Target::Link => "link",
         }
     }
 }
@@ -56,6 +62,11 @@ pub enum Fault {
     CanDrop { share: f64 },
     /// This share (0..1) of the frames can-bridge reads have one payload bit flipped.
     CanCorrupt { share: f64 },
+    /// The bench's remote-link holds each state `by_s` before it goes out, for the samples in
+    /// [from_s, to_s).
+    LinkDelay { by_s: f64, from_s: f64, to_s: f64 },
+    /// The bench's remote-link sends none of the states in [from_s, to_s), nor takes their forces.
+    LinkDrop { from_s: f64, to_s: f64 },
 }
 
 /// A spec that does not parse: the spec and what was expected.
@@ -73,7 +84,10 @@ impl Fault {
     pub fn at_s(&self) -> f64 {
         match *self {
             Fault::Kill { at_s, .. } | Fault::Stall { at_s, .. } => at_s,
-            Fault::Delay { from_s, .. } | Fault::Force { from_s, .. } => from_s,
+            Fault::Delay { from_s, .. }
+            | Fault::Force { from_s, .. }
+            | Fault::LinkDelay { from_s, .. }
+            | Fault::LinkDrop { from_s, .. } => from_s,
             Fault::CanDrop { .. } | Fault::CanCorrupt { .. } => 0.0,
         }
     }
@@ -84,6 +98,7 @@ impl Fault {
             Fault::Kill { target, .. } | Fault::Stall { target, .. } => target,
             Fault::Delay { .. } | Fault::Force { .. } => Target::Controller,
             Fault::CanDrop { .. } | Fault::CanCorrupt { .. } => Target::Bridge,
+            Fault::LinkDelay { .. } | Fault::LinkDrop { .. } => Target::Link,
         }
     }
 
@@ -96,7 +111,10 @@ impl Fault {
     /// Whether sample time `t_s` lies in the fault's window (controller faults).
     pub fn covers(&self, t_s: f64) -> bool {
         match *self {
-            Fault::Delay { from_s, to_s, .. } | Fault::Force { from_s, to_s, .. } => t_s >= from_s && t_s < to_s,
+            Fault::Delay { from_s, to_s, .. }
+            | Fault::Force { from_s, to_s, .. }
+            | Fault::LinkDelay { from_s, to_s, .. }
+            | Fault::LinkDrop { from_s, to_s } => t_s >= from_s && t_s < to_s,
             _ => false,
         }
     }
@@ -112,7 +130,8 @@ impl std::str::FromStr for Fault {
             "controller" => Ok(Target::Controller),
             "plant" => Ok(Target::Plant),
             "bridge" => Ok(Target::Bridge),
-            other => Err(fail(&format!("{other:?} is not a process: controller, plant or bridge"))),
+            "link" => Ok(Target::Link),
+            other => Err(fail(&format!("{other:?} is not a process: controller, plant, bridge or link"))),
         };
         fn at(text: &str) -> Option<(&str, &str)> {
             text.split_once('@')
@@ -160,11 +179,29 @@ impl std::str::FromStr for Fault {
             "delay" => {
                 let (who, when) = at(rest)?;
                 let (who, by) = who.split_once('=').ok_or_else(|| fail("expected delay:controller=LENGTH@FROM..TO"))?;
-                if target(who)? != Target::Controller {
-                    return Err(fail("only the controller's answers can be delayed"));
-                }
                 let (from_s, to_s) = window(when, None)?;
-                Ok(Fault::Delay { by_s: time(by)?, from_s, to_s })
+                match target(who)? {
+                    Target::Controller => Ok(Fault::Delay { by_s: time(by)?, from_s, to_s }),
+                    Target::Link => Ok(Fault::LinkDelay { by_s: time(by)?, from_s, to_s }),
+                    _ => Err(fail("only the controller's answers and the remote link's states can be delayed")),
+                }
+            }
+            "drop" => {
+                let (who, when) = at(rest)?;
+                if target(who)? != Target::Link {
+                    return Err(fail("drop: acts on the remote link (drop:link@1s+500ms); the bus has can-drop"));
+                }
+                let (from_s, to_s) = match when.split_once('+') {
+                    Some((start, length)) => {
+                        let (from_s, for_s) = (time(start)?, time(length)?);
+                        if for_s <= 0.0 {
+                            return Err(fail("the drop must last longer than 0"));
+                        }
+                        (from_s, from_s + for_s)
+                    }
+                    None => window(when, None)?,
+                };
+                Ok(Fault::LinkDrop { from_s, to_s })
             }
             "nan" | "force" => {
                 let (who, when) = at(rest)?;
@@ -188,9 +225,9 @@ impl std::str::FromStr for Fault {
             }
             "can-drop" => Ok(Fault::CanDrop { share: share(rest)? }),
             "can-corrupt" => Ok(Fault::CanCorrupt { share: share(rest)? }),
-            other => {
-                Err(fail(&format!("{other:?} is not a fault: kill, stall, delay, nan, force, can-drop or can-corrupt")))
-            }
+            other => Err(fail(&format!(
+                "{other:?} is not a fault: kill, stall, delay, nan, force, can-drop, can-corrupt or drop"
+            ))),
         }
     }
 }
@@ -220,6 +257,10 @@ impl fmt::Display for Fault {
             }
             Fault::CanDrop { share } => write!(f, "can-drop:{}%", share * 100.0),
             Fault::CanCorrupt { share } => write!(f, "can-corrupt:{}%", share * 100.0),
+            Fault::LinkDelay { by_s, from_s, to_s } => {
+                write!(f, "delay:link={}@{}..{}", secs(by_s), secs(from_s), secs(to_s))
+            }
+            Fault::LinkDrop { from_s, to_s } => write!(f, "drop:link@{}..{}", secs(from_s), secs(to_s)),
         }
     }
 }

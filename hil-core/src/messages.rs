@@ -233,6 +233,9 @@ impl Command {
     /// Before START: publish one rehearsal state ([`StateMsg::REHEARSAL_SEQ`]), which the
     /// controller answers as any other, untimed; its answer is never applied.
     pub const REHEARSE: u32 = 4;
+    /// To remote-link only (the others ignore it): signal `start_ns` (SIGKILL, SIGSTOP, SIGCONT)
+    /// to the controller on the target (a fault's `kill:controller`, `stall:controller`).
+    pub const SIGNAL_TARGET: u32 = 20;
 }
 
 impl StateMsg {

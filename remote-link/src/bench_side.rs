@@ -7,6 +7,7 @@ use crate::session::{self, End, JOIN_KEY};
 use crate::wire::{JOIN_TYPE_NAME, Wire, WireCommand, WireForce, WireState, encode};
 use anyhow::{Context, Result};
 use hil_core::Config;
+use hil_core::fault::Fault;
 use hil_core::inbox::{Inbox, Outbox};
 use hil_core::ipc::{self, Access, Commands, RunServices, parent_is_gone, service_name};
 use hil_core::messages::{Command, ForceMsg, LinkRecord, StateMsg};
@@ -17,6 +18,7 @@ use iceoryx2::service::ipc_threadsafe::Service as Shared;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use zenoh::Wait;
+use zenoh::pubsub::Publisher as ZenohPublisher;
 use zenoh::sample::SampleKind;
 
 /// States remembered for the answers still to come (a power of two: the slot is seq's low bits).
@@ -35,6 +37,37 @@ struct Stamps {
     valid: bool,
 }
 
+/// A state held back by `delay:link`, due out at `due_ns`.
+#[derive(Clone, Copy)]
+struct Held {
+    due_ns: u64,
+    taken_ns: u64,
+    state: StateMsg,
+}
+
+/// States a `delay:link` may hold at once (a 60 ms delay at 1 kHz holds 60).
+const HELD: usize = 256;
+
+/// Puts `state` (taken off shared memory at `taken_ns`) on the network, remembering its stamps.
+fn put_state(link: &Link, state_out: &ZenohPublisher<'static>, state: &StateMsg, taken_ns: u64) -> Result<()> {
+    let put_ns = now_ns();
+    if let Ok(mut stamps) = link.stamps.lock() {
+        stamps[state.seq as usize % REMEMBERED] = Stamps {
+            seq: state.seq,
+            sampled_ns: state.sampled_ns,
+            plant_sent_ns: state.sent_ns,
+            taken_ns,
+            put_ns,
+            valid: true,
+        };
+    }
+    let wire = WireState { seq: state.seq, sampled_ns: state.sampled_ns, sent_ns: put_ns, state: state.state };
+    let bytes: [u8; WireState::SIZE] = encode(&wire);
+    state_out.put(bytes).wait().map_err(|e| anyhow::anyhow!("putting a state: {e}"))?;
+    link.states_put.fetch_add(1, Ordering::Relaxed);
+    Ok(())
+}
+
 /// What the Zenoh callbacks and the link's thread share.
 struct Link {
     stamps: Mutex<[Stamps; REMEMBERED]>,
@@ -49,6 +82,8 @@ struct Link {
     forces_unmatched: AtomicU64,
     refused: AtomicU64,
     wrong_tokens: AtomicU64,
+    dropped_by_fault: AtomicU64,
+    delayed_by_fault: AtomicU64,
     /// The first refusal's text, reported once.
     first_refusal: Mutex<Option<String>>,
 }
@@ -63,6 +98,8 @@ impl Link {
             forces_unmatched: self.forces_unmatched.load(Ordering::Relaxed),
             refused: self.refused.load(Ordering::Relaxed),
             wrong_tokens: self.wrong_tokens.load(Ordering::Relaxed),
+            dropped_by_fault: self.dropped_by_fault.load(Ordering::Relaxed),
+            delayed_by_fault: self.delayed_by_fault.load(Ordering::Relaxed),
             ..LinkRecord::default()
         }
     }
@@ -121,8 +158,9 @@ impl Link {
 }
 
 /// Carries the run `run_id` to the target that joins on `config.remote.listen` with
-/// `config.remote.token`, until STOP (Ok) or until the target leaves (an error naming it).
-pub fn run(config: &Config, run_id: &str, lockstep: bool) -> Result<()> {
+/// `config.remote.token`, until STOP (Ok) or until the target leaves (an error naming it);
+/// `faults`: the link's own (`delay:link`, `drop:link`), on the states in their windows.
+pub fn run(config: &Config, run_id: &str, lockstep: bool, faults: &[Fault]) -> Result<()> {
     let listen = config.remote.listen.as_str();
     anyhow::ensure!(
         !listen.is_empty(),
@@ -157,6 +195,8 @@ pub fn run(config: &Config, run_id: &str, lockstep: bool) -> Result<()> {
         forces_unmatched: AtomicU64::new(0),
         refused: AtomicU64::new(0),
         wrong_tokens: AtomicU64::new(0),
+        dropped_by_fault: AtomicU64::new(0),
+        delayed_by_fault: AtomicU64::new(0),
         first_refusal: Mutex::new(None),
     });
 
@@ -244,6 +284,7 @@ pub fn run(config: &Config, run_id: &str, lockstep: bool) -> Result<()> {
 
     // Per cycle: a state out as soon as it is there; the commands out as they come.
     let mut command_number = 0u64;
+    let mut held = [None::<Held>; HELD];
     let mut connect_at_ns = 0;
     let result = loop {
         if now_ns() >= connect_at_ns {
@@ -256,28 +297,54 @@ pub fn run(config: &Config, run_id: &str, lockstep: bool) -> Result<()> {
                 forces.connect()?;
             }
         }
-        if let Some(state) = states.wait(None, now_ns() + 2_000_000, |_| true)? {
+        // A held state (delay:link) goes out when due; the wait for the next ends then at the latest.
+        let next_due_ns = held.iter().flatten().map(|h| h.due_ns).min();
+        let wait_until = next_due_ns.map_or(now_ns() + 2_000_000, |due| due.min(now_ns() + 2_000_000));
+        if let Some(state) = states.wait(None, wait_until, |_| true)? {
             let taken_ns = now_ns();
-            let put_ns = now_ns();
-            if let Ok(mut stamps) = link.stamps.lock() {
-                stamps[state.seq as usize % REMEMBERED] = Stamps {
-                    seq: state.seq,
-                    sampled_ns: state.sampled_ns,
-                    plant_sent_ns: state.sent_ns,
-                    taken_ns,
-                    put_ns,
-                    valid: true,
-                };
+            let t_s = state.seq as f64 * config.mpc.dt_s;
+            let rehearsal = state.seq == StateMsg::REHEARSAL_SEQ;
+            let mut dropped = false;
+            let mut delay_ns = 0;
+            for fault in faults.iter().filter(|f| !rehearsal && f.covers(t_s)) {
+                match *fault {
+                    Fault::LinkDrop { .. } => dropped = true,
+                    Fault::LinkDelay { by_s, .. } => delay_ns += (by_s * 1e9) as u64,
+                    _ => {}
+                }
             }
-            let wire = WireState { seq: state.seq, sampled_ns: state.sampled_ns, sent_ns: put_ns, state: state.state };
-            let bytes: [u8; WireState::SIZE] = encode(&wire);
-            state_out.put(bytes).wait().map_err(|e| anyhow::anyhow!("putting a state: {e}"))?;
-            link.states_put.fetch_add(1, Ordering::Relaxed);
+            if dropped {
+                link.dropped_by_fault.fetch_add(1, Ordering::Relaxed);
+            } else if delay_ns > 0 {
+                // Held as a slow network would: each state as late, in order, none lost (a
+                // queue of HELD; a state beyond it is dropped and counted as such).
+                link.delayed_by_fault.fetch_add(1, Ordering::Relaxed);
+                match held.iter_mut().find(|h| h.is_none()) {
+                    Some(slot) => *slot = Some(Held { due_ns: taken_ns + delay_ns, taken_ns, state }),
+                    None => {
+                        link.dropped_by_fault.fetch_add(1, Ordering::Relaxed);
+                    }
+                }
+            } else {
+                put_state(&link, &state_out, &state, taken_ns)?;
+            }
+        }
+        let now = now_ns();
+        // Oldest first: in the order they came.
+        while let Some(slot) =
+            held.iter_mut().filter(|h| h.is_some_and(|h| h.due_ns <= now)).min_by_key(|h| h.map(|h| h.due_ns))
+        {
+            let h = slot.take().expect("filtered on Some");
+            put_state(&link, &state_out, &h.state, h.taken_ns)?;
         }
         while let Some(c) = commands.poll()? {
             command_number += 1;
-            let after_ns = if c.kind == Command::START { c.start_ns as i64 - now_ns() as i64 } else { 0 };
-            let wire = WireCommand { kind: c.kind, after_ns, number: command_number };
+            let (kind, after_ns) = match c.kind {
+                Command::START => (c.kind, c.start_ns as i64 - now_ns() as i64),
+                Command::SIGNAL_TARGET => (WireCommand::SIGNAL, c.start_ns as i64),
+                kind => (kind, 0),
+            };
+            let wire = WireCommand { kind, after_ns, number: command_number };
             let bytes: [u8; WireCommand::SIZE] = encode(&wire);
             command_out.put(bytes).wait().map_err(|e| anyhow::anyhow!("putting a command: {e}"))?;
             if c.kind == Command::STOP {

@@ -17,6 +17,10 @@ struct Args {
     /// The bench's end: the plant waits for each answer.
     #[arg(long)]
     lockstep: bool,
+    /// The bench's end: a fault of the link's (hil-bench passes its `--fault`s on): delay:link=…,
+    /// drop:link@….
+    #[arg(long = "fault", value_name = "SPEC")]
+    faults: Vec<hil_core::fault::Fault>,
     #[command(subcommand)]
     target: Option<Target>,
 }
@@ -50,7 +54,7 @@ fn main() -> ExitCode {
         }
         (None, Some(run_id), Some(config)) => hil_core::rt::start_process("remote-link", config, |c| c.remote.link_cpu)
             .map_err(anyhow::Error::from)
-            .and_then(|config| remote_link::bench_side::run(&config, run_id, args.lockstep)),
+            .and_then(|config| remote_link::bench_side::run(&config, run_id, args.lockstep, &args.faults)),
         _ => Err(anyhow::anyhow!("give --run-id and --config (the bench's end), or `target ENDPOINT ...`")),
     };
     match result {

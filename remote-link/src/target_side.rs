@@ -126,11 +126,12 @@ impl Link {
                 }
                 if command.kind == Command::STOP {
                     self.stopped.store(true, Ordering::Relaxed);
+                    // hil-bench join: the controller's exit from here on is the run's end.
+                    say("stopped");
                 }
             }
             // hil-bench join acts on its controller's process: told on our standard output.
-            WireCommand::KILL => say("kill"),
-            WireCommand::STALL => say(&format!("stall {}", command.after_ns.max(0))),
+            WireCommand::SIGNAL => say(&format!("signal {}", command.after_ns)),
             _ => {
                 self.refused.fetch_add(1, Ordering::Relaxed);
             }

@@ -39,20 +39,18 @@ pub struct WireForce {
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct WireCommand {
     /// The Command kinds of docs/protocol.md (1 START, 2 SAFE, 3 STOP, 4 REHEARSE), and the
-    /// link's own: [`WireCommand::KILL`], [`WireCommand::STALL`].
+    /// link's own [`WireCommand::SIGNAL`].
     pub kind: u32,
     /// START: sample 0 comes this long after the command was put, ns (the target adds it to its
-    /// own clock: the two clocks are never compared). STALL: for how long, ns.
+    /// own clock: the two clocks are never compared). SIGNAL: the signal's number.
     pub after_ns: i64,
     /// The command's number, from 1 (a command repeated is one command).
     pub number: u64,
 }
 
 impl WireCommand {
-    /// Fault injection: kill the target's controller (SIGKILL).
-    pub const KILL: u32 = 10;
-    /// Fault injection: stop the target's controller for `after_ns` (SIGSTOP, then SIGCONT).
-    pub const STALL: u32 = 11;
+    /// Fault injection: signal `after_ns` (SIGKILL, SIGSTOP, SIGCONT) to the target's controller.
+    pub const SIGNAL: u32 = 20;
 }
 
 /// Fixed-size little-endian layout of one message.

@@ -266,10 +266,20 @@ fn check_remote(args: &RunArgs, config: &Config) -> Result<(), UsageError> {
                 .into(),
         ));
     }
-    if let Some(f) = args.faults.iter().find(|f| f.target() == hil_core::fault::Target::Controller) {
+    use hil_core::fault::{Fault, Target};
+    if let Some(f) = args.faults.iter().find(|f| f.target() == Target::Controller && f.injected_by_target()) {
         return Err(UsageError::Message(format!(
-            "--fault {f}: the controller is on another computer, and faults on it through the link are not built yet \
-             (issue 28); the plant's and the bridge's faults work"
+            "--fault {f}: controller-proc injects this fault into its own answers, and the controller is on another \
+             computer; kill:controller and stall:controller reach it through the link, delay:link and drop:link act \
+             on the link itself"
+        )));
+    }
+    if args.lockstep
+        && let Some(f) = args.faults.iter().find(|f| matches!(f, Fault::LinkDrop { .. }))
+    {
+        return Err(UsageError::Message(format!(
+            "--fault {f}: in lockstep the plant waits for every answer, and a dropped state is never answered: run it \
+             without --lockstep"
         )));
     }
     Ok(())

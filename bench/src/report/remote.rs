@@ -25,6 +25,9 @@ pub struct RemoteSummary {
     pub refused: u64,
     /// Joins refused for a wrong token.
     pub wrong_tokens: u64,
+    /// States the link withheld (`drop:link`) and held back (`delay:link`).
+    pub dropped_by_fault: u64,
+    pub delayed_by_fault: u64,
     /// Answers whose round trip was timed (the three remote hops' count).
     pub answers_timed: u64,
     /// Answers whose target's turn was not shorter than their round trip (then `network` is not
@@ -60,5 +63,7 @@ impl RemoteStats {
         s.forces_unmatched = s.forces_unmatched.max(l.forces_unmatched);
         s.refused = s.refused.max(l.refused);
         s.wrong_tokens = s.wrong_tokens.max(l.wrong_tokens);
+        s.dropped_by_fault = s.dropped_by_fault.max(l.dropped_by_fault);
+        s.delayed_by_fault = s.delayed_by_fault.max(l.delayed_by_fault);
     }
 }

@@ -235,7 +235,10 @@ fn window_s(fault: &Fault, end_s: f64) -> (f64, f64) {
     match *fault {
         Fault::Kill { at_s, .. } => (at_s, end_s),
         Fault::Stall { at_s, for_s, .. } => (at_s, at_s + for_s),
-        Fault::Delay { from_s, to_s, .. } | Fault::Force { from_s, to_s, .. } => (from_s, to_s.min(end_s)),
+        Fault::Delay { from_s, to_s, .. }
+        | Fault::Force { from_s, to_s, .. }
+        | Fault::LinkDelay { from_s, to_s, .. }
+        | Fault::LinkDrop { from_s, to_s } => (from_s, to_s.min(end_s)),
         Fault::CanDrop { .. } | Fault::CanCorrupt { .. } => (0.0, end_s),
     }
 }
@@ -297,6 +300,15 @@ impl RunFacts<'_> {
                 if bridge_guards { "bridge" } else { "plant" },
                 safety.max_abs_force_applied_n
             ),
+            Fault::LinkDelay { by_s, .. } => format!(
+                "the bench's remote-link held each state {:.0} µs: {misses} of {samples} samples missed the {:.0} µs \
+                 deadline; {safety_words}",
+                by_s * 1e6,
+                config.run.deadline_us
+            ),
+            Fault::LinkDrop { .. } => {
+                format!("the bench's remote-link sent none of {samples} states: {misses} missed; {safety_words}")
+            }
             Fault::CanDrop { .. } | Fault::CanCorrupt { .. } => {
                 let c = &self.bus;
                 format!(
