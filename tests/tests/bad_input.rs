@@ -87,6 +87,9 @@ const OUT_OF_RANGE: &[(&str, &str)] = &[
     ("can.watchdog_timeout_s", "-1"),
     ("can.heartbeat_period_s", "0"),
     ("can.bridge_cpu", "4096"),
+    ("remote.listen", "\"192.168.1.10:7447\""),
+    ("remote.token", "\"two words\""),
+    ("remote.link_cpu", "4096"),
 ];
 
 #[test]

@@ -3,7 +3,7 @@
 //! alignment) must be exactly the Rust structs'. (python/tests/test_protocol.py holds the
 //! Python structures to the same tables.)
 
-use hil_core::messages::{BridgeRecord, BusCounters, Command, ForceMsg, PlantRecord, StateMsg};
+use hil_core::messages::{BridgeRecord, BusCounters, Command, ForceMsg, LinkRecord, PlantRecord, StateMsg};
 use iceoryx2::prelude::ZeroCopySend;
 use std::mem::{align_of, offset_of, size_of, size_of_val};
 
@@ -114,6 +114,24 @@ fn rust_messages() -> Vec<Message> {
                 counters
             ]
         ),
+        message!(
+            LinkRecord,
+            [
+                kind,
+                seq,
+                state_put_ns,
+                force_taken_ns,
+                target_turn_ns,
+                step_ns,
+                states_put,
+                forces_taken,
+                forces_unmatched,
+                refused,
+                dropped_by_fault,
+                delayed_by_fault,
+                wrong_tokens
+            ]
+        ),
     ]
 }
 
@@ -121,8 +139,14 @@ fn rust_messages() -> Vec<Message> {
 /// size and alignment; the table under it the fields (padding rows skipped).
 fn documented_messages(doc: &str) -> Vec<Message> {
     let mut messages: Vec<Message> = Vec::new();
+    // A section heading ends the message tables (the Zenoh keys' table is not a message's).
+    let mut in_message = false;
     for line in doc.lines() {
+        if line.starts_with("## ") {
+            in_message = false;
+        }
         if let Some(rest) = line.strip_prefix("### `") {
+            in_message = true;
             // ### `StateMsg`: `pendulum_hil::StateMsg/v1`, 56 bytes, alignment 8
             let (name, rest) = rest.split_once('`').expect("a name in backticks");
             let ticked: Vec<&str> = rest.split('`').collect();
@@ -142,7 +166,7 @@ fn documented_messages(doc: &str) -> Vec<Message> {
                 align: numbers[1],
                 fields: Vec::new(),
             });
-        } else if let Some(message) = messages.last_mut()
+        } else if let Some(message) = messages.last_mut().filter(|_| in_message)
             && line.starts_with("| `")
         {
             let cells: Vec<&str> = line.trim_matches('|').split('|').map(str::trim).collect();

@@ -13,6 +13,28 @@ pub fn render(report: &RunReport) -> String {
     if let Some(c) = &report.can {
         can(&mut s, c);
     }
+    if let Some(r) = &report.remote {
+        let _ = writeln!(
+            s,
+            "  remote on {}: {}; {} states put, {} forces taken ({} unmatched), {} refused, {} wrong tokens{}",
+            r.endpoint,
+            match (r.joined, r.target_left) {
+                (false, _) => "no target joined",
+                (true, false) => "a target joined",
+                (true, true) => "a target joined, then left",
+            },
+            r.states_put,
+            r.forces_taken,
+            r.forces_unmatched,
+            r.refused,
+            r.wrong_tokens,
+            if r.network_not_positive > 0 {
+                format!("; {} answers with a network time not positive", r.network_not_positive)
+            } else {
+                String::new()
+            }
+        );
+    }
     rerun_and_processes(&mut s, report);
     s
 }
