@@ -64,10 +64,27 @@ fn join_in(j: &Join, local_run_id: &str, run_dir: &Path) -> Result<()> {
         .spawn()
         .with_context(|| format!("starting {} (build it: cargo build --release -p remote-link)", exe.display()))?;
     let lines = read_lines(&mut link);
+    let spawned = Instant::now();
     let result = supervise(j, &mut link, &lines, local_run_id, run_dir);
-    // After the run, whatever happened: the link goes too.
+    // After the run, whatever happened: the link goes too; then what this side's processes used.
     let _ = kill_and_reap(&mut link, Duration::from_secs(3));
+    let life_s = spawned.elapsed().as_secs_f64();
+    eprintln!(
+        "hil-bench join: the link and the controller used {:.3} s of CPU in {life_s:.3} s ({:.1} % of one CPU)",
+        children_cpu_s(),
+        100.0 * children_cpu_s() / life_s.max(1e-9)
+    );
     result
+}
+
+/// CPU time (user + system) of this process's reaped children, s.
+fn children_cpu_s() -> f64 {
+    // SAFETY: an all-zero rusage is valid; getrusage only writes it.
+    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
+    // SAFETY: a valid pointer to our own rusage.
+    unsafe { libc::getrusage(libc::RUSAGE_CHILDREN, &mut usage) };
+    let seconds = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+    seconds(usage.ru_utime) + seconds(usage.ru_stime)
 }
 
 /// The link's words on its standard output, line by line.

@@ -681,3 +681,43 @@ fn a_board_on_a_lossy_bus_asking_for_too_much_torque_or_sending_garbage_is_count
         "{can}"
     );
 }
+
+#[test]
+#[ignore = "needs vcan0: run tests/vcan-vm/run"]
+fn a_remote_controller_closes_the_can_loop_as_a_local_one_in_lockstep() {
+    // The bench's link and the target's `join` on one host (over loopback): the CAN loop with its
+    // controller behind Zenoh equals the same loop with controller-proc local, byte for byte.
+    let dir = scratch("can-remote");
+    let (remote_csv, local_csv, report) = (dir.join("remote.csv"), dir.join("local.csv"), dir.join("remote.json"));
+    let endpoint = "tcp/127.0.0.1:7449";
+    let mut bench = Command::new(bin("hil-bench"));
+    bench.args(["run", "--mode", "can", "--lockstep", "--duration", "5", "--controller", "remote"]);
+    bench.args(["--listen", endpoint, "--token", "can-test", "--csv", remote_csv.to_str().unwrap()]);
+    bench.args(["--report", report.to_str().unwrap()]);
+    eprintln!("$ {bench:?}");
+    let mut bench = Reaped(bench.stderr(Stdio::piped()).spawn().unwrap());
+    let join = hil_bench(&["join", endpoint, "--token", "can-test", "--controller", "lqr"]);
+    let status = bench.0.wait().unwrap();
+    let mut said = String::new();
+    std::io::Read::read_to_string(&mut bench.0.stderr.take().unwrap(), &mut said).unwrap();
+    eprintln!("bench: {status}\n{said}");
+    assert!(status.success() && join.status.success());
+    let local = hil_bench(&[
+        "run",
+        "--mode",
+        "can",
+        "--lockstep",
+        "--duration",
+        "5",
+        "--controller",
+        "lqr",
+        "--csv",
+        local_csv.to_str().unwrap(),
+    ]);
+    assert!(local.status.success());
+    assert!(std::fs::read(&remote_csv).unwrap() == std::fs::read(&local_csv).unwrap(), "remote and local CSVs differ");
+    let report = json(&report);
+    assert_eq!(report["remote"]["joined"], true);
+    assert_eq!(report["controller"]["paths"]["lqr"], 100, "{}", report["controller"]);
+    assert!(report["hops"].as_array().unwrap().iter().any(|h| h["name"] == "remote_round_trip" && h["count"] == 100));
+}

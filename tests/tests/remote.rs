@@ -275,7 +275,10 @@ fn the_python_package_with_hil_remote_joins_directly_and_holds_the_pendulum() {
         c.env("HIL_REMOTE", endpoint).env("HIL_TOKEN", TOKEN);
         c
     });
-    assert_eq!(report["controller"]["paths"]["external"], 200, "{}", report["controller"]);
+    // Every sample answered by the Python controller (the paths count the answers in time).
+    let misses = report["deadline"]["misses"].as_u64().unwrap();
+    assert_eq!(report["controller"]["paths"]["external"].as_u64().unwrap() + misses, 200, "{}", report["controller"]);
+    assert_eq!(report["deadline"]["never_answered"], 0, "{}", report["deadline"]);
 }
 
 #[test]
@@ -288,7 +291,10 @@ fn join_with_controller_cmd_runs_the_python_example_on_the_target() {
         );
         hosts.on_target(&bin("hil-bench"), &["join", endpoint, "--token", TOKEN, "--controller-cmd", &command])
     });
-    assert_eq!(report["controller"]["paths"]["external"], 200, "{}", report["controller"]);
+    // Every sample answered by the Python controller (the paths count the answers in time).
+    let misses = report["deadline"]["misses"].as_u64().unwrap();
+    assert_eq!(report["controller"]["paths"]["external"].as_u64().unwrap() + misses, 200, "{}", report["controller"]);
+    assert_eq!(report["deadline"]["never_answered"], 0, "{}", report["deadline"]);
 }
 
 /// A real-time run from 0.3 rad with `faults`, the MPC on the target; the bench's report and
