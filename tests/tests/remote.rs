@@ -10,6 +10,8 @@ use std::process::{Child, Command, Output, Stdio};
 const TOKEN: &str = "test-token-28";
 
 fn spawn(what: &str, mut command: Command) -> Child {
+    // hil-bench starts remote-link (on both sides): built, and not older than its sources.
+    let _ = bin("remote-link");
     eprintln!("$ {what}: {command:?}");
     command.stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap_or_else(|e| panic!("{what}: {e}"))
 }
