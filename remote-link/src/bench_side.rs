@@ -221,15 +221,19 @@ pub fn run(config: &Config, run_id: &str, lockstep: bool, faults: &[Fault]) -> R
         })
         .wait()
         .map_err(|e| anyhow::anyhow!("declaring the force subscriber: {e}"))?;
-    // The target's presence: its token goes with its session (an exit, or a network that failed).
+    // The target's presence: it has joined when its token comes (after the join's answer reached
+    // it: an answer lost to a query's timeout joins no one), and left when the token goes with its
+    // session (an exit, or a network that failed).
     let on_presence = Arc::clone(&link);
     let _presence = session
         .liveliness()
         .declare_subscriber(session::key(run_id, "target", "alive"))
-        .callback(move |sample| {
-            if sample.kind() == SampleKind::Delete && on_presence.joined.load(Ordering::Relaxed) {
+        .callback(move |sample| match sample.kind() {
+            SampleKind::Put => on_presence.joined.store(true, Ordering::Relaxed),
+            SampleKind::Delete if on_presence.joined.load(Ordering::Relaxed) => {
                 on_presence.target_left.store(true, Ordering::Relaxed);
             }
+            SampleKind::Delete => {}
         })
         .wait()
         .map_err(|e| anyhow::anyhow!("declaring the target's liveliness subscriber: {e}"))?;
@@ -245,7 +249,7 @@ pub fn run(config: &Config, run_id: &str, lockstep: bool, faults: &[Fault]) -> R
                 on_join.record(on_join.counters(LinkRecord::EVENT_WRONG_TOKEN, now_ns()));
                 eprintln!("remote-link: refused a target that presented a wrong token");
                 query.reply_err("wrong token: the bench's is printed by hil-bench run (or set with --token)").wait()
-            } else if on_join.joined.swap(true, Ordering::Relaxed) {
+            } else if on_join.joined.load(Ordering::Relaxed) {
                 query.reply_err("a target has already joined this run").wait()
             } else {
                 query.reply(JOIN_KEY, join_reply.as_str()).encoding(session::encoding(JOIN_TYPE_NAME)).wait()

@@ -56,20 +56,25 @@ pub fn parse_join(text: &str) -> Result<Joined> {
 fn join(session: &zenoh::Session, endpoint: &str, token: &str, timeout: Duration) -> Result<Joined> {
     let until = Instant::now() + timeout;
     loop {
+        // Each query waits up to 5 s for the bench's answer (a slow machine's queryable may take
+        // seconds): Zenoh answers a query that timed out with an error reply "Timeout".
+        let wait =
+            until.saturating_duration_since(Instant::now()).clamp(Duration::from_millis(200), Duration::from_secs(5));
         let replies = session
             .get(format!("{JOIN_KEY}?token={token}"))
-            .timeout(Duration::from_millis(500))
+            .timeout(wait)
             .wait()
             .map_err(|e| anyhow::anyhow!("asking to join on {endpoint}: {e}"))?;
         // The first reply decides (one bench listens on an endpoint); none: not there yet.
         if let Ok(reply) = replies.recv() {
-            return match reply.result() {
-                Ok(sample) => parse_join(&String::from_utf8_lossy(&sample.payload().to_bytes())),
-                Err(refusal) => Err(anyhow::anyhow!(
+            match reply.result() {
+                Ok(sample) => return parse_join(&String::from_utf8_lossy(&sample.payload().to_bytes())),
+                Err(e) if e.payload().to_bytes().as_ref() == b"Timeout" => {}
+                Err(refusal) => bail!(
                     "the bench on {endpoint} refused to let this target join: {}",
                     String::from_utf8_lossy(&refusal.payload().to_bytes())
-                )),
-            };
+                ),
+            }
         }
         if Instant::now() >= until {
             bail!(

@@ -97,10 +97,16 @@ class RemoteLink:
     def _join(self, token: str, timeout_s: float) -> str:
         until = time.monotonic() + timeout_s
         while True:
-            for reply in self._session.get(f"{JOIN_KEY}?token={token}", timeout=0.5):
+            # Up to 5 s for the answer (a slow bench may take seconds); Zenoh answers a query that
+            # timed out with an error reply "Timeout": then ask again.
+            wait_s = min(max(until - time.monotonic(), 0.2), 5.0)
+            for reply in self._session.get(f"{JOIN_KEY}?token={token}", timeout=wait_s):
                 if reply.ok is not None:
                     return reply.ok.payload.to_bytes().decode()
-                raise LinkError(f"the bench on {self.endpoint} refused to let this target join: {reply.err.payload.to_string()}")
+                why = reply.err.payload.to_string()
+                if why == "Timeout":
+                    break
+                raise LinkError(f"the bench on {self.endpoint} refused to let this target join: {why}")
             if time.monotonic() >= until:
                 raise LinkError(
                     f"no bench answered on {self.endpoint} within {timeout_s} s (is `hil-bench run --controller remote "
