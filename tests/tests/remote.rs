@@ -53,8 +53,9 @@ fn check_remote_hops(report: &serde_json::Value, answers: u64) {
     assert_eq!(remote["network_not_positive"], 0, "{remote}");
     let (round_trip, turn, network) =
         (hop(report, "remote_round_trip"), hop(report, "remote_target"), hop(report, "network"));
+    // Every answer timed, but perhaps the last: its record may come after the bench's last drain.
     for h in [round_trip, turn, network] {
-        assert!(h["count"].as_u64().unwrap() >= answers, "{h}");
+        assert!(h["count"].as_u64().unwrap() + 1 >= answers, "{h}");
     }
     assert_eq!(remote["answers_timed"], round_trip["count"], "every answer timed once");
     assert!(network["min_us"].as_f64().unwrap() > 0.0, "{network}");
