@@ -83,37 +83,6 @@ pub fn apply(request: &RtRequest) -> Vec<String> {
     refused
 }
 
-/// Applies `request`'s CPU affinity and SCHED_FIFO priority to every thread the calling process
-/// has now (threads a library started before the request was known: remote-link's Zenoh runtime
-/// on the target, whose configuration comes over Zenoh); the rest of `request` as [`apply`] does.
-/// Returns one line per knob the system refused.
-pub fn apply_to_every_thread(request: &RtRequest) -> Vec<String> {
-    let mut refused = apply(request);
-    let tids: Vec<i32> = std::fs::read_dir("/proc/self/task")
-        .map(|entries| entries.flatten().filter_map(|e| e.file_name().to_str()?.parse().ok()).collect())
-        .unwrap_or_default();
-    for tid in tids {
-        // SAFETY: plain syscalls on a thread of this process, with valid arguments.
-        unsafe {
-            if let Some(cpu) = request.cpu {
-                let mut set: libc::cpu_set_t = std::mem::zeroed();
-                libc::CPU_SET(cpu, &mut set);
-                if libc::sched_setaffinity(tid, std::mem::size_of::<libc::cpu_set_t>(), &set) != 0 {
-                    refused.push(format!("CPU affinity {cpu} of thread {tid}: {}", std::io::Error::last_os_error()));
-                }
-            }
-            if let Some(priority) = request.fifo_priority {
-                let param = libc::sched_param { sched_priority: priority };
-                if libc::sched_setscheduler(tid, libc::SCHED_FIFO, &param) != 0 {
-                    refused.push(format!("SCHED_FIFO of thread {tid}: {}", std::io::Error::last_os_error()));
-                }
-            }
-        }
-    }
-    refused.dedup();
-    refused
-}
-
 /// Applies the knobs a program inherits across `exec` (timer slack, CPU affinity, SCHED_FIFO)
 /// to the calling process: for a child between `fork` and `exec` (an external controller), so
 /// it does only async-signal-safe syscalls, and reports nothing (the parent checks the result

@@ -161,12 +161,9 @@ pub fn run(endpoint: &str, token: &str, local_run_id: &str, run_dir: &Path, time
     let config_path = run_dir.join("config.toml");
     std::fs::write(&config_path, &joined.config_toml).with_context(|| format!("writing {}", config_path.display()))?;
     let config = Config::load(Some(&config_path), &[]).context("the bench's configuration, on this host")?;
-    // The run's real-time knobs for this side of the link too, its Zenoh threads included (they
-    // started before the configuration came).
-    let rt = hil_core::rt::RtRequest::from_run(&config.run, config.remote.link_cpu);
-    for refused in hil_core::rt::apply_to_every_thread(&rt) {
-        eprintln!("remote-link: the system refused {refused}; going on without it");
-    }
+    // Not the run's real-time knobs: given to every thread here, Zenoh's included (SCHED_FIFO, all
+    // pinned to one CPU), the 1 kHz preset's run with bench and target on one 2-vCPU host hung
+    // (measured: tests/remote/figures); the target's link runs at the default policy.
     let node = ipc::process_node(&format!("target-{local_run_id}"))?;
     let services = RunServices::new(&node, local_run_id, Access::Create)?;
     let forces = Inbox::<ForceMsg>::new(&services.force, &services.force_wakeup, &config.run)?;
