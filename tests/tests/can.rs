@@ -720,8 +720,6 @@ fn a_remote_controller_closes_the_can_loop_as_a_local_one_in_lockstep() {
     let report = json(&report);
     assert_eq!(report["remote"]["joined"], true);
     assert_eq!(report["controller"]["paths"]["lqr"], 100, "{}", report["controller"]);
-    // Every answer's round trip timed, but perhaps the last (its record may come after the bench's
-    // last drain: seen once in the guest).
-    let timed = report["remote"]["answers_timed"].as_u64().unwrap();
-    assert!(timed >= 99, "{}", report["remote"]);
+    // Every answer's round trip timed (the bench drains the link's records until its exit record).
+    assert_eq!(report["remote"]["answers_timed"], 100, "{}", report["remote"]);
 }

@@ -53,9 +53,9 @@ fn check_remote_hops(report: &serde_json::Value, answers: u64) {
     assert_eq!(remote["network_not_positive"], 0, "{remote}");
     let (round_trip, turn, network) =
         (hop(report, "remote_round_trip"), hop(report, "remote_target"), hop(report, "network"));
-    // Every answer timed, but perhaps the last: its record may come after the bench's last drain.
+    // Every answer timed (the bench drains the link's records until its exit record).
     for h in [round_trip, turn, network] {
-        assert!(h["count"].as_u64().unwrap() + 1 >= answers, "{h}");
+        assert!(h["count"].as_u64().unwrap() >= answers, "{h}");
     }
     assert_eq!(remote["answers_timed"], round_trip["count"], "every answer timed once");
     assert!(network["min_us"].as_f64().unwrap() > 0.0, "{network}");
@@ -338,9 +338,10 @@ fn delay_link_and_drop_link_act_in_their_windows() {
     let timeout_s = report["safety"]["force_timeout_at_s"].as_f64().expect("the force timeout came");
     assert!((3.15..3.5).contains(&timeout_s), "force timeout at {timeout_s} s");
     assert_eq!(report["safety"]["holds"], true);
-    // Held, not lost: every sample's state but the dropped ones (the delayed too) was answered and
-    // timed, but perhaps the last, in flight at the STOP.
-    assert!(remote["answers_timed"].as_u64().unwrap() >= 100 - 20 - 1, "{remote}");
+    // Held, not lost: every sample's state but the dropped ones was answered and timed, but the
+    // delayed ones a later state overtook (the controller answers the newest: a held state that
+    // arrives after its successor is stale there; seen under load) and the last, in flight at STOP.
+    assert!(remote["answers_timed"].as_u64().unwrap() >= 100 - 20 - 2 - 1, "{remote}");
     assert_eq!(remote["forces_unmatched"], 0, "{remote}");
 }
 

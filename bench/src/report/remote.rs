@@ -39,11 +39,13 @@ pub struct RemoteSummary {
 #[derive(Default)]
 pub struct RemoteStats {
     pub summary: RemoteSummary,
+    /// The link's exit record has come.
+    pub exited: bool,
 }
 
 impl RemoteStats {
     pub fn new(endpoint: &str) -> RemoteStats {
-        RemoteStats { summary: RemoteSummary { endpoint: endpoint.into(), ..RemoteSummary::default() } }
+        RemoteStats { summary: RemoteSummary { endpoint: endpoint.into(), ..RemoteSummary::default() }, exited: false }
     }
 
     /// One record; `network_ok`: for an answer, whether its network time was positive.
@@ -52,6 +54,7 @@ impl RemoteStats {
         match l.kind {
             LinkRecord::EVENT_JOINED => s.joined = true,
             LinkRecord::EVENT_TARGET_LEFT => s.target_left = true,
+            LinkRecord::EVENT_EXIT => self.exited = true,
             _ => {}
         }
         if let Some(ok) = network_ok {

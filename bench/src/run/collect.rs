@@ -215,6 +215,11 @@ impl<'a> Collector<'a> {
         }
     }
 
+    /// remote-link's exit record (its final counters) has come.
+    pub fn link_exited(&self) -> bool {
+        self.remote.as_ref().is_none_or(|r| r.exited)
+    }
+
     /// Samples done: recorded by the plant (or, with a real drive, published by the bridge).
     pub fn recorded(&self) -> u64 {
         if self.kind == LoopKind::CanExternal { self.states_published } else { self.plant_records }

@@ -198,6 +198,10 @@ pub fn supervise<'a>(run: &Run<'a>, procs: &mut [Proc], actions: &mut [Action]) 
     {
         broken.get_or_insert(why);
     }
+    let link_alive = procs.iter().any(|p| p.name == "remote-link" && p.ended.is_none());
+    if link_alive && let Err(why) = wait_for_link_exit(run, &mut records) {
+        broken.get_or_insert(why);
+    }
     let unsent_answers = (watch.unsent_answers, watch.first_unsent);
     Ok(Supervised { collector: records, end_ns, died: watch.died, interrupted, broken, unsent_answers })
 }
@@ -443,6 +447,18 @@ fn wait_for_bridge_exit(run: &Run, records: &mut Collector) -> Result<(), String
     let until = Instant::now() + Duration::from_millis(500);
     while !records.bridge_exited() && Instant::now() < until {
         drain(&run.taps.bridge, "bridge record", |b| records.bridge(b))?;
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    Ok(())
+}
+
+/// STOP, then the remote link's last records until its exit record (the answer of the last
+/// sample may still be on its way to the tap): at most 500 ms.
+fn wait_for_link_exit(run: &Run, records: &mut Collector) -> Result<(), String> {
+    let _ = run.commands.send_copy(Command { kind: Command::STOP, start_ns: 0 });
+    let until = Instant::now() + Duration::from_millis(500);
+    while !records.link_exited() && Instant::now() < until {
+        drain(&run.taps.link, "link record", |l| records.link(l))?;
         std::thread::sleep(Duration::from_millis(2));
     }
     Ok(())
