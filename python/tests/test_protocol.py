@@ -18,6 +18,9 @@ def documented() -> dict[str, dict]:
     found: dict[str, dict] = {}
     current = None
     for line in DOC.read_text().splitlines():
+        # A section heading ends the message tables (the Zenoh keys' table is not a message's).
+        if line.startswith("## "):
+            current = None
         heading = re.match(r"### `(\w+)`: `([^`]+)`, (\d+) bytes, alignment (\d+)", line)
         if heading:
             name, type_name, size, align = heading.groups()
