@@ -246,7 +246,7 @@ pub struct RemoteConfig {
     pub listen: String,
     /// What a target must present to join ("" : hil-bench makes one for the run and prints it).
     pub token: String,
-    /// CPU for the bench's remote-link (with `run.pin_cpus`).
+    /// CPU for the bench's remote-link (with `run.pin_cpus`); `run.controller_cpu` unless set.
     pub link_cpu: usize,
 }
 
@@ -796,6 +796,13 @@ impl Layered {
         {
             run.insert("controller_cpu".into(), toml::Value::Integer(1.min(cpus as i64 - 1)));
         }
+        // The bench's link takes the CPU its controller would have had (none runs here then).
+        let controller_cpu = self.table.get("run").and_then(|r| r.get("controller_cpu")).cloned();
+        if !self.explicit.contains("remote.link_cpu")
+            && let (Some(cpu), Some(toml::Value::Table(remote))) = (controller_cpu, self.table.get_mut("remote"))
+        {
+            remote.insert("link_cpu".into(), cpu);
+        }
         let config: Config = toml::Value::Table(self.table).try_into().map_err(|e: toml::de::Error| {
             ConfigError::Syntax { origin: "configuration".into(), message: e.to_string() }
         })?;
@@ -882,6 +889,22 @@ mod tests {
         assert_eq!(load(&["mpc.dt_s=0.01", "run.deadline_us=1000"]).unwrap().run.deadline_us, 1000.0);
         let refused = load(&["run.deadline_us=25000", "mpc.dt_s=0.01"]).unwrap_err().to_string();
         assert!(refused.contains("run.deadline_us") && refused.contains("25000"), "{refused}");
+    }
+
+    /// The bench's link takes the controller's CPU (the plant's is held by a plant polling for its
+    /// force), wherever the controller's is put, unless the link's own is set.
+    #[test]
+    fn the_links_cpu_follows_the_controllers_unless_set() {
+        let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let default = Config::default();
+        assert_eq!(default.remote.link_cpu, default.run.controller_cpu);
+        assert_eq!(default.run.controller_cpu, 1.min(cpus - 1));
+        let moved = load(&["run.controller_cpu=0", "run.plant_cpu=0"]).unwrap();
+        assert_eq!(moved.remote.link_cpu, 0);
+        if cpus > 1 {
+            let set = load(&["remote.link_cpu=0"]).unwrap();
+            assert_eq!((set.remote.link_cpu, set.run.controller_cpu), (0, 1));
+        }
     }
 
     #[test]

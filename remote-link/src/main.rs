@@ -47,6 +47,7 @@ enum Target {
 }
 
 fn main() -> ExitCode {
+    remote_link::session::set_runtime_default();
     let args = Args::parse();
     let result = match (&args.target, &args.run_id, &args.config) {
         (Some(Target::Target { endpoint, token, local_run_id, run_dir, timeout_s }), _, _) => {

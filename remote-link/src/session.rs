@@ -16,6 +16,22 @@ pub enum End<'a> {
     Connect(&'a str),
 }
 
+/// Zenoh's runtime for the link, unless ZENOH_RUNTIME says otherwise: one thread reads the
+/// network and runs every task (by default two read it and four other pools take turns: each
+/// sample then costs a wake-up or two more, measured at 1 kHz in docs/remote.md). Zenoh reads
+/// the variable when it starts its first task, so this is set before any session is opened.
+pub const RUNTIME: &str =
+    "(rx: (worker_threads: 1), tx: (handover: rx), net: (handover: rx), acc: (handover: rx), app: (handover: rx))";
+
+/// Sets ZENOH_RUNTIME to [`RUNTIME`] when it is unset; call it first thing in `main`, while the
+/// process has one thread (the environment is not safe to change beside other threads).
+pub fn set_runtime_default() {
+    if std::env::var_os("ZENOH_RUNTIME").is_none() {
+        // SAFETY: called at the start of main, before any other thread exists.
+        unsafe { std::env::set_var("ZENOH_RUNTIME", RUNTIME) };
+    }
+}
+
 /// A peer session on `end`'s endpoint alone.
 pub fn open(end: End) -> Result<zenoh::Session> {
     let mut config = zenoh::Config::default();
@@ -32,6 +48,11 @@ pub fn open(end: End) -> Result<zenoh::Session> {
         // Found by its endpoint only: nothing is announced on, or taken from, the LAN.
         ("scouting/multicast/enabled", "false".to_string()),
         ("scouting/gossip/enabled", "false".to_string()),
+        // Each put written to the socket by the thread that puts it, not handed to Zenoh's TX
+        // task (a wake-up less each way: the network hop 79 -> 63 µs p50 at 1 kHz here, see
+        // docs/remote.md); it needs QoS off, and both ends alike (the Python package's too).
+        ("transport/unicast/lowlatency", "true".to_string()),
+        ("transport/unicast/qos/enabled", "false".to_string()),
     ];
     for (key, value) in &settings {
         config.insert_json5(key, value).map_err(|e| anyhow::anyhow!("zenoh configuration {key} = {value}: {e}"))?;

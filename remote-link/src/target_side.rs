@@ -161,9 +161,14 @@ pub fn run(endpoint: &str, token: &str, local_run_id: &str, run_dir: &Path, time
     let config_path = run_dir.join("config.toml");
     std::fs::write(&config_path, &joined.config_toml).with_context(|| format!("writing {}", config_path.display()))?;
     let config = Config::load(Some(&config_path), &[]).context("the bench's configuration, on this host")?;
-    // Not the run's real-time knobs: given to every thread here, Zenoh's included (SCHED_FIFO, all
-    // pinned to one CPU), the 1 kHz preset's run with bench and target on one 2-vCPU host hung
-    // (measured: tests/remote/figures); the target's link runs at the default policy.
+    // Pinned, with Zenoh's thread, to the CPU a plant would have on the bench (none runs here:
+    // the controller keeps its own), at the default policy: SCHED_FIFO for all of them, Zenoh's
+    // included, hung the 1 kHz preset's run with bench and target on one 2-vCPU host.
+    if config.run.pin_cpus
+        && let Err(e) = hil_core::rt::pin_all_threads(config.run.plant_cpu)
+    {
+        eprintln!("remote-link: the system refused CPU affinity {}: {e}; going on without it", config.run.plant_cpu);
+    }
     let node = ipc::process_node(&format!("target-{local_run_id}"))?;
     let services = RunServices::new(&node, local_run_id, Access::Create)?;
     let forces = Inbox::<ForceMsg>::new(&services.force, &services.force_wakeup, &config.run)?;

@@ -56,6 +56,10 @@ class RemoteLink:
             ("listen/endpoints", "[]"),
             ("scouting/multicast/enabled", "false"),
             ("scouting/gossip/enabled", "false"),
+            # As remote-link's sessions (both ends of a link must agree): each put written by
+            # the thread that puts it, QoS off.
+            ("transport/unicast/lowlatency", "true"),
+            ("transport/unicast/qos/enabled", "false"),
         ):
             config.insert_json5(key, value)
         self._session = zenoh.open(config)
