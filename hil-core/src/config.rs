@@ -251,12 +251,20 @@ pub struct RemoteConfig {
 }
 
 impl RemoteConfig {
-    /// Why `endpoint` is not a Zenoh endpoint the link can use (`tcp/HOST:PORT`: the link is
-    /// built with Zenoh's TCP transport alone).
+    /// Why `endpoint` is not a Zenoh endpoint the link can use (`tcp/HOST:PORT` or
+    /// `udp/HOST:PORT`: the link is built with Zenoh's TCP and best-effort UDP transports).
     pub fn endpoint_problem(endpoint: &str) -> Option<String> {
-        let Some((_, address)) = endpoint.split_once('/').filter(|(proto, _)| *proto == "tcp") else {
-            return Some("tcp/HOST:PORT, e.g. \"tcp/192.168.1.10:7447\" (the link speaks Zenoh over TCP)".into());
+        let Some((protocol, address)) = endpoint.split_once('/').filter(|(proto, _)| matches!(*proto, "tcp" | "udp"))
+        else {
+            return Some(
+                "tcp/HOST:PORT or udp/HOST:PORT, e.g. \"tcp/192.168.1.10:7447\" (the link speaks Zenoh over TCP or UDP)"
+                    .into(),
+            );
         };
+        // Zenoh's reliable UDP is its QUIC, left out of the build: say so here, not at the join.
+        if protocol == "udp" && address.contains('#') {
+            return Some("udp/HOST:PORT with no metadata (reliable UDP is Zenoh's QUIC, not built: use tcp/)".into());
+        }
         let port_ok = address
             .rsplit_once(':')
             .is_some_and(|(host, port)| !host.is_empty() && port.parse::<u16>().is_ok_and(|p| p > 0));

@@ -49,7 +49,7 @@ pub fn open(end: End) -> Result<zenoh::Session> {
         ("scouting/multicast/enabled", "false".to_string()),
         ("scouting/gossip/enabled", "false".to_string()),
         // Each put written to the socket by the thread that puts it, not handed to Zenoh's TX
-        // task (a wake-up less each way: the network hop 79 -> 63 µs p50 at 1 kHz here, see
+        // task (a wake-up less each way: the network hop 110 -> 91 µs p50 at 1 kHz here, see
         // docs/remote.md); it needs QoS off, and both ends alike (the Python package's too).
         ("transport/unicast/lowlatency", "true".to_string()),
         ("transport/unicast/qos/enabled", "false".to_string()),

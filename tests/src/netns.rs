@@ -70,7 +70,12 @@ impl Hosts {
 
     /// The bench's endpoint on port `port`.
     pub fn endpoint(&self, port: u16) -> String {
-        format!("tcp/{BENCH_IP}:{port}")
+        self.endpoint_over("tcp", port)
+    }
+
+    /// The bench's endpoint over `protocol` (tcp or udp).
+    pub fn endpoint_over(&self, protocol: &str, port: u16) -> String {
+        format!("{protocol}/{BENCH_IP}:{port}")
     }
 }
 

@@ -30,11 +30,15 @@ fn finish(what: &str, child: Child) -> Output {
 /// `hil-bench run --controller remote` on the bench's host and `hil-bench join` on the target's,
 /// both to their end.
 fn bench_and_target(hosts: &Hosts, port: u16, run: &[&str], join: &[&str]) -> (Output, Output) {
-    let endpoint = hosts.endpoint(port);
-    let mut run_args = vec!["run", "--controller", "remote", "--listen", &endpoint, "--token", TOKEN];
+    bench_and_target_on(hosts, &hosts.endpoint(port), run, join)
+}
+
+/// As [`bench_and_target`], on `endpoint`.
+fn bench_and_target_on(hosts: &Hosts, endpoint: &str, run: &[&str], join: &[&str]) -> (Output, Output) {
+    let mut run_args = vec!["run", "--controller", "remote", "--listen", endpoint, "--token", TOKEN];
     run_args.extend_from_slice(run);
     let bench = spawn("bench", hosts.on_bench(&bin("hil-bench"), &run_args));
-    let mut join_args = vec!["join", &endpoint, "--token", TOKEN];
+    let mut join_args = vec!["join", endpoint, "--token", TOKEN];
     join_args.extend_from_slice(join);
     let target = spawn("target", hosts.on_target(&bin("hil-bench"), &join_args));
     let target = finish("target", target);
@@ -66,12 +70,23 @@ fn check_remote_hops(report: &serde_json::Value, answers: u64) {
 
 #[test]
 fn lockstep_with_the_lqr_across_the_link_equals_sim_byte_for_byte() {
-    let dir = scratch("remote-lockstep");
-    let hosts = Hosts::new("ls");
+    lockstep_with_the_lqr_equals_sim_over("tcp", "ls");
+}
+
+/// Over UDP (Zenoh's best-effort link, vendor/zenoh-link-udp): the same answers, byte for byte
+/// (a veth pair loses nothing; a lost state would be a miss, not a wrong force).
+#[test]
+fn lockstep_with_the_lqr_over_udp_equals_sim_byte_for_byte() {
+    lockstep_with_the_lqr_equals_sim_over("udp", "lu");
+}
+
+fn lockstep_with_the_lqr_equals_sim_over(protocol: &str, tag: &str) {
+    let dir = scratch(&format!("remote-lockstep-{protocol}"));
+    let hosts = Hosts::new(tag);
     let (csv, report) = (dir.join("run.csv"), dir.join("run.json"));
-    let (bench, target) = bench_and_target(
+    let (bench, target) = bench_and_target_on(
         &hosts,
-        7447,
+        &hosts.endpoint_over(protocol, 7447),
         &["--lockstep", "--duration", "5", "--csv", csv.to_str().unwrap(), "--report", report.to_str().unwrap()],
         &["--controller", "lqr"],
     );
@@ -237,6 +252,10 @@ fn remote_needs_an_endpoint_and_refuses_a_bad_one_by_name() {
     );
     let out = hil_tests::hil_bench(&["join", "tcp/10.0.0.1:0", "--token", "x"]);
     assert_eq!(out.status.code(), Some(2));
+    // Reliable UDP is Zenoh's QUIC, left out of the build: refused by name, before anything starts.
+    let out = hil_tests::hil_bench(&["join", "udp/10.0.0.1:7447#rel=1", "--token", "x"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("QUIC"), "{}", String::from_utf8_lossy(&out.stderr));
     let out =
         hil_tests::hil_bench(&["run", "--controller", "remote", "--listen", "tcp/127.0.0.1:7447", "--token", "a b"]);
     assert_eq!(out.status.code(), Some(2));
