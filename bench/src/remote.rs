@@ -66,7 +66,13 @@ fn join_in(j: &Join, local_run_id: &str, run_dir: &Path) -> Result<()> {
     let lines = read_lines(&mut link);
     let spawned = Instant::now();
     let result = supervise(j, &mut link, &lines, local_run_id, run_dir);
-    // After the run, whatever happened: the link goes too; then what this side's processes used.
+    // After the run, whatever happened: the link goes too (told at once when we end early: a
+    // Ctrl-C while joining, or during the run, ends both now, not after the grace below); then
+    // what this side's processes used.
+    if result.is_err() && matches!(link.try_wait(), Ok(None)) {
+        // SAFETY: a signal to the group our own unreaped child leads.
+        unsafe { libc::kill(-(link.id() as i32), libc::SIGTERM) };
+    }
     let _ = kill_and_reap(&mut link, Duration::from_secs(3));
     let life_s = spawned.elapsed().as_secs_f64();
     eprintln!(

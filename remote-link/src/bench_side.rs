@@ -86,7 +86,14 @@ struct Link {
     delayed_by_fault: AtomicU64,
     /// The first refusal's text, reported once.
     first_refusal: Mutex<Option<String>>,
+    /// The target the join was answered for (its id, and when): one at a time.
+    claim: Mutex<Option<(String, u64)>>,
 }
+
+/// How long an answered join holds the run for its target before its liveliness token comes:
+/// twice the longest a target waits for an answer (5 s), so that a target that gave up on a lost
+/// answer never acts on it after another was let in.
+const CLAIM_NS: u64 = 10_000_000_000;
 
 impl Link {
     fn counters(&self, kind: u32, at_ns: u64) -> LinkRecord {
@@ -108,6 +115,23 @@ impl Link {
         if let Ok(records) = self.records.lock() {
             let _ = records.send_copy(record);
         }
+    }
+
+    /// Whether the target `id` may join: the first to ask, or the same one asking again (its
+    /// answer lost); another while one is joined, or joining, is refused with the reason.
+    fn claim(&self, id: &str) -> Result<(), &'static str> {
+        let mut claim = self.claim.lock().map_err(|_| "the bench's join lock failed")?;
+        let now = now_ns();
+        match claim.as_ref() {
+            Some((claimed, _)) if claimed == id => return Ok(()),
+            Some(_) if self.joined.load(Ordering::Relaxed) => return Err("a target has already joined this run"),
+            Some((_, at)) if now.saturating_sub(*at) < CLAIM_NS => {
+                return Err("another target is joining this run");
+            }
+            _ => {}
+        }
+        *claim = Some((id.to_string(), now));
+        Ok(())
     }
 
     fn refuse(&self, what: String) {
@@ -198,6 +222,7 @@ pub fn run(config: &Config, run_id: &str, lockstep: bool, faults: &[Fault]) -> R
         dropped_by_fault: AtomicU64::new(0),
         delayed_by_fault: AtomicU64::new(0),
         first_refusal: Mutex::new(None),
+        claim: Mutex::new(None),
     });
 
     let session = session::open(End::Listen(listen))?;
@@ -249,8 +274,9 @@ pub fn run(config: &Config, run_id: &str, lockstep: bool, faults: &[Fault]) -> R
                 on_join.record(on_join.counters(LinkRecord::EVENT_WRONG_TOKEN, now_ns()));
                 eprintln!("remote-link: refused a target that presented a wrong token");
                 query.reply_err("wrong token: the bench's is printed by hil-bench run (or set with --token)").wait()
-            } else if on_join.joined.load(Ordering::Relaxed) {
-                query.reply_err("a target has already joined this run").wait()
+            } else if let Err(why) = on_join.claim(query.parameters().get("id").unwrap_or("")) {
+                eprintln!("remote-link: refused a target: {why}");
+                query.reply_err(why).wait()
             } else {
                 query.reply(JOIN_KEY, join_reply.as_str()).encoding(session::encoding(JOIN_TYPE_NAME)).wait()
             };

@@ -55,13 +55,16 @@ pub fn parse_join(text: &str) -> Result<Joined> {
 /// Asks the bench on `session` to join, presenting `token`, until it answers or `timeout` passes.
 fn join(session: &zenoh::Session, endpoint: &str, token: &str, timeout: Duration) -> Result<Joined> {
     let until = Instant::now() + timeout;
+    // Who asks, the same in every try: the bench answers one target, and it again if an answer
+    // was lost (this host's pid and clock, unique among the targets of one run).
+    let id = format!("{}-{}", std::process::id(), hil_core::rt::now_ns());
     loop {
         // Each query waits up to 5 s for the bench's answer (a slow machine's queryable may take
         // seconds): Zenoh answers a query that timed out with an error reply "Timeout".
         let wait =
             until.saturating_duration_since(Instant::now()).clamp(Duration::from_millis(200), Duration::from_secs(5));
         let replies = session
-            .get(format!("{JOIN_KEY}?token={token}"))
+            .get(format!("{JOIN_KEY}?token={token};id={id}"))
             .timeout(wait)
             .wait()
             .map_err(|e| anyhow::anyhow!("asking to join on {endpoint}: {e}"))?;

@@ -267,3 +267,71 @@ fn real_time_with_a_controller_that_answers_an_unsent_seq_counts_it_and_fails() 
     assert!(r["deadline"]["answers_for_unsent_samples"].as_u64().unwrap() >= 1, "{text}");
     assert!(r["outcome"].as_str().unwrap().contains("answered seq 1000 at sample 0, a sample never sent"), "{text}");
 }
+
+/// `hil-bench join` asking a bench that is not there (yet): Ctrl-C ends it and its link at once.
+#[test]
+fn ctrl_c_while_joining_ends_join_and_its_link() {
+    let marker = "ctrl-c-join-613";
+    let mut join = spawn(&["join", "tcp/127.0.0.1:7613", "--token", marker, "--timeout", "60s"]);
+    let until = Instant::now() + Duration::from_secs(30);
+    while processes_with(marker).len() < 2 && Instant::now() < until {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert_eq!(processes_with(marker).len(), 2, "hil-bench join and its remote-link");
+    std::thread::sleep(Duration::from_millis(300));
+    let (code, took) = signal_and_wait(&mut join.0, libc::SIGINT);
+    assert_eq!(code, Some(130), "128 + SIGINT");
+    assert!(took < Duration::from_secs(5), "stopped {took:?} after the signal");
+    let mut said = String::new();
+    std::io::Read::read_to_string(&mut join.0.stderr.take().unwrap(), &mut said).unwrap();
+    assert!(said.contains("interrupted by SIGINT while joining"), "{said}");
+    assert_eq!(processes_with(marker), Vec::<String>::new(), "the link is gone with it");
+}
+
+/// A bench waiting for a remote target: Ctrl-C ends the run and its link, with a report.
+#[test]
+fn ctrl_c_while_the_bench_waits_for_a_target_reports_and_leaves_nothing() {
+    let dir = scratch("int-remote-wait");
+    let report = dir.join("r.json");
+    let marker = "ctrl-c-wait-613";
+    let mut bench = spawn(&[
+        "run",
+        "--controller",
+        "remote",
+        "--listen",
+        "tcp/127.0.0.1:7614",
+        "--token",
+        marker,
+        "--report",
+        report.to_str().unwrap(),
+    ]);
+    let stderr = wait_for_line(&mut bench.0, "waiting for a target");
+    std::thread::sleep(Duration::from_millis(300));
+    let children = children_of(bench.0.id());
+    assert!(!children.is_empty(), "hil-bench started its processes");
+    let (code, took) = signal_and_wait(&mut bench.0, libc::SIGINT);
+    assert_eq!(code, Some(130), "128 + SIGINT");
+    assert!(took < Duration::from_secs(5), "stopped {took:?} after the signal");
+    let said = stderr.join().unwrap();
+    let r = json(&report);
+    assert_eq!(r["outcome"], "interrupted", "{said}");
+    assert_eq!(r["interruption"]["signal"], "SIGINT");
+    assert_eq!(r["samples_recorded"], 0);
+    let left: Vec<u32> =
+        children.into_iter().filter(|pid| std::path::Path::new(&format!("/proc/{pid}")).exists()).collect();
+    assert!(left.is_empty(), "the plant and the link are gone: {left:?} are not\n{said}");
+}
+
+/// The processes whose parent is `pid`.
+fn children_of(pid: u32) -> Vec<u32> {
+    std::fs::read_dir("/proc")
+        .unwrap()
+        .flatten()
+        .filter_map(|e| e.file_name().to_str()?.parse::<u32>().ok())
+        .filter(|child| {
+            let stat = std::fs::read_to_string(format!("/proc/{child}/stat")).unwrap_or_default();
+            // pid (comm) state ppid ...: the comm may hold spaces, so read after its ')'.
+            stat.rsplit_once(')').and_then(|(_, rest)| rest.split_whitespace().nth(1)?.parse::<u32>().ok()) == Some(pid)
+        })
+        .collect()
+}

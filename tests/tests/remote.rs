@@ -136,7 +136,7 @@ fn the_paper_mpc_on_the_target_holds_the_pendulum_in_real_time_at_20_hz() {
 }
 
 #[test]
-fn a_wrong_token_is_refused_and_reported_and_the_right_one_then_joins() {
+fn a_wrong_token_is_refused_and_of_two_right_ones_one_joins() {
     let dir = scratch("remote-token");
     let hosts = Hosts::new("tk");
     let endpoint = hosts.endpoint(7447);
@@ -147,9 +147,10 @@ fn a_wrong_token_is_refused_and_reported_and_the_right_one_then_joins() {
             &bin("hil-bench"),
             &[
                 "run",
-                "--lockstep",
                 "--duration",
-                "1",
+                "3",
+                "--x0",
+                "0,0,0.3,0",
                 "--controller",
                 "remote",
                 "--listen",
@@ -167,9 +168,18 @@ fn a_wrong_token_is_refused_and_reported_and_the_right_one_then_joins() {
     assert!(!wrong.status.success());
     let said = String::from_utf8_lossy(&wrong.stderr);
     assert!(said.contains("refused") && said.contains("wrong token"), "{said}");
-    let right =
-        finish("right", spawn("right", hosts.on_target(&bin("hil-bench"), &["join", &endpoint, "--token", TOKEN])));
-    assert!(right.status.success());
+    // Two targets with the right token at once: the bench lets one in and refuses the other.
+    let join = || hosts.on_target(&bin("hil-bench"), &["join", &endpoint, "--token", TOKEN]);
+    let (first, second) = (spawn("first", join()), spawn("second", join()));
+    let (first, second) = (finish("first", first), finish("second", second));
+    assert!(first.status.success() != second.status.success(), "exactly one of the two targets joins");
+    let refused = if first.status.success() { &second } else { &first };
+    let said = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        said.contains("refused to let this target join")
+            && (said.contains("already joined") || said.contains("another target is joining")),
+        "{said}"
+    );
     let bench = finish("bench", bench);
     assert!(bench.status.success());
     assert!(String::from_utf8_lossy(&bench.stderr).contains("wrong token"));

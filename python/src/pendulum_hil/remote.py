@@ -6,6 +6,7 @@ from each other."""
 
 from __future__ import annotations
 
+import secrets
 import struct
 import threading
 import time
@@ -100,11 +101,14 @@ class RemoteLink:
 
     def _join(self, token: str, timeout_s: float) -> str:
         until = time.monotonic() + timeout_s
+        # Who asks, the same in every try: the bench answers one target (and it again if an
+        # answer was lost).
+        target_id = secrets.token_hex(8)
         while True:
             # Up to 5 s for the answer (a slow bench may take seconds); Zenoh answers a query that
             # timed out with an error reply "Timeout": then ask again.
             wait_s = min(max(until - time.monotonic(), 0.2), 5.0)
-            for reply in self._session.get(f"{JOIN_KEY}?token={token}", timeout=wait_s):
+            for reply in self._session.get(f"{JOIN_KEY}?token={token};id={target_id}", timeout=wait_s):
                 if reply.ok is not None:
                     return reply.ok.payload.to_bytes().decode()
                 why = reply.err.payload.to_string()
