@@ -2,7 +2,7 @@
 //! to Zenoh, the target's forces back in, each answer recorded with the bench's stamps t1 (state
 //! put) and t4 (force taken) and the target's own turn (t3 - t2) as a duration.
 
-use crate::sample::Expect;
+use crate::sample::subscribe;
 use crate::session::{self, End, JOIN_KEY};
 use crate::wire::{JOIN_TYPE_NAME, Wire, WireCommand, WireForce, WireState, encode};
 use anyhow::{Context, Result};
@@ -236,16 +236,13 @@ pub fn run(config: &Config, run_id: &str, lockstep: bool, faults: &[Fault]) -> R
         .wait()
         .map_err(|e| anyhow::anyhow!("declaring the bench's liveliness token: {e}"))?;
     // The target's forces, handled in Zenoh's thread as they come: no hand-off to ours.
-    let expect = Expect::<WireForce>::new();
-    let on_force = Arc::clone(&link);
-    let _forces_in = session
-        .declare_subscriber(session::key(run_id, "controller", "force"))
-        .callback(move |sample| match expect.message(&sample) {
-            Ok(force) => on_force.answer(force),
-            Err(refused) => on_force.refuse(format!("a force from the target: {refused}")),
-        })
-        .wait()
-        .map_err(|e| anyhow::anyhow!("declaring the force subscriber: {e}"))?;
+    let (on_force, on_refused) = (Arc::clone(&link), Arc::clone(&link));
+    let _forces_in = subscribe::<WireForce>(
+        &session,
+        session::key(run_id, "controller", "force"),
+        move |force| on_force.answer(force),
+        move |refused| on_refused.refuse(format!("a force from the target: {refused}")),
+    )?;
     // The target's presence: it has joined when its token comes (after the join's answer reached
     // it: an answer lost to a query's timeout joins no one), and left when the token goes with its
     // session (an exit, or a network that failed).

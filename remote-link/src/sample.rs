@@ -2,8 +2,29 @@
 //! type (compared without allocating), the payload has its size.
 
 use crate::wire::{Refused, Wire, read};
+use zenoh::Wait;
 use zenoh::bytes::Encoding;
+use zenoh::pubsub::Subscriber;
 use zenoh::sample::Sample;
+
+/// A subscriber on `key` that hands each sample of type `T` to `take`, and says why to `refuse`
+/// of any other: in Zenoh's thread, as the samples come (no hand-off to ours).
+pub fn subscribe<T: Wire + Send + Sync + 'static>(
+    session: &zenoh::Session,
+    key: String,
+    take: impl Fn(T) + Send + Sync + 'static,
+    refuse: impl Fn(Refused) + Send + Sync + 'static,
+) -> anyhow::Result<Subscriber<()>> {
+    let expect = Expect::<T>::new();
+    session
+        .declare_subscriber(key.clone())
+        .callback(move |sample| match expect.message(&sample) {
+            Ok(message) => take(message),
+            Err(refused) => refuse(refused),
+        })
+        .wait()
+        .map_err(|e| anyhow::anyhow!("declaring the subscriber on {key}: {e}"))
+}
 
 /// The encoding a key's samples must have, made once.
 pub struct Expect<T: Wire> {

@@ -2,7 +2,7 @@
 //! local run of its own whose controller (controller-proc, or the user's program) answers the
 //! bench's states; stamps t2 (state taken) and t3 (force put) on this host's clock.
 
-use crate::sample::Expect;
+use crate::sample::subscribe;
 use crate::session::{self, End, JOIN_KEY};
 use crate::wire::{JOIN_TYPE_NAME, Wire, WireCommand, WireForce, WireState, encode};
 use anyhow::{Context, Result, bail};
@@ -119,6 +119,13 @@ impl Link {
         }
     }
 
+    /// A sample of the wrong type or size from the bench: counted, the first said.
+    fn refuse(&self, what: &str, refused: crate::wire::Refused) {
+        if self.refused.fetch_add(1, Ordering::Relaxed) == 0 {
+            eprintln!("remote-link: refused {what} from the bench: {refused}");
+        }
+    }
+
     fn command(&self, command: WireCommand) {
         // The bench may repeat a command (START until it is recorded): each number acts once.
         if self.last_command.fetch_max(command.number, Ordering::Relaxed) >= command.number {
@@ -204,34 +211,20 @@ pub fn run(endpoint: &str, token: &str, local_run_id: &str, run_dir: &Path, time
     let run_id = joined.run_id.as_str();
     let force_out =
         session::loop_publisher(&session, &session::key(run_id, "controller", "force"), WireForce::TYPE_NAME)?;
-    let on_state = Arc::clone(&link);
-    let expect_state = Expect::<WireState>::new();
-    let _states_in = session
-        .declare_subscriber(session::key(run_id, "plant", "state"))
-        .callback(move |sample| match expect_state.message(&sample) {
-            Ok(state) => on_state.state(state),
-            Err(refused) => {
-                if on_state.refused.fetch_add(1, Ordering::Relaxed) == 0 {
-                    eprintln!("remote-link: refused a state from the bench: {refused}");
-                }
-            }
-        })
-        .wait()
-        .map_err(|e| anyhow::anyhow!("declaring the state subscriber: {e}"))?;
-    let on_command = Arc::clone(&link);
-    let expect_command = Expect::<WireCommand>::new();
-    let _commands_in = session
-        .declare_subscriber(session::key(run_id, "bench", "command"))
-        .callback(move |sample| match expect_command.message(&sample) {
-            Ok(command) => on_command.command(command),
-            Err(refused) => {
-                if on_command.refused.fetch_add(1, Ordering::Relaxed) == 0 {
-                    eprintln!("remote-link: refused a command from the bench: {refused}");
-                }
-            }
-        })
-        .wait()
-        .map_err(|e| anyhow::anyhow!("declaring the command subscriber: {e}"))?;
+    let (on_state, on_refused) = (Arc::clone(&link), Arc::clone(&link));
+    let _states_in = subscribe::<WireState>(
+        &session,
+        session::key(run_id, "plant", "state"),
+        move |state| on_state.state(state),
+        move |refused| on_refused.refuse("a state", refused),
+    )?;
+    let (on_command, on_refused) = (Arc::clone(&link), Arc::clone(&link));
+    let _commands_in = subscribe::<WireCommand>(
+        &session,
+        session::key(run_id, "bench", "command"),
+        move |command| on_command.command(command),
+        move |refused| on_refused.refuse("a command", refused),
+    )?;
     let on_bench = Arc::clone(&link);
     let _bench = session
         .liveliness()

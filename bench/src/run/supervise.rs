@@ -194,12 +194,18 @@ pub fn supervise<'a>(run: &Run<'a>, procs: &mut [Proc], actions: &mut [Action]) 
     progress.finish_and_clear();
     procs.iter_mut().for_each(Proc::note_memory);
     if run.kind.on_can()
-        && let Err(why) = wait_for_bridge_exit(run, &mut records)
+        && let Err(why) = wait_for_exit_record(run, &mut records, Collector::bridge_exited, |r| {
+            drain(&run.taps.bridge, "bridge record", |b| r.bridge(b))
+        })
     {
         broken.get_or_insert(why);
     }
     let link_alive = procs.iter().any(|p| p.name == "remote-link" && p.ended.is_none());
-    if link_alive && let Err(why) = wait_for_link_exit(run, &mut records) {
+    if link_alive
+        && let Err(why) = wait_for_exit_record(run, &mut records, Collector::link_exited, |r| {
+            drain(&run.taps.link, "link record", |l| r.link(l))
+        })
+    {
         broken.get_or_insert(why);
     }
     let unsent_answers = (watch.unsent_answers, watch.first_unsent);
@@ -441,24 +447,19 @@ impl<'a> Watch<'a> {
     }
 }
 
-/// The bridge's final counters come as it exits (after STOP); waits briefly for them.
-fn wait_for_bridge_exit(run: &Run, records: &mut Collector) -> Result<(), String> {
+/// STOP, then a process's last records until its exit record (the bridge's final counters, the
+/// remote link's record of the last sample's answer, may still be on their way to the tap): at
+/// most 500 ms.
+fn wait_for_exit_record<'c>(
+    run: &Run,
+    records: &mut Collector<'c>,
+    exited: fn(&Collector<'c>) -> bool,
+    mut take: impl FnMut(&mut Collector<'c>) -> Result<(), String>,
+) -> Result<(), String> {
     let _ = run.commands.send_copy(Command { kind: Command::STOP, start_ns: 0 });
     let until = Instant::now() + Duration::from_millis(500);
-    while !records.bridge_exited() && Instant::now() < until {
-        drain(&run.taps.bridge, "bridge record", |b| records.bridge(b))?;
-        std::thread::sleep(Duration::from_millis(2));
-    }
-    Ok(())
-}
-
-/// STOP, then the remote link's last records until its exit record (the answer of the last
-/// sample may still be on its way to the tap): at most 500 ms.
-fn wait_for_link_exit(run: &Run, records: &mut Collector) -> Result<(), String> {
-    let _ = run.commands.send_copy(Command { kind: Command::STOP, start_ns: 0 });
-    let until = Instant::now() + Duration::from_millis(500);
-    while !records.link_exited() && Instant::now() < until {
-        drain(&run.taps.link, "link record", |l| records.link(l))?;
+    while !exited(records) && Instant::now() < until {
+        take(records)?;
         std::thread::sleep(Duration::from_millis(2));
     }
     Ok(())
