@@ -599,9 +599,19 @@ fn a_board_that_falls_silent_is_idled_by_the_drives_watchdog() {
     eprintln!("{can}\n{}", r["safety"]);
     let watchdog_s = r["config"]["can"]["watchdog_timeout_s"].as_f64().unwrap();
     let fired_s = can["drive_watchdog_at_s"].as_f64().expect("the drive's watchdog fired");
-    // Its last answer was sample 19's (t < 1 s): the watchdog fires watchdog_timeout_s after it
-    // came, seen at the next sample's record (four periods of slack for a slow machine).
-    assert!(fired_s > 0.95 && fired_s <= 1.0 + watchdog_s + 4.0 * 0.05, "watchdog at {fired_s} s");
+    // The board answers every pair of encoder frames it sees until its own count of them reaches
+    // 1 s; on a slow machine it sees pairs before sample 0 (the drive reports while the run
+    // starts), so it may fall silent before t = 1 s: judge from the samples it did answer.
+    let (samples, never_answered) = (rows.len() as u64, r["deadline"]["never_answered"].as_u64().unwrap());
+    assert!(never_answered > 0 && never_answered < samples, "the board answered, then fell silent: {}", r["deadline"]);
+    assert!(never_answered >= samples - 20, "silent from t = 1 s of its own count at the latest: {}", r["deadline"]);
+    let last_answer_s = (samples - never_answered - 1) as f64 * 0.05;
+    // The watchdog fires watchdog_timeout_s after the last answer came, seen at the next
+    // sample's record (four periods of slack for a slow machine).
+    assert!(
+        fired_s > last_answer_s + watchdog_s - 0.05 && fired_s <= last_answer_s + watchdog_s + 4.0 * 0.05 + 0.05,
+        "watchdog at {fired_s} s, the last answer at sample time {last_answer_s} s"
+    );
     assert!(rows.iter().filter(|r| r.t_s > fired_s).all(|r| r.force_n == 0.0), "force after the watchdog");
     assert!(r["safety"]["holds"].as_bool().unwrap());
     assert!(r["safety"]["zero_force_from_s"].as_f64().is_some_and(|s| s <= fired_s + 1e-9), "{}", r["safety"]);
