@@ -731,7 +731,7 @@ fn a_remote_controller_closes_the_can_loop_as_a_local_one_in_lockstep() {
     assert_eq!(report["remote"]["joined"], true);
     // Every answer's round trip timed (the bench drains the link's records until its exit record).
     assert_eq!(report["remote"]["answers_timed"], 100, "{}", report["remote"]);
-    // KNOWN, open (issue 28's note): in the 2-vCPU guest the report matches only 86-96 of the
+    // KNOWN, open (issue 28's note): in the 2-vCPU guest the report matches only 64-96 of the
     // 100 answers to their samples (paths, solve, state_to_controller and the CAN hops alike: a
     // plant record whose bridge torque record is not found), while the CSV, equal to the local
     // loop's, shows every force applied and every round trip was timed. Said here, not asserted,
