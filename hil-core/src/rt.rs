@@ -128,32 +128,34 @@ pub fn keep_cpu_awake(cpu: Option<usize>) -> std::io::Result<()> {
     spawn_spinner(cpu)
 }
 
-/// Pins the calling thread (and the threads it starts later) to `cpu`; false if refused.
 /// Pins every thread this process has now (a library's threads started before the process knew
 /// its CPU, as Zenoh's runtime) to `cpu`; threads started later inherit the caller's affinity.
 pub fn pin_all_threads(cpu: usize) -> std::io::Result<()> {
     for task in std::fs::read_dir("/proc/self/task")? {
         let Some(tid) = task?.file_name().to_str().and_then(|t| t.parse::<libc::pid_t>().ok()) else { continue };
-        // SAFETY: a zeroed cpu_set_t is the empty set; the call reads it only.
-        let pinned = unsafe {
-            let mut set: libc::cpu_set_t = std::mem::zeroed();
-            libc::CPU_SET(cpu, &mut set);
-            libc::sched_setaffinity(tid, std::mem::size_of::<libc::cpu_set_t>(), &set) == 0
-        };
         // A thread that ended since the listing is no failure.
-        if !pinned && std::io::Error::last_os_error().raw_os_error() != Some(libc::ESRCH) {
-            return Err(std::io::Error::last_os_error());
+        if !pin_thread(tid, cpu) {
+            let error = std::io::Error::last_os_error();
+            if error.raw_os_error() != Some(libc::ESRCH) {
+                return Err(error);
+            }
         }
     }
     Ok(())
 }
 
+/// Pins the calling thread (and the threads it starts later) to `cpu`; false if refused.
 fn pin_calling_thread(cpu: usize) -> bool {
+    pin_thread(0, cpu)
+}
+
+/// Pins thread `tid` (0: the calling one) to `cpu`; false if refused (errno says why).
+fn pin_thread(tid: libc::pid_t, cpu: usize) -> bool {
     // SAFETY: a zeroed cpu_set_t is the empty set; the call reads it only.
     unsafe {
         let mut set: libc::cpu_set_t = std::mem::zeroed();
         libc::CPU_SET(cpu, &mut set);
-        libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) == 0
+        libc::sched_setaffinity(tid, std::mem::size_of::<libc::cpu_set_t>(), &set) == 0
     }
 }
 
