@@ -218,8 +218,12 @@ pub fn run(config: &Config, run_id: Option<&str>, pacing: Pacing, faults: &[Faul
                 };
                 match bus.receive_until(until)? {
                     Some(arrival) => {
+                        // In real time a torque frame that came before this sample's estimates
+                        // went out answers an earlier sample, late: applied, but not this one's
+                        // answer. (Lockstep has no late answers, and must not wait on a stamp.)
                         if let Some((frame_index, rx_ns)) = rig.on_arrival(&arrival)
                             && answer.is_none()
+                            && (pacing == Pacing::Lockstep || rx_ns >= sampled.2)
                         {
                             let flags = rig.drive.last_torque_flags;
                             answer = Some(Answer { frame_index, rx_ns, applied_ns: arrival.read_ns, flags });
