@@ -6,7 +6,7 @@
 //! SAFE, a drive fault, or no force for `can.force_timeout_s`.
 
 use crate::assembler::Assembler;
-use crate::bus::Bus;
+use crate::bus::{Arrival, Bus};
 use crate::codec::{self, Message};
 use crate::mapping::Mapping;
 use anyhow::{Context, Result};
@@ -55,6 +55,10 @@ pub fn run(config: &Config, run_id: &str, lockstep: bool, faults: &[Fault]) -> R
     sent.and(received)
 }
 
+/// Frames kept while waiting for START: more than arrive before a late START is seen (heartbeats
+/// at 10 Hz and a pair per sample), few enough to sit on the stack.
+const HELD_FRAMES: usize = 256;
+
 /// Bus -> state.
 fn receive_loop(config: &Config, run_id: &str, bus: &Bus, shared: &Shared) -> Result<()> {
     // Set-up.
@@ -72,10 +76,18 @@ fn receive_loop(config: &Config, run_id: &str, bus: &Bus, shared: &Shared) -> Re
     let mut seq = 0u64;
     let error_grace_ns = (2.0 * can.heartbeat_period_s * 1e9) as u64;
 
-    // Frames wait in the socket until START says when sample 0 is; older ones are stale.
+    // Until START says when sample 0 is, the socket is drained into a ring of the newest frames:
+    // left in the socket, a long wait (a remote target joining for tens of seconds on a slow
+    // machine) filled its receive buffer with heartbeats, and the kernel dropped sample 0's
+    // estimates (seen: 276 stale frames held, the pendulum's first estimates lost, lockstep stalled).
+    let mut held = [None::<Arrival>; HELD_FRAMES];
+    let mut held_count = 0usize;
     let mut start_ns = 0;
     while start_ns == 0 && !shared.stop.load(Ordering::Relaxed) {
-        std::thread::sleep(std::time::Duration::from_micros(100));
+        if let Some(arrival) = bus.receive_until(now_ns() + 100_000)? {
+            held[held_count % HELD_FRAMES] = Some(arrival);
+            held_count += 1;
+        }
         start_ns = shared.start_ns.load(Ordering::Acquire);
         // The rehearsal state: the configured start (no frame before START counts).
         if shared.rehearse.swap(false, Ordering::AcqRel) {
@@ -90,15 +102,13 @@ fn receive_loop(config: &Config, run_id: &str, bus: &Bus, shared: &Shared) -> Re
     // START means every process is connected: make the connections now, not on sample 0.
     states.connect()?;
 
-    // Per frame.
-    while !shared.stop.load(Ordering::Relaxed) {
-        states.prepare()?;
-        let Some(arrival) = bus.receive_until(now_ns() + 5_000_000)? else { continue };
-        // (1 ms of slack: the kernel stamps on CLOCK_REALTIME, converted once at open.)
+    // Per frame (a frame stamped before START, with 1 ms of slack for the kernel's CLOCK_REALTIME
+    // stamps converted once at open, is stale).
+    let mut on_arrival = |arrival: &Arrival, states: &mut Outbox<StateMsg>| -> Result<()> {
         if arrival.rx_ns + 1_000_000 < start_ns {
-            continue;
+            return Ok(());
         }
-        let assembled = assembler.on_arrival(&arrival);
+        let assembled = assembler.on_arrival(arrival);
         let drive = assembler.drive;
         shared.axis_state.store(u32::from(drive.axis_state), Ordering::Relaxed);
         shared.axis_error.store(drive.axis_error, Ordering::Relaxed);
@@ -111,7 +121,7 @@ fn receive_loop(config: &Config, run_id: &str, bus: &Bus, shared: &Shared) -> Re
         if (drive.axis_error != 0 && errors_count) || assembler.counters.bus_off > 0 {
             shared.fault.store(true, Ordering::Relaxed);
         }
-        let Some(assembled) = assembled else { continue };
+        let Some(assembled) = assembled else { return Ok(()) };
         let mut sent_ns = 0;
         states.send(|| {
             sent_ns = now_ns();
@@ -130,6 +140,15 @@ fn receive_loop(config: &Config, run_id: &str, bus: &Bus, shared: &Shared) -> Re
         };
         records.send_copy(record).map_err(|e| anyhow::anyhow!("sending a bridge record: {e:?}"))?;
         seq += 1;
+        Ok(())
+    };
+    for arrival in (held_count.saturating_sub(HELD_FRAMES)..held_count).filter_map(|i| held[i % HELD_FRAMES]) {
+        on_arrival(&arrival, &mut states)?;
+    }
+    while !shared.stop.load(Ordering::Relaxed) {
+        states.prepare()?;
+        let Some(arrival) = bus.receive_until(now_ns() + 5_000_000)? else { continue };
+        on_arrival(&arrival, &mut states)?;
     }
 
     // After the run: the final counters.

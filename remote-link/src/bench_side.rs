@@ -84,6 +84,8 @@ struct Link {
     wrong_tokens: AtomicU64,
     dropped_by_fault: AtomicU64,
     delayed_by_fault: AtomicU64,
+    /// Whether a force could not be sent to the plant (said once: the callback runs per sample).
+    force_send_failed: AtomicBool,
     /// The first refusal's text, reported once.
     first_refusal: Mutex<Option<String>>,
     /// The target the join was answered for (its id, and when): one at a time.
@@ -169,8 +171,12 @@ impl Link {
         if let Ok(mut forces) = self.forces.lock()
             && let Some(forces) = forces.as_mut()
         {
-            let _ = forces.send(|| ForceMsg { sent_ns: now_ns(), ..message });
-            let _ = forces.prepare();
+            let sent = forces.send(|| ForceMsg { sent_ns: now_ns(), ..message }).and_then(|()| forces.prepare());
+            if let Err(e) = sent
+                && !self.force_send_failed.swap(true, Ordering::Relaxed)
+            {
+                eprintln!("remote-link: sending the force for sample {} to the plant failed: {e:#}", force.seq);
+            }
         }
         let mut record = self.counters(LinkRecord::ANSWER, stamps.put_ns);
         record.seq = force.seq;
@@ -221,6 +227,7 @@ pub fn run(config: &Config, run_id: &str, lockstep: bool, faults: &[Fault]) -> R
         wrong_tokens: AtomicU64::new(0),
         dropped_by_fault: AtomicU64::new(0),
         delayed_by_fault: AtomicU64::new(0),
+        force_send_failed: AtomicBool::new(false),
         first_refusal: Mutex::new(None),
         claim: Mutex::new(None),
     });

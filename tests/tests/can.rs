@@ -731,11 +731,8 @@ fn a_remote_controller_closes_the_can_loop_as_a_local_one_in_lockstep() {
     assert_eq!(report["remote"]["joined"], true);
     // Every answer's round trip timed (the bench drains the link's records until its exit record).
     assert_eq!(report["remote"]["answers_timed"], 100, "{}", report["remote"]);
-    // KNOWN, open (issue 28's note): in the 2-vCPU guest the report matches only 64-96 of the
-    // 100 answers to their samples (paths, solve, state_to_controller and the CAN hops alike: a
-    // plant record whose bridge torque record is not found), while the CSV, equal to the local
-    // loop's, shows every force applied and every round trip was timed. Said here, not asserted,
-    // until it is found; the local CAN loop's report matches all 100 in the same guest.
-    let matched = report["controller"]["paths"]["lqr"].as_u64().unwrap();
-    eprintln!("KNOWN: {matched} of 100 answers matched to their samples: {}", report["controller"]);
+    // Every answer matched to its sample (paths, solve, state_to_controller and the CAN hops
+    // alike): 64-96 of 100 in the guest while hil-bench took the plant's records before the
+    // bridge's (a plant record counted before its torque record came).
+    assert_eq!(report["controller"]["paths"]["lqr"], 100, "{}", report["controller"]);
 }

@@ -357,8 +357,38 @@ impl<'a> Watch<'a> {
         )
     }
 
-    /// Takes what every tap holds.
+    /// Takes what every tap holds: the answers and the bridge's and link's records first, so that
+    /// every plant record counted finds them (each was published before the plant record that
+    /// names it; drained after, a bench that fell behind by more than the hold counted plant
+    /// records before their torque records came: 64-96 of 100 matched in a slow guest).
     fn drain(&mut self, run: &Run, records: &mut Collector) -> Result<(), String> {
+        let (plant_at, mode) = (self.current_sample(self.progress_recorded), run.mode);
+        drain(&run.taps.forces, "force", |f| {
+            // A second answer to the rehearsal (REHEARSE is sent again on a slow start) is not a sample's.
+            if f.seq == hil_core::messages::StateMsg::REHEARSAL_SEQ {
+                return;
+            }
+            self.last_answer_seq = Some(f.seq);
+            // A state is published at its sample's time at the earliest: an answer seen before
+            // that time (or beyond the run) cannot be for a state the plant sent. (In lockstep
+            // the plant waits for the right seq; a wrong one stalls it, and the timeout names it.)
+            let due_ns = self.start_ns.saturating_add(f.seq.saturating_mul(self.period_ns));
+            let unsent = f.seq >= self.samples || (mode == Mode::RealTime && now_ns() < due_ns);
+            if unsent {
+                self.unsent_answers += 1;
+                if self.first_unsent.is_none() {
+                    self.first_unsent = Some((f.seq, plant_at));
+                    eprintln!(
+                        "hil-bench: {} answered seq {}, a sample never sent (the plant was at sample {plant_at}): \
+                         a protocol violation (docs/protocol.md); the run will fail",
+                        run.controller, f.seq
+                    );
+                }
+            }
+            records.answer(f);
+        })?;
+        drain(&run.taps.bridge, "bridge record", |b| records.bridge(b))?;
+        drain(&run.taps.link, "link record", |l| records.link(l))?;
         drain(&run.taps.records, "plant record", |r| {
             let fell = records.plant(r);
             self.safe_recorded |= r.safe != 0;
@@ -386,34 +416,7 @@ impl<'a> Watch<'a> {
                 }
                 live.offer(&sample, self.geometry);
             }
-        })?;
-        let (plant_at, mode) = (self.current_sample(self.progress_recorded), run.mode);
-        drain(&run.taps.forces, "force", |f| {
-            // A second answer to the rehearsal (REHEARSE is sent again on a slow start) is not a sample's.
-            if f.seq == hil_core::messages::StateMsg::REHEARSAL_SEQ {
-                return;
-            }
-            self.last_answer_seq = Some(f.seq);
-            // A state is published at its sample's time at the earliest: an answer seen before
-            // that time (or beyond the run) cannot be for a state the plant sent. (In lockstep
-            // the plant waits for the right seq; a wrong one stalls it, and the timeout names it.)
-            let due_ns = self.start_ns.saturating_add(f.seq.saturating_mul(self.period_ns));
-            let unsent = f.seq >= self.samples || (mode == Mode::RealTime && now_ns() < due_ns);
-            if unsent {
-                self.unsent_answers += 1;
-                if self.first_unsent.is_none() {
-                    self.first_unsent = Some((f.seq, plant_at));
-                    eprintln!(
-                        "hil-bench: {} answered seq {}, a sample never sent (the plant was at sample {plant_at}): \
-                         a protocol violation (docs/protocol.md); the run will fail",
-                        run.controller, f.seq
-                    );
-                }
-            }
-            records.answer(f);
-        })?;
-        drain(&run.taps.bridge, "bridge record", |b| records.bridge(b))?;
-        drain(&run.taps.link, "link record", |l| records.link(l))
+        })
     }
 
     /// A process that ended during the run: the safe state for the others.
