@@ -29,6 +29,9 @@ pub struct Join<'a> {
     /// The built-in controller to run, when `controller_cmd` is None.
     pub controller: ControllerKind,
     pub controller_cmd: Option<&'a str>,
+    /// With a tls/ endpoint: the authority that signed the bench's certificate ("": the public
+    /// authorities' roots).
+    pub tls_root_ca: &'a str,
     /// How long to keep asking the bench, and to wait for the run's end after the last word.
     pub timeout: Duration,
 }
@@ -53,7 +56,7 @@ fn join_in(j: &Join, local_run_id: &str, run_dir: &Path) -> Result<()> {
     let mut link = std::process::Command::new(&exe)
         .arg("target")
         .arg(j.endpoint)
-        .args(["--token", j.token, "--local-run-id", local_run_id])
+        .args(["--token", j.token, "--local-run-id", local_run_id, "--tls-root-ca", j.tls_root_ca])
         .arg("--run-dir")
         .arg(run_dir)
         .arg("--timeout-s")

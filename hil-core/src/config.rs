@@ -248,16 +248,21 @@ pub struct RemoteConfig {
     pub token: String,
     /// CPU for the bench's remote-link (with `run.pin_cpus`); `run.controller_cpu` unless set.
     pub link_cpu: usize,
+    /// With a `tls/` endpoint: the PEM certificate the bench presents to the target ("": none).
+    pub tls_certificate: String,
+    /// With a `tls/` endpoint: that certificate's PEM private key ("": none).
+    pub tls_private_key: String,
 }
 
 impl RemoteConfig {
-    /// Why `endpoint` is not a Zenoh endpoint the link can use (`tcp/HOST:PORT` or
-    /// `udp/HOST:PORT`: the link is built with Zenoh's TCP and best-effort UDP transports).
+    /// Why `endpoint` is not a Zenoh endpoint the link can use (`tcp/HOST:PORT`,
+    /// `udp/HOST:PORT`, or `tls/HOST:PORT` with remote-link built with its `tls` feature).
     pub fn endpoint_problem(endpoint: &str) -> Option<String> {
-        let Some((protocol, address)) = endpoint.split_once('/').filter(|(proto, _)| matches!(*proto, "tcp" | "udp"))
+        let Some((protocol, address)) =
+            endpoint.split_once('/').filter(|(proto, _)| matches!(*proto, "tcp" | "udp" | "tls"))
         else {
             return Some(
-                "tcp/HOST:PORT or udp/HOST:PORT, e.g. \"tcp/192.168.1.10:7447\" (the link speaks Zenoh over TCP or UDP)"
+                "tcp/HOST:PORT, udp/HOST:PORT or tls/HOST:PORT, e.g. \"tcp/192.168.1.10:7447\" (the link speaks Zenoh over TCP, UDP or TLS)"
                     .into(),
             );
         };
@@ -550,6 +555,34 @@ impl Config {
                 value: format!("{:?}", remote.listen),
                 allowed,
             });
+        }
+        // The certificate and key go with a tls/ endpoint, both or neither: a link that looks
+        // encrypted in its file and is not would be worse than none.
+        let tls_listen = remote.listen.starts_with("tls/");
+        for (key, path) in
+            [("remote.tls_certificate", &remote.tls_certificate), ("remote.tls_private_key", &remote.tls_private_key)]
+        {
+            if path.contains('\0') {
+                return Err(ConfigError::OutOfRange {
+                    key: key.into(),
+                    value: format!("{path:?}"),
+                    allowed: "a PEM file's path (no NUL character)".into(),
+                });
+            }
+            if tls_listen && path.is_empty() {
+                return Err(ConfigError::OutOfRange {
+                    key: key.into(),
+                    value: "\"\"".into(),
+                    allowed: format!("a PEM file's path: remote.listen {:?} is a TLS endpoint", remote.listen),
+                });
+            }
+            if !remote.listen.is_empty() && !tls_listen && !path.is_empty() {
+                return Err(ConfigError::OutOfRange {
+                    key: key.into(),
+                    value: format!("{path:?}"),
+                    allowed: format!("\"\" with remote.listen {:?} (only a tls/ endpoint is encrypted)", remote.listen),
+                });
+            }
         }
         if let Some(allowed) = RemoteConfig::token_problem(&remote.token) {
             return Err(ConfigError::OutOfRange {
@@ -913,6 +946,26 @@ mod tests {
             let set = load(&["remote.link_cpu=0"]).unwrap();
             assert_eq!((set.remote.link_cpu, set.run.controller_cpu), (0, 1));
         }
+    }
+
+    /// A tls/ endpoint takes a certificate and its key, both; tcp/ and udp/ take neither (a file
+    /// that names a certificate for an unencrypted link would mislead its reader).
+    #[test]
+    fn tls_files_go_with_a_tls_endpoint_and_only_with_one() {
+        let key_of = |sets: &[&str]| match load(sets) {
+            Err(ConfigError::OutOfRange { key, .. }) => key,
+            other => panic!("{sets:?}: {other:?}"),
+        };
+        let both = ["remote.tls_certificate=\"bench.pem\"", "remote.tls_private_key=\"bench-key.pem\""];
+        let tls = load(&[&["remote.listen=\"tls/10.0.0.1:7447\""][..], &both].concat()).unwrap();
+        assert_eq!(tls.remote.tls_certificate, "bench.pem");
+        assert_eq!(key_of(&["remote.listen=\"tls/10.0.0.1:7447\""]), "remote.tls_certificate");
+        assert_eq!(key_of(&["remote.listen=\"tls/10.0.0.1:7447\"", both[0]]), "remote.tls_private_key");
+        assert_eq!(key_of(&[&["remote.listen=\"tcp/10.0.0.1:7447\""][..], &both].concat()), "remote.tls_certificate");
+        assert_eq!(key_of(&["remote.listen=\"udp/10.0.0.1:7447\"", both[1]]), "remote.tls_private_key");
+        assert!(load(&["remote.listen=\"tcp/10.0.0.1:7447\""]).is_ok());
+        assert_eq!(RemoteConfig::endpoint_problem("tls/bench.lab:7447"), None);
+        assert!(RemoteConfig::endpoint_problem("quic/bench.lab:7447").unwrap().contains("tls/HOST:PORT"));
     }
 
     #[test]

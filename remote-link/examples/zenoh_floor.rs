@@ -25,7 +25,7 @@ fn main() {
 }
 
 fn serve(endpoint: &str) {
-    let session = session::open(End::Listen(endpoint)).expect("session");
+    let session = session::open(End::Listen(endpoint), &session::Tls::default()).expect("session");
     let pong = session::loop_publisher(&session, "floor/pong", "floor").expect("publisher");
     let _ping = session
         .declare_subscriber("floor/ping")
@@ -40,7 +40,7 @@ fn serve(endpoint: &str) {
 }
 
 fn ping(endpoint: &str, count: usize, gap_us: u64) {
-    let session = session::open(End::Connect(endpoint)).expect("session");
+    let session = session::open(End::Connect(endpoint), &session::Tls::default()).expect("session");
     let ping = session::loop_publisher(&session, "floor/ping", "floor").expect("publisher");
     let (answered, answers) = mpsc::sync_channel::<Instant>(1);
     let _pong = session

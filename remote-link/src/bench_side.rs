@@ -232,7 +232,12 @@ pub fn run(config: &Config, run_id: &str, lockstep: bool, faults: &[Fault]) -> R
         claim: Mutex::new(None),
     });
 
-    let session = session::open(End::Listen(listen))?;
+    let tls = session::Tls {
+        certificate: &config.remote.tls_certificate,
+        private_key: &config.remote.tls_private_key,
+        root_ca: "",
+    };
+    let session = session::open(End::Listen(listen), &tls)?;
     let state_key = session::key(run_id, "plant", "state");
     let command_key = session::key(run_id, "bench", "command");
     let state_out = session::loop_publisher(&session, &state_key, WireState::TYPE_NAME)?;

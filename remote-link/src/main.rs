@@ -40,6 +40,10 @@ enum Target {
         /// Where the bench's configuration is written (config.toml).
         #[arg(long, value_name = "DIR")]
         run_dir: PathBuf,
+        /// For a tls/ endpoint: the PEM certificate of the authority that signed the bench's
+        /// (unset: the public authorities' roots).
+        #[arg(long, value_name = "FILE", default_value = "")]
+        tls_root_ca: String,
         /// How long to keep asking the bench, s.
         #[arg(long, default_value_t = 20.0)]
         timeout_s: f64,
@@ -50,8 +54,15 @@ fn main() -> ExitCode {
     remote_link::session::set_runtime_default();
     let args = Args::parse();
     let result = match (&args.target, &args.run_id, &args.config) {
-        (Some(Target::Target { endpoint, token, local_run_id, run_dir, timeout_s }), _, _) => {
-            remote_link::target_side::run(endpoint, token, local_run_id, run_dir, Duration::from_secs_f64(*timeout_s))
+        (Some(Target::Target { endpoint, token, tls_root_ca, local_run_id, run_dir, timeout_s }), _, _) => {
+            remote_link::target_side::run(
+                endpoint,
+                token,
+                tls_root_ca,
+                local_run_id,
+                run_dir,
+                Duration::from_secs_f64(*timeout_s),
+            )
         }
         (None, Some(run_id), Some(config)) => hil_core::rt::start_process("remote-link", config, |c| c.remote.link_cpu)
             .map_err(anyhow::Error::from)

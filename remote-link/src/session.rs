@@ -16,6 +16,54 @@ pub enum End<'a> {
     Connect(&'a str),
 }
 
+/// The files of a `tls/` endpoint (Zenoh's TLS transport, in a build with the `tls` feature).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Tls<'a> {
+    /// The bench: the PEM certificate it presents ("" on the target).
+    pub certificate: &'a str,
+    /// The bench: that certificate's PEM private key ("" on the target).
+    pub private_key: &'a str,
+    /// The target: the PEM certificate of the authority that signed the bench's ("": the
+    /// public authorities' roots, Mozilla's, as Zenoh has them).
+    pub root_ca: &'a str,
+}
+
+/// Whether this build speaks Zenoh's TLS transport (`cargo build -p remote-link --features tls`).
+pub const TLS_BUILT: bool = cfg!(feature = "tls");
+
+/// Why `end` with `tls` cannot open here: a tls/ endpoint in a build without TLS, a missing
+/// file, or TLS files given for an endpoint that would not use them.
+pub fn tls_problem(end: End, tls: &Tls) -> Option<String> {
+    let endpoint = match end {
+        End::Listen(endpoint) | End::Connect(endpoint) => endpoint,
+    };
+    let files = [
+        ("remote.tls_certificate", tls.certificate),
+        ("remote.tls_private_key", tls.private_key),
+        ("--tls-root-ca", tls.root_ca),
+    ];
+    if !endpoint.starts_with("tls/") {
+        return files.iter().find(|(_, path)| !path.is_empty()).map(|(name, _)| {
+            format!("{name} is set but {endpoint} is not a tls/ endpoint: the link would not be encrypted")
+        });
+    }
+    if !TLS_BUILT {
+        return Some(format!(
+            "{endpoint}: this remote-link is built without Zenoh's TLS transport \
+             (cargo build --release -p remote-link --features tls)"
+        ));
+    }
+    if matches!(end, End::Listen(_)) && (tls.certificate.is_empty() || tls.private_key.is_empty()) {
+        return Some(format!(
+            "{endpoint}: a bench listening on TLS needs remote.tls_certificate and remote.tls_private_key (PEM files)"
+        ));
+    }
+    files
+        .iter()
+        .filter(|(_, path)| !path.is_empty())
+        .find_map(|(name, path)| std::fs::File::open(path).err().map(|e| format!("{name} {path:?}: {e}")))
+}
+
 /// Zenoh's runtime for the link, unless ZENOH_RUNTIME says otherwise: one thread reads the
 /// network and runs every task (by default two read it and four other pools take turns: each
 /// sample then costs a wake-up or two more, measured at 1 kHz in docs/remote.md). Zenoh reads
@@ -32,14 +80,17 @@ pub fn set_runtime_default() {
     }
 }
 
-/// A peer session on `end`'s endpoint alone.
-pub fn open(end: End) -> Result<zenoh::Session> {
+/// A peer session on `end`'s endpoint alone (`tls`: its files, for a tls/ endpoint).
+pub fn open(end: End, tls: &Tls) -> Result<zenoh::Session> {
+    if let Some(problem) = tls_problem(end, tls) {
+        anyhow::bail!("{problem}");
+    }
     let mut config = zenoh::Config::default();
     let (listen, connect) = match end {
         End::Listen(endpoint) => (format!("[{endpoint:?}]"), "[]".to_string()),
         End::Connect(endpoint) => ("[]".to_string(), format!("[{endpoint:?}]")),
     };
-    let settings = [
+    let mut settings = vec![
         ("mode", "\"peer\"".to_string()),
         ("listen/endpoints", listen),
         ("connect/endpoints", connect),
@@ -54,6 +105,15 @@ pub fn open(end: End) -> Result<zenoh::Session> {
         ("transport/unicast/lowlatency", "true".to_string()),
         ("transport/unicast/qos/enabled", "false".to_string()),
     ];
+    for (key, path) in [
+        ("transport/link/tls/listen_certificate", tls.certificate),
+        ("transport/link/tls/listen_private_key", tls.private_key),
+        ("transport/link/tls/root_ca_certificate", tls.root_ca),
+    ] {
+        if !path.is_empty() {
+            settings.push((key, format!("{path:?}")));
+        }
+    }
     for (key, value) in &settings {
         config.insert_json5(key, value).map_err(|e| anyhow::anyhow!("zenoh configuration {key} = {value}: {e}"))?;
     }
@@ -90,3 +150,25 @@ pub fn key(run_id: &str, part: &str, channel: &str) -> String {
 
 /// The key a target asks to join on (one bench per endpoint: the endpoint says which).
 pub const JOIN_KEY: &str = "hil/join";
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tls_files_are_refused_where_they_would_not_encrypt_and_tls_where_it_is_not_built() {
+        let ca = Tls { root_ca: "/etc/hostname", ..Tls::default() };
+        let plain = tls_problem(End::Connect("tcp/10.0.0.1:7447"), &ca).unwrap();
+        assert!(plain.contains("--tls-root-ca") && plain.contains("not a tls/ endpoint"), "{plain}");
+        assert_eq!(tls_problem(End::Listen("tcp/10.0.0.1:7447"), &Tls::default()), None);
+        let tls = tls_problem(End::Listen("tls/10.0.0.1:7447"), &Tls::default());
+        if TLS_BUILT {
+            assert!(tls.unwrap().contains("remote.tls_certificate"));
+            let missing = Tls { root_ca: "/nonexistent/ca.pem", ..Tls::default() };
+            assert!(tls_problem(End::Connect("tls/10.0.0.1:7447"), &missing).unwrap().contains("/nonexistent/ca.pem"));
+            assert_eq!(tls_problem(End::Connect("tls/10.0.0.1:7447"), &ca), None);
+        } else {
+            assert!(tls.unwrap().contains("--features tls"));
+        }
+    }
+}

@@ -164,9 +164,18 @@ fn say(line: &str) {
 /// Joins the bench on `endpoint` with `token`; writes its configuration to `run_dir/config.toml`,
 /// creates the local run `local_run_id`, says `joined <bench-run-id> lockstep|realtime` on
 /// standard output, then carries the loop until the bench's STOP (Ok) or its leaving (an error).
-pub fn run(endpoint: &str, token: &str, local_run_id: &str, run_dir: &Path, timeout: Duration) -> Result<()> {
+/// `tls_root_ca`: for a tls/ endpoint, the authority that signed the bench's certificate.
+pub fn run(
+    endpoint: &str,
+    token: &str,
+    tls_root_ca: &str,
+    local_run_id: &str,
+    run_dir: &Path,
+    timeout: Duration,
+) -> Result<()> {
     // Set-up: the bench's run, then a local one like it.
-    let session = session::open(End::Connect(endpoint))?;
+    let tls = session::Tls { root_ca: tls_root_ca, ..session::Tls::default() };
+    let session = session::open(End::Connect(endpoint), &tls)?;
     let joined = join(&session, endpoint, token, timeout)?;
     let config_path = run_dir.join("config.toml");
     std::fs::write(&config_path, &joined.config_toml).with_context(|| format!("writing {}", config_path.display()))?;

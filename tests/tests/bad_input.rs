@@ -90,6 +90,8 @@ const OUT_OF_RANGE: &[(&str, &str)] = &[
     ("remote.listen", "\"192.168.1.10:7447\""),
     ("remote.token", "\"two words\""),
     ("remote.link_cpu", "4096"),
+    ("remote.tls_certificate", "\"bench\\u0000.pem\""),
+    ("remote.tls_private_key", "\"key\\u0000.pem\""),
 ];
 
 #[test]

@@ -21,6 +21,10 @@ pub struct JoinArgs {
     /// and finds the local run in its environment (HIL_RUN_ID, HIL_CONFIG, ...).
     #[arg(long, value_name = "CMD", conflicts_with = "controller")]
     pub controller_cmd: Option<String>,
+    /// With a tls/ endpoint: the PEM certificate of the authority that signed the bench's
+    /// (remote.tls_certificate there); unset, the public authorities' roots.
+    #[arg(long, value_name = "FILE")]
+    pub tls_root_ca: Option<String>,
     /// How long to keep asking the bench to join, e.g. 20s.
     #[arg(long, value_name = "TIME", default_value = "20s")]
     pub timeout: String,
@@ -44,6 +48,17 @@ pub fn prepare(args: &JoinArgs) -> Result<std::time::Duration, UsageError> {
             RemoteConfig::token_problem(&args.token).unwrap_or("the token hil-bench run printed (not empty)")
         )));
     }
+    if let Some(path) = &args.tls_root_ca {
+        if !args.endpoint.starts_with("tls/") {
+            return Err(UsageError::Message(format!(
+                "--tls-root-ca {path:?}: only for a tls/ endpoint, and {:?} is not one (it would not be encrypted)",
+                args.endpoint
+            )));
+        }
+        if let Err(e) = std::fs::File::open(path) {
+            return Err(UsageError::Message(format!("--tls-root-ca {path:?}: {e}")));
+        }
+    }
     let timeout_s = duration_flag("--timeout", &args.timeout, "20s, 1m")?;
     if !(0.1..=86_400.0).contains(&timeout_s) {
         return Err(UsageError::Message(format!("--timeout {}: from 100ms to 24h", args.timeout)));
@@ -63,6 +78,7 @@ pub fn run(args: &JoinArgs) -> anyhow::Result<()> {
         token: &args.token,
         controller,
         controller_cmd: args.controller_cmd.as_deref(),
+        tls_root_ca: args.tls_root_ca.as_deref().unwrap_or(""),
         timeout,
     })
 }

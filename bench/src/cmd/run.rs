@@ -217,8 +217,13 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         if config.remote.token.is_empty() {
             config.remote.token = crate::remote::make_token()?;
         }
+        let tls = if config.remote.listen.starts_with("tls/") {
+            " --tls-root-ca CA.pem (CA.pem: the authority that signed remote.tls_certificate)"
+        } else {
+            ""
+        };
         eprintln!(
-            "hil-bench: waiting for a target; on it run: hil-bench join {} --token {}",
+            "hil-bench: waiting for a target; on it run: hil-bench join {} --token {}{tls}",
             config.remote.listen, config.remote.token
         );
     }
@@ -258,6 +263,18 @@ fn check_remote(args: &RunArgs, config: &Config) -> Result<(), UsageError> {
              tcp/192.168.1.10:7447 (no default: nothing listens on every interface unasked)"
                 .into(),
         ));
+    }
+    // The certificate and its key are read by remote-link as it starts: a missing one is said
+    // here, before anything starts.
+    for (key, path) in [
+        ("remote.tls_certificate", &config.remote.tls_certificate),
+        ("remote.tls_private_key", &config.remote.tls_private_key),
+    ] {
+        if !path.is_empty()
+            && let Err(e) = std::fs::File::open(path)
+        {
+            return Err(UsageError::Message(format!("{key} {path:?}: {e}")));
+        }
     }
     if args.controller_cmd.is_some() {
         return Err(UsageError::Message(

@@ -9,6 +9,7 @@ mod connect;
 pub(crate) mod process;
 mod rehearse;
 mod supervise;
+mod taps;
 
 use crate::loops::{LoopKind, Mode};
 use crate::report::{self, RunReport};
@@ -23,7 +24,8 @@ use iceoryx2::service::ipc::Service as Ipc;
 use process::Proc;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
-use supervise::{Run, Taps};
+use supervise::Run;
+use taps::Taps;
 
 pub use collect::{Collector, Outputs};
 pub use process::peak_rss_kib;

@@ -4,52 +4,18 @@
 
 use super::collect::{Collector, Outputs};
 use super::process::Proc;
+use super::taps::{Taps, drain, drain_up_to};
 use crate::faults::Action;
 use crate::loops::{LoopKind, Mode};
 use anyhow::Result;
 use hil_core::Config;
-use hil_core::ipc::{self, RunServices};
-use hil_core::messages::{BridgeRecord, Command, ForceMsg, LinkRecord, PlantRecord};
+use hil_core::ipc::RunServices;
+use hil_core::messages::Command;
 use hil_core::rt::now_ns;
 use iceoryx2::port::publisher::Publisher;
-use iceoryx2::port::subscriber::Subscriber;
-use iceoryx2::prelude::{Node, ZeroCopySend};
+use iceoryx2::prelude::Node;
 use iceoryx2::service::ipc::Service as Ipc;
 use std::time::{Duration, Instant};
-
-/// hil-bench's subscribers on the run's channels, and the Rerun recorder they feed.
-pub struct Taps {
-    pub records: Subscriber<Ipc, PlantRecord, ()>,
-    pub forces: Subscriber<Ipc, ForceMsg, ()>,
-    pub bridge: Subscriber<Ipc, BridgeRecord, ()>,
-    pub link: Subscriber<Ipc, LinkRecord, ()>,
-    /// Fed without waiting.
-    pub live: Option<recorder::Recorder>,
-}
-
-impl Taps {
-    pub fn new(services: &RunServices, live: Option<recorder::Recorder>) -> Result<Taps> {
-        Ok(Taps {
-            records: tap(&services.record, "record")?,
-            forces: tap(&services.force, "force")?,
-            bridge: tap(&services.bridge_record, "bridge record")?,
-            link: tap(&services.link_record, "link record")?,
-            live,
-        })
-    }
-}
-
-/// A subscriber of hil-bench's on `channel`, with room for every sample between two polls.
-fn tap<T: std::fmt::Debug + ZeroCopySend + Copy + 'static>(
-    channel: &ipc::Channel<T>,
-    what: &str,
-) -> Result<Subscriber<Ipc, T, ()>> {
-    channel
-        .subscriber_builder()
-        .buffer_size(ipc::TAP_BUFFER)
-        .create()
-        .map_err(|e| anyhow::anyhow!("creating the {what} tap: {e:?}"))
-}
 
 /// What the run's supervisor is given.
 pub struct Run<'a> {
@@ -208,6 +174,11 @@ pub fn supervise<'a>(run: &Run<'a>, procs: &mut [Proc], actions: &mut [Action]) 
     {
         broken.get_or_insert(why);
     }
+    // The last answers, which may reach the force tap after the plant records that end the
+    // loop (no record comes after them to be drained with).
+    if let Err(why) = watch.drain_answers(run, &mut records) {
+        broken.get_or_insert(why);
+    }
     let unsent_answers = (watch.unsent_answers, watch.first_unsent);
     Ok(Supervised { collector: records, end_ns, died: watch.died, interrupted, broken, unsent_answers })
 }
@@ -357,11 +328,8 @@ impl<'a> Watch<'a> {
         )
     }
 
-    /// Takes what every tap holds: the answers and the bridge's and link's records first, so that
-    /// every plant record counted finds them (each was published before the plant record that
-    /// names it; drained after, a bench that fell behind by more than the hold counted plant
-    /// records before their torque records came: 64-96 of 100 matched in a slow guest).
-    fn drain(&mut self, run: &Run, records: &mut Collector) -> Result<(), String> {
+    /// Takes the answers the force tap holds.
+    fn drain_answers(&mut self, run: &Run, records: &mut Collector) -> Result<(), String> {
         let (plant_at, mode) = (self.current_sample(self.progress_recorded), run.mode);
         drain(&run.taps.forces, "force", |f| {
             // A second answer to the rehearsal (REHEARSE is sent again on a slow start) is not a sample's.
@@ -386,10 +354,30 @@ impl<'a> Watch<'a> {
                 }
             }
             records.answer(f);
-        })?;
-        drain(&run.taps.bridge, "bridge record", |b| records.bridge(b))?;
-        drain(&run.taps.link, "link record", |l| records.link(l))?;
-        drain(&run.taps.records, "plant record", |r| {
+        })
+    }
+
+    /// Takes what every tap holds, in passes: the answers and the bridge's and link's records,
+    /// then at most [`PLANT_RECORDS_PER_PASS`] plant records. Each answer and torque record is
+    /// published before the plant record that names it, and a plant record is counted a hold
+    /// (64 samples at least) after it came, so every one counted finds them. (One pass taking
+    /// every plant record there was never ended while the loop ran faster than hil-bench took
+    /// them: in a slow guest the last answers came after the last plant record, 64-96 of 100
+    /// matched.)
+    fn drain(&mut self, run: &Run, records: &mut Collector) -> Result<(), String> {
+        loop {
+            self.drain_answers(run, records)?;
+            drain(&run.taps.bridge, "bridge record", |b| records.bridge(b))?;
+            drain(&run.taps.link, "link record", |l| records.link(l))?;
+            if self.drain_plant_records(run, records)? < PLANT_RECORDS_PER_PASS {
+                return Ok(());
+            }
+        }
+    }
+
+    /// Takes up to [`PLANT_RECORDS_PER_PASS`] plant records; returns how many.
+    fn drain_plant_records(&mut self, run: &Run, records: &mut Collector) -> Result<usize, String> {
+        drain_up_to(&run.taps.records, "plant record", PLANT_RECORDS_PER_PASS, |r| {
             let fell = records.plant(r);
             self.safe_recorded |= r.safe != 0;
             self.last_seq = self.last_seq.max(r.seq);
@@ -468,17 +456,5 @@ fn wait_for_exit_record<'c>(
     Ok(())
 }
 
-/// Takes every sample waiting on `tap`; an error names the tap.
-fn drain<T: std::fmt::Debug + ZeroCopySend>(
-    tap: &Subscriber<Ipc, T, ()>,
-    what: &str,
-    mut take: impl FnMut(&T),
-) -> Result<(), String> {
-    loop {
-        match tap.receive() {
-            Ok(Some(sample)) => take(&sample),
-            Ok(None) => return Ok(()),
-            Err(e) => return Err(format!("receiving from the {what} service failed: {e:?}")),
-        }
-    }
-}
+/// Plant records taken in one pass of [`Watch::drain`], well below the collector's hold.
+const PLANT_RECORDS_PER_PASS: usize = 16;

@@ -331,16 +331,25 @@ class Link:
         self.close()
 
 
-def connect(environ: Optional[Mapping[str, str]] = None, remote: Optional[str] = None, token: Optional[str] = None) -> Any:
+def connect(
+    environ: Optional[Mapping[str, str]] = None,
+    remote: Optional[str] = None,
+    token: Optional[str] = None,
+    tls_root_ca: Optional[str] = None,
+) -> Any:
     """Joins the run named in the environment hil-bench gave this process (HIL_RUN_ID,
     HIL_CONFIG, HIL_IOX2_CONFIG, ...): opens its services and connects; then wait in `states()`.
     With `remote` (or HIL_REMOTE in the environment), an endpoint such as tcp/192.168.1.10:7447,
     it joins the bench there over Zenoh instead, presenting `token` (or HIL_TOKEN): a `RemoteLink`
-    with the same `config`, `states()` and `send()` (`pip install './python[remote]'`)."""
+    with the same `config`, `states()` and `send()` (`pip install './python[remote]'`). On a tls/
+    endpoint `tls_root_ca` (or HIL_TLS_ROOT_CA) names the authority that signed the bench's
+    certificate."""
     env = os.environ if environ is None else environ
     endpoint = remote or env.get("HIL_REMOTE")
     if endpoint:
         from .remote import RemoteLink
 
-        return RemoteLink(endpoint, token or env.get("HIL_TOKEN", ""))
+        return RemoteLink(
+            endpoint, token or env.get("HIL_TOKEN", ""), tls_root_ca=tls_root_ca or env.get("HIL_TLS_ROOT_CA", "")
+        )
     return Link(environ)

@@ -39,6 +39,10 @@ def _now_ns() -> int:
     return time.clock_gettime_ns(time.CLOCK_MONOTONIC)
 
 
+def _json5_string(text: str) -> str:
+    return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
 def _encoding(type_name: str) -> Any:
     return zenoh.Encoding.APPLICATION_OCTET_STREAM.with_schema(type_name)
 
@@ -46,9 +50,11 @@ def _encoding(type_name: str) -> Any:
 class RemoteLink:
     """The controller's end of a run on another computer: `config`, `states()`, `send()`."""
 
-    def __init__(self, endpoint: str, token: str, timeout_s: float = 20.0) -> None:
+    def __init__(self, endpoint: str, token: str, timeout_s: float = 20.0, tls_root_ca: str = "") -> None:
         if not token:
             raise LinkError("HIL_TOKEN is not set: the token `hil-bench run --controller remote` printed")
+        if tls_root_ca and not endpoint.startswith("tls/"):
+            raise LinkError(f"HIL_TLS_ROOT_CA is set but {endpoint} is not a tls/ endpoint: it would not be encrypted")
         self.endpoint = endpoint
         config = zenoh.Config()
         for key, value in (
@@ -63,6 +69,11 @@ class RemoteLink:
             ("transport/unicast/qos/enabled", "false"),
         ):
             config.insert_json5(key, value)
+        if tls_root_ca:
+            # The authority that signed the bench's certificate (remote.tls_certificate there).
+            with open(tls_root_ca, "rb"):
+                pass  # a missing file said here, by name, not as Zenoh's handshake failure
+            config.insert_json5("transport/link/tls/root_ca_certificate", _json5_string(tls_root_ca))
         self._session = zenoh.open(config)
         text = self._join(token, timeout_s)
         lines = text.split("\n", 3)
