@@ -80,8 +80,15 @@ fn join(session: &zenoh::Session, endpoint: &str, token: &str, timeout: Duration
             }
         }
         if Instant::now() >= until {
+            // A failed TLS handshake looks the same from here: no session, no answer.
+            let tls = if endpoint.starts_with("tls/") {
+                "; over tls/, is --tls-root-ca the authority that signed the bench's certificate, and does that \
+                 certificate name the address you connect to?"
+            } else {
+                ""
+            };
             bail!(
-                "no bench answered on {endpoint} within {} s (is `hil-bench run --controller remote --listen {endpoint}` running, and the port open?)",
+                "no bench answered on {endpoint} within {} s (is `hil-bench run --controller remote --listen {endpoint}` running, and the port open{tls})",
                 timeout.as_secs_f64()
             );
         }
