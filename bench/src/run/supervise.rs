@@ -176,7 +176,7 @@ pub fn supervise<'a>(run: &Run<'a>, procs: &mut [Proc], actions: &mut [Action]) 
     }
     // The last answers, which may reach the force tap after the plant records that end the
     // loop (no record comes after them to be drained with).
-    if let Err(why) = watch.drain_answers(run, &mut records) {
+    if let Err(why) = watch.drain_answers(run, &mut records, true) {
         broken.get_or_insert(why);
     }
     let unsent_answers = (watch.unsent_answers, watch.first_unsent);
@@ -328,12 +328,14 @@ impl<'a> Watch<'a> {
         )
     }
 
-    /// Takes the answers the force tap holds.
-    fn drain_answers(&mut self, run: &Run, records: &mut Collector) -> Result<(), String> {
+    /// Takes the answers the force tap holds; `after_run`: the loop has ended, and an answer
+    /// beyond the run is to a state sent after its last sample (a real drive streams on until
+    /// STOP, and so does can-bridge), not a violation.
+    fn drain_answers(&mut self, run: &Run, records: &mut Collector, after_run: bool) -> Result<(), String> {
         let (plant_at, mode) = (self.current_sample(self.progress_recorded), run.mode);
         drain(&run.taps.forces, "force", |f| {
             // A second answer to the rehearsal (REHEARSE is sent again on a slow start) is not a sample's.
-            if f.seq == hil_core::messages::StateMsg::REHEARSAL_SEQ {
+            if f.seq == hil_core::messages::StateMsg::REHEARSAL_SEQ || (after_run && f.seq >= self.samples) {
                 return;
             }
             self.last_answer_seq = Some(f.seq);
@@ -366,7 +368,7 @@ impl<'a> Watch<'a> {
     /// matched.)
     fn drain(&mut self, run: &Run, records: &mut Collector) -> Result<(), String> {
         loop {
-            self.drain_answers(run, records)?;
+            self.drain_answers(run, records, false)?;
             drain(&run.taps.bridge, "bridge record", |b| records.bridge(b))?;
             drain(&run.taps.link, "link record", |l| records.link(l))?;
             if self.drain_plant_records(run, records)? < PLANT_RECORDS_PER_PASS {
