@@ -9,6 +9,8 @@ use iceoryx2::service::port_factory::{event, publish_subscribe};
 
 /// Publish-subscribe service of payload `T`.
 pub type Channel<T> = publish_subscribe::PortFactory<ipc::Service, T, ()>;
+/// A publisher of payload `T` on one of the run's channels.
+pub type Publisher<T> = iceoryx2::port::publisher::Publisher<ipc::Service, T, ()>;
 /// Event service (wake-ups for the `block` and `predictive` wait strategies).
 pub type Wakeup = event::PortFactory<ipc::Service>;
 /// The same, with the ports of service type `S` (`ipc_threadsafe::Service`: ports other threads
@@ -270,6 +272,23 @@ impl Commands {
             }
             meanwhile()?;
             std::thread::sleep(std::time::Duration::from_micros(200));
+        }
+    }
+
+    /// After a loop's last sample: waits for STOP (true), or until hil-bench is gone (false), so
+    /// that what the process published outlives it until hil-bench has taken it (iceoryx2 drops
+    /// the samples of a publisher that left before a subscriber connected to it).
+    pub fn wait_for_stop(&self) -> Result<bool> {
+        loop {
+            while let Some(c) = self.poll()? {
+                if c.kind == Command::STOP {
+                    return Ok(true);
+                }
+            }
+            if parent_is_gone() {
+                return Ok(false);
+            }
+            std::thread::sleep(std::time::Duration::from_millis(1));
         }
     }
 

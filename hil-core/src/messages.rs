@@ -49,7 +49,7 @@ pub struct ForceMsg {
 /// What the plant did in one control period (plant-proc -> hil-bench).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
-#[type_name("pendulum_hil::PlantRecord/v5")]
+#[type_name("pendulum_hil::PlantRecord/v6")]
 pub struct PlantRecord {
     /// Control sample k.
     pub seq: u64,
@@ -72,6 +72,9 @@ pub struct PlantRecord {
     /// What the actuator did to the answer ([`crate::safety`] flags: clamped, non-finite made
     /// zero, zeroed after the force timeout or by the safe state); 0 when applied as sent.
     pub force_flags: u32,
+    /// [`PlantRecord::SAMPLE`], or how the plant's loop ended (its last record, `seq` the number
+    /// of sample records it sent): [`PlantRecord::EXIT_COMPLETED`] and the others.
+    pub kind: u32,
     /// Friction at the sample: Coulomb, viscous, normal, N.
     pub friction_n: [f64; 3],
     /// CAN loop: the number of the torque frame that answered (counting from 1 every
@@ -85,6 +88,41 @@ pub struct PlantRecord {
     /// CAN loop: when the sample's second encoder frame (the pendulum's) was written, ns: from
     /// here a controller on the bus has all of the sample (0 otherwise).
     pub estimates_sent_ns: u64,
+}
+
+impl PlantRecord {
+    /// One sample's record.
+    pub const SAMPLE: u32 = 0;
+    /// The plant's last record: its loop ran every planned sample (it then waits for STOP, so
+    /// that its records outlive a hil-bench that has not taken them yet).
+    pub const EXIT_COMPLETED: u32 = 1;
+    /// The plant's last record: STOP came before its last sample.
+    pub const EXIT_STOPPED: u32 = 2;
+    /// The plant's last record: hil-bench went away.
+    pub const EXIT_BENCH_GONE: u32 = 3;
+    /// The plant's last record: its loop failed (what failed is on its stderr).
+    pub const EXIT_FAILED: u32 = 4;
+
+    /// The last record of a plant that sent `sent` sample records and ended as `kind`.
+    pub fn exit(kind: u32, sent: u64, now_ns: u64) -> PlantRecord {
+        PlantRecord { kind, seq: sent, scheduled_ns: now_ns, woke_ns: now_ns, ..PlantRecord::default() }
+    }
+
+    /// Whether this is the plant's last record rather than a sample's.
+    pub fn is_exit(&self) -> bool {
+        self.kind != Self::SAMPLE
+    }
+
+    /// How a plant's loop ended, in words.
+    pub fn exit_name(kind: u32) -> &'static str {
+        match kind {
+            Self::EXIT_COMPLETED => "ran every sample",
+            Self::EXIT_STOPPED => "stopped by STOP",
+            Self::EXIT_BENCH_GONE => "hil-bench went away",
+            Self::EXIT_FAILED => "its loop failed",
+            _ => "unknown",
+        }
+    }
 }
 
 /// Frames can-bridge took off the bus, used and refused by reason (counts since its start).

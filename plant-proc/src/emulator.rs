@@ -187,100 +187,112 @@ pub fn run(config: &Config, run_id: Option<&str>, pacing: Pacing, faults: &[Faul
     // Per sample, in `pairs` ticks: sample, send the estimates, serve the bus until the next tick.
     rig.plant_time_ns = start_ns;
     let mut next_heartbeat_ns = start_ns;
-    'samples: for k in 0..samples {
-        let mut sampled = (0u64, [0.0; 4], 0u64);
-        let mut answer: Option<Answer> = None;
-        let scheduled_ns = start_ns + k * period_ns;
-        for tick in 0..pairs {
-            let tick_start_ns = scheduled_ns + tick * tick_ns;
-            if pacing == Pacing::RealTime || k == 0 && tick == 0 {
-                sleep_until_ns(tick_start_ns);
-            }
-            let woke_ns = now_ns();
-            rig.advance_to(woke_ns);
-            let estimates_sent_ns = rig.send_estimates()?;
-            if tick == 0 {
-                sampled = (woke_ns, rig.plant.state(), estimates_sent_ns);
-            }
-            if now_ns() >= next_heartbeat_ns {
-                rig.send_heartbeats()?;
-                next_heartbeat_ns += heartbeat_ns;
-            }
-            let tick_end_ns = tick_start_ns + tick_ns;
-            // Lockstep: the sample's answer is awaited; everything else is served until the tick's end.
-            let mut await_answer = pacing == Pacing::Lockstep && tick == 0;
-            loop {
-                let until = match (pacing, await_answer) {
-                    (Pacing::Lockstep, true) => now_ns() + 20_000_000,
-                    // Lockstep has no clock to keep: serve what is waiting, then go on.
-                    (Pacing::Lockstep, false) => now_ns(),
-                    (Pacing::RealTime, _) => tick_end_ns,
-                };
-                match bus.receive_until(until)? {
-                    Some(arrival) => {
-                        // In real time a torque frame that came before this sample's estimates
-                        // went out answers an earlier sample, late: applied, but not this one's
-                        // answer. (Lockstep has no late answers, and must not wait on a stamp.)
-                        if let Some((frame_index, rx_ns)) = rig.on_arrival(&arrival)
-                            && answer.is_none()
-                            && (pacing == Pacing::Lockstep || rx_ns >= sampled.2)
-                        {
-                            let flags = rig.drive.last_torque_flags;
-                            answer = Some(Answer { frame_index, rx_ns, applied_ns: arrival.read_ns, flags });
-                            await_answer = false;
+    // Sample records sent, and how the loop ended: said in the last record.
+    let mut sent = 0u64;
+    let mut run_samples = || -> Result<u32> {
+        for k in 0..samples {
+            let mut sampled = (0u64, [0.0; 4], 0u64);
+            let mut answer: Option<Answer> = None;
+            let scheduled_ns = start_ns + k * period_ns;
+            for tick in 0..pairs {
+                let tick_start_ns = scheduled_ns + tick * tick_ns;
+                if pacing == Pacing::RealTime || k == 0 && tick == 0 {
+                    sleep_until_ns(tick_start_ns);
+                }
+                let woke_ns = now_ns();
+                rig.advance_to(woke_ns);
+                let estimates_sent_ns = rig.send_estimates()?;
+                if tick == 0 {
+                    sampled = (woke_ns, rig.plant.state(), estimates_sent_ns);
+                }
+                if now_ns() >= next_heartbeat_ns {
+                    rig.send_heartbeats()?;
+                    next_heartbeat_ns += heartbeat_ns;
+                }
+                let tick_end_ns = tick_start_ns + tick_ns;
+                // Lockstep: the sample's answer is awaited; everything else is served until the tick's end.
+                let mut await_answer = pacing == Pacing::Lockstep && tick == 0;
+                loop {
+                    let until = match (pacing, await_answer) {
+                        (Pacing::Lockstep, true) => now_ns() + 20_000_000,
+                        // Lockstep has no clock to keep: serve what is waiting, then go on.
+                        (Pacing::Lockstep, false) => now_ns(),
+                        (Pacing::RealTime, _) => tick_end_ns,
+                    };
+                    match bus.receive_until(until)? {
+                        Some(arrival) => {
+                            // In real time a torque frame that came before this sample's estimates
+                            // went out answers an earlier sample, late: applied, but not this one's
+                            // answer. (Lockstep has no late answers, and must not wait on a stamp.)
+                            if let Some((frame_index, rx_ns)) = rig.on_arrival(&arrival)
+                                && answer.is_none()
+                                && (pacing == Pacing::Lockstep || rx_ns >= sampled.2)
+                            {
+                                let flags = rig.drive.last_torque_flags;
+                                answer = Some(Answer { frame_index, rx_ns, applied_ns: arrival.read_ns, flags });
+                                await_answer = false;
+                            }
                         }
-                    }
-                    None if await_answer => {
-                        if stop_requested(commands.as_ref(), board.then_some(&mut rig.drive))? || parent_is_gone() {
-                            break 'samples;
+                        None if await_answer => {
+                            if stop_requested(commands.as_ref(), board.then_some(&mut rig.drive))? {
+                                return Ok(PlantRecord::EXIT_STOPPED);
+                            }
+                            if parent_is_gone() {
+                                return Ok(PlantRecord::EXIT_BENCH_GONE);
+                            }
+                            // Stopped, the drive awaits no answer: the plant goes on with zero force.
+                            await_answer &= !rig.drive.stopped;
                         }
-                        // Stopped, the drive awaits no answer: the plant goes on with zero force.
-                        await_answer &= !rig.drive.stopped;
+                        None => break,
                     }
-                    None => break,
+                    rig.drive.check_watchdog(now_ns());
                 }
                 rig.drive.check_watchdog(now_ns());
-            }
-            rig.drive.check_watchdog(now_ns());
-            match pacing {
-                Pacing::RealTime => rig.advance_to(tick_end_ns),
-                Pacing::Lockstep => {
-                    let force = rig.force_n();
-                    rig.plant.step(force, tick_ns as f64 * 1e-9);
+                match pacing {
+                    Pacing::RealTime => rig.advance_to(tick_end_ns),
+                    Pacing::Lockstep => {
+                        let force = rig.force_n();
+                        rig.plant.step(force, tick_ns as f64 * 1e-9);
+                    }
                 }
             }
+            let force_n = rig.force_n();
+            let friction = rig.plant.friction(force_n);
+            let answered = answer.unwrap_or_default();
+            let in_time =
+                answer.is_some_and(|a| a.applied_ns <= scheduled_ns + deadline_ns || pacing == Pacing::Lockstep);
+            let record = PlantRecord {
+                seq: k,
+                scheduled_ns,
+                woke_ns: sampled.0,
+                state: sampled.1,
+                force_n,
+                applied_ns: answered.applied_ns,
+                missed: u32::from(!in_time),
+                safe: u32::from(rig.drive.axis_state != codec::AXIS_STATE_CLOSED_LOOP),
+                force_flags: answered.flags | if rig.drive.stopped { hil_core::safety::SAFE_STATE } else { 0 },
+                estimates_sent_ns: sampled.2,
+                friction_n: [friction.coulomb_n, friction.viscous_n, friction.normal_n],
+                torque_frame_index: answered.frame_index,
+                torque_frame_rx_ns: answered.rx_ns,
+                axis_state: rig.drive.axis_state,
+                axis_error: rig.drive.axis_error,
+                ..PlantRecord::default()
+            };
+            if let Some(records) = &records {
+                records.send_copy(record).map_err(|e| anyhow::anyhow!("sending a record: {e:?}"))?;
+                sent += 1;
+            }
+            if stop_requested(commands.as_ref(), board.then_some(&mut rig.drive))? {
+                return Ok(PlantRecord::EXIT_STOPPED);
+            }
+            if records.is_some() && parent_is_gone() {
+                return Ok(PlantRecord::EXIT_BENCH_GONE);
+            }
         }
-        let force_n = rig.force_n();
-        let friction = rig.plant.friction(force_n);
-        let answered = answer.unwrap_or_default();
-        let in_time = answer.is_some_and(|a| a.applied_ns <= scheduled_ns + deadline_ns || pacing == Pacing::Lockstep);
-        let record = PlantRecord {
-            seq: k,
-            scheduled_ns,
-            woke_ns: sampled.0,
-            state: sampled.1,
-            force_n,
-            applied_ns: answered.applied_ns,
-            missed: u32::from(!in_time),
-            safe: u32::from(rig.drive.axis_state != codec::AXIS_STATE_CLOSED_LOOP),
-            force_flags: answered.flags | if rig.drive.stopped { hil_core::safety::SAFE_STATE } else { 0 },
-            estimates_sent_ns: sampled.2,
-            friction_n: [friction.coulomb_n, friction.viscous_n, friction.normal_n],
-            torque_frame_index: answered.frame_index,
-            torque_frame_rx_ns: answered.rx_ns,
-            axis_state: rig.drive.axis_state,
-            axis_error: rig.drive.axis_error,
-            ..PlantRecord::default()
-        };
-        if let Some(records) = &records {
-            records.send_copy(record).map_err(|e| anyhow::anyhow!("sending a record: {e:?}"))?;
-        }
-        if stop_requested(commands.as_ref(), board.then_some(&mut rig.drive))?
-            || (records.is_some() && parent_is_gone())
-        {
-            break;
-        }
-    }
+        Ok(PlantRecord::EXIT_COMPLETED)
+    };
+    let ended = run_samples();
 
     // After the run: the drive's counters, when they are the run's.
     if let Some(out) = &counters_out {
@@ -303,7 +315,10 @@ pub fn run(config: &Config, run_id: Option<&str>, pacing: Pacing, faults: &[Faul
         };
         out.send_copy(record).map_err(|e| anyhow::anyhow!("sending the drive's counters: {e:?}"))?;
     }
-    Ok(())
+    match (&records, &commands) {
+        (Some(records), Some(commands)) => crate::process::finish(records, commands, ended, sent),
+        _ => ended.map(|_| ()),
+    }
 }
 
 /// True on STOP. A drive on a bus does not hear hil-bench's SAFE when can-bridge is there (the

@@ -62,97 +62,126 @@ pub fn run(config: &Config, run_id: &str, pacing: Pacing) -> Result<()> {
     let mut timed_out = false;
     let mut last_answer_ns = start_ns;
     let mut plant_time_ns = start_ns;
-    for k in 0..samples {
-        let scheduled_ns = start_ns + k * period_ns;
-        states.prepare()?;
-        if pacing == Pacing::RealTime || k == 0 {
-            sleep_until_ns(scheduled_ns);
-        }
-        let woke_ns = now_ns();
-        if pacing == Pacing::RealTime {
-            // Only the wake-up lateness is left to integrate: the rest was done ahead.
-            plant.step(force_n, woke_ns.saturating_sub(plant_time_ns) as f64 * 1e-9);
-            plant_time_ns = plant_time_ns.max(woke_ns);
-        }
-        let state = plant.state();
-        states.send(|| StateMsg { seq: k, sampled_ns: woke_ns, sent_ns: now_ns(), state })?;
-        // A rig's operator stops at the fall: zero force from this sample on (run.stop_on_fall).
-        safe |= config.run.stop_on_fall && state[2].abs() > config.run.fall_angle_rad;
+    // Sample records sent, and how the loop ended: said in the last record.
+    let mut sent = 0u64;
+    let mut run_samples = || -> Result<u32> {
+        for k in 0..samples {
+            let scheduled_ns = start_ns + k * period_ns;
+            states.prepare()?;
+            if pacing == Pacing::RealTime || k == 0 {
+                sleep_until_ns(scheduled_ns);
+            }
+            let woke_ns = now_ns();
+            if pacing == Pacing::RealTime {
+                // Only the wake-up lateness is left to integrate: the rest was done ahead.
+                plant.step(force_n, woke_ns.saturating_sub(plant_time_ns) as f64 * 1e-9);
+                plant_time_ns = plant_time_ns.max(woke_ns);
+            }
+            let state = plant.state();
+            states.send(|| StateMsg { seq: k, sampled_ns: woke_ns, sent_ns: now_ns(), state })?;
+            // A rig's operator stops at the fall: zero force from this sample on (run.stop_on_fall).
+            safe |= config.run.stop_on_fall && state[2].abs() > config.run.fall_angle_rad;
 
-        let answer = match pacing {
-            Pacing::RealTime => forces.wait(None, scheduled_ns + deadline_ns, |f| f.seq == k)?,
-            Pacing::Lockstep => loop {
-                if let Some(f) = forces.wait(None, now_ns() + 20_000_000, |f| f.seq == k)? {
-                    break Some(f);
-                }
-                if stop_requested(&commands, &mut commanded_safe)? || commanded_safe || parent_is_gone() {
-                    break None;
-                }
-            },
-        };
-        let found_ns = now_ns();
-        // An answer found after the deadline (the plant woke late from its wait) is a miss too:
-        // it could only be applied late. The previous force stays.
-        let answer = answer.filter(|_| pacing == Pacing::Lockstep || found_ns <= scheduled_ns + deadline_ns);
-        let applied_ns = if answer.is_some() { found_ns } else { 0 };
-        if pacing == Pacing::RealTime && answer.is_some() {
-            // The old force acts until the new one arrives.
-            plant.step(force_n, applied_ns.saturating_sub(plant_time_ns) as f64 * 1e-9);
-            plant_time_ns = applied_ns;
-        }
-        // A SAFE that came while waiting acts on this sample already, not the next.
-        let stop = stop_requested(&commands, &mut commanded_safe)?;
-        safe |= commanded_safe;
-        // Only a finite force within ±u_max_n is applied; silence and the safe state mean zero.
-        let mut force_flags = 0;
-        if let Some(f) = answer {
-            last_answer_ns = applied_ns.max(scheduled_ns);
-            let (allowed_n, flags) = hil_core::safety::safe_force_n(f.force_n, u_max_n);
-            force_n = allowed_n;
-            force_flags |= flags;
-        } else if pacing == Pacing::RealTime && now_ns().saturating_sub(last_answer_ns) >= force_timeout_ns {
-            timed_out = true;
-        }
-        if timed_out {
-            force_n = 0.0;
-            force_flags |= hil_core::safety::TIMED_OUT;
-        }
-        if safe {
-            force_n = 0.0;
-            force_flags |= hil_core::safety::SAFE_STATE;
-        }
-        let friction = plant.friction(force_n);
-        match pacing {
-            // As `sim`: the answer acts from the sample on, for one whole period.
-            Pacing::Lockstep => {
-                plant.step(force_n, config.mpc.dt_s);
+            let answer = match pacing {
+                Pacing::RealTime => forces.wait(None, scheduled_ns + deadline_ns, |f| f.seq == k)?,
+                Pacing::Lockstep => loop {
+                    if let Some(f) = forces.wait(None, now_ns() + 20_000_000, |f| f.seq == k)? {
+                        break Some(f);
+                    }
+                    if stop_requested(&commands, &mut commanded_safe)? || commanded_safe || parent_is_gone() {
+                        break None;
+                    }
+                },
+            };
+            let found_ns = now_ns();
+            // An answer found after the deadline (the plant woke late from its wait) is a miss too:
+            // it could only be applied late. The previous force stays.
+            let answer = answer.filter(|_| pacing == Pacing::Lockstep || found_ns <= scheduled_ns + deadline_ns);
+            let applied_ns = if answer.is_some() { found_ns } else { 0 };
+            if pacing == Pacing::RealTime && answer.is_some() {
+                // The old force acts until the new one arrives.
+                plant.step(force_n, applied_ns.saturating_sub(plant_time_ns) as f64 * 1e-9);
+                plant_time_ns = applied_ns;
             }
-            // Integrate ahead to the next sample while idle (no other force comes this period),
-            // so that sampling costs only the wake-up lateness.
-            Pacing::RealTime => {
-                let next_ns = scheduled_ns + period_ns;
-                plant.step(force_n, next_ns.saturating_sub(plant_time_ns) as f64 * 1e-9);
-                plant_time_ns = plant_time_ns.max(next_ns);
+            // A SAFE that came while waiting acts on this sample already, not the next.
+            let stop = stop_requested(&commands, &mut commanded_safe)?;
+            safe |= commanded_safe;
+            // Only a finite force within ±u_max_n is applied; silence and the safe state mean zero.
+            let mut force_flags = 0;
+            if let Some(f) = answer {
+                last_answer_ns = applied_ns.max(scheduled_ns);
+                let (allowed_n, flags) = hil_core::safety::safe_force_n(f.force_n, u_max_n);
+                force_n = allowed_n;
+                force_flags |= flags;
+            } else if pacing == Pacing::RealTime && now_ns().saturating_sub(last_answer_ns) >= force_timeout_ns {
+                timed_out = true;
+            }
+            if timed_out {
+                force_n = 0.0;
+                force_flags |= hil_core::safety::TIMED_OUT;
+            }
+            if safe {
+                force_n = 0.0;
+                force_flags |= hil_core::safety::SAFE_STATE;
+            }
+            let friction = plant.friction(force_n);
+            match pacing {
+                // As `sim`: the answer acts from the sample on, for one whole period.
+                Pacing::Lockstep => {
+                    plant.step(force_n, config.mpc.dt_s);
+                }
+                // Integrate ahead to the next sample while idle (no other force comes this period),
+                // so that sampling costs only the wake-up lateness.
+                Pacing::RealTime => {
+                    let next_ns = scheduled_ns + period_ns;
+                    plant.step(force_n, next_ns.saturating_sub(plant_time_ns) as f64 * 1e-9);
+                    plant_time_ns = plant_time_ns.max(next_ns);
+                }
+            }
+            let record = PlantRecord {
+                seq: k,
+                scheduled_ns,
+                woke_ns,
+                state,
+                force_n,
+                force: answer.unwrap_or_default(),
+                applied_ns,
+                missed: u32::from(answer.is_none()),
+                safe: u32::from(safe),
+                force_flags,
+                friction_n: [friction.coulomb_n, friction.viscous_n, friction.normal_n],
+                ..PlantRecord::default()
+            };
+            records.send_copy(record).map_err(|e| anyhow::anyhow!("sending a record: {e:?}"))?;
+            sent += 1;
+            if stop || stop_requested(&commands, &mut commanded_safe)? {
+                return Ok(PlantRecord::EXIT_STOPPED);
+            }
+            if parent_is_gone() {
+                return Ok(PlantRecord::EXIT_BENCH_GONE);
             }
         }
-        let record = PlantRecord {
-            seq: k,
-            scheduled_ns,
-            woke_ns,
-            state,
-            force_n,
-            force: answer.unwrap_or_default(),
-            applied_ns,
-            missed: u32::from(answer.is_none()),
-            safe: u32::from(safe),
-            force_flags,
-            friction_n: [friction.coulomb_n, friction.viscous_n, friction.normal_n],
-            ..PlantRecord::default()
-        };
-        records.send_copy(record).map_err(|e| anyhow::anyhow!("sending a record: {e:?}"))?;
-        if stop || stop_requested(&commands, &mut commanded_safe)? || parent_is_gone() {
-            break;
-        }
+        Ok(PlantRecord::EXIT_COMPLETED)
+    };
+    let ended = run_samples();
+    finish(&records, &commands, ended, sent)
+}
+
+/// After the loop: the last record says how it ended and how many records came before it; a
+/// loop that ran every sample then waits for STOP, so that its records stay until hil-bench has
+/// taken them (a starved hil-bench saw none of a lockstep run that had ended before it looked).
+pub(crate) fn finish(
+    records: &hil_core::ipc::Publisher<PlantRecord>,
+    commands: &Commands,
+    ended: Result<u32>,
+    sent: u64,
+) -> Result<()> {
+    let kind = *ended.as_ref().unwrap_or(&PlantRecord::EXIT_FAILED);
+    let last = records.send_copy(PlantRecord::exit(kind, sent, now_ns()));
+    let kind = ended?;
+    last.map_err(|e| anyhow::anyhow!("sending the last record: {e:?}"))?;
+    if kind == PlantRecord::EXIT_COMPLETED {
+        commands.wait_for_stop()?;
     }
     Ok(())
 }

@@ -5,6 +5,25 @@
 
 use std::process::Command;
 
+/// Whether this test must be skipped here: the remote tests need root (network namespaces, a
+/// veth pair, mounts in a private mount namespace) and iproute2's `ip`. When skipped, says so by
+/// the test's name and how to run it, on stderr (`cargo test -- --nocapture` shows it).
+pub fn skip_without_root() -> bool {
+    // SAFETY: geteuid cannot fail.
+    let root = unsafe { libc::geteuid() } == 0;
+    let ip = Command::new("ip").arg("-V").output().is_ok_and(|o| o.status.success());
+    if root && ip {
+        return false;
+    }
+    let test = std::thread::current().name().unwrap_or("a remote test").to_string();
+    let why = if root { "iproute2's ip is not installed" } else { "not root" };
+    eprintln!(
+        "SKIPPED {test}: {why}; it needs root and ip(8) for two network namespaces and a veth pair \
+         (as root: cargo test -p hil-tests --test remote; docs/development.md)"
+    );
+    true
+}
+
 /// The bench's address on the pair.
 pub const BENCH_IP: &str = "10.77.0.1";
 

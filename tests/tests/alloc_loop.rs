@@ -93,8 +93,10 @@ fn process_loops_allocate_nothing_after_start() {
         watch(false);
         let window_end_ns = hil_core::rt::now_ns();
         let (plant_allocations, controller_allocations) = (plant_thread.allocations(), controller_thread.allocations());
-        let plant_result = plant.join().unwrap();
+        // As hil-bench does: STOP, then the processes end (a plant that ran every sample waits
+        // for it, so that its records outlive it until they are taken).
         commands.send_copy(Command { kind: Command::STOP, start_ns: 0 }).unwrap();
+        let plant_result = plant.join().unwrap();
         let controller_result = controller.join().unwrap();
         take(&mut cycles, &mut answers);
         plant_thread.release();

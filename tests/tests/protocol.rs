@@ -75,6 +75,7 @@ fn rust_messages() -> Vec<Message> {
                 missed,
                 safe,
                 force_flags,
+                kind,
                 friction_n,
                 torque_frame_index,
                 torque_frame_rx_ns,

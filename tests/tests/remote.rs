@@ -70,6 +70,9 @@ fn check_remote_hops(report: &serde_json::Value, answers: u64) {
 
 #[test]
 fn lockstep_with_the_lqr_across_the_link_equals_sim_byte_for_byte() {
+    if hil_tests::netns::skip_without_root() {
+        return;
+    }
     lockstep_with_the_lqr_equals_sim_over("tcp", "ls");
 }
 
@@ -77,6 +80,9 @@ fn lockstep_with_the_lqr_across_the_link_equals_sim_byte_for_byte() {
 /// (a veth pair loses nothing; a lost state would be a miss, not a wrong force).
 #[test]
 fn lockstep_with_the_lqr_over_udp_equals_sim_byte_for_byte() {
+    if hil_tests::netns::skip_without_root() {
+        return;
+    }
     lockstep_with_the_lqr_equals_sim_over("udp", "lu");
 }
 
@@ -107,6 +113,9 @@ fn lockstep_with_the_lqr_equals_sim_over(protocol: &str, tag: &str) {
 
 #[test]
 fn the_paper_mpc_on_the_target_holds_the_pendulum_in_real_time_at_20_hz() {
+    if hil_tests::netns::skip_without_root() {
+        return;
+    }
     let dir = scratch("remote-realtime");
     let hosts = Hosts::new("rt");
     let report = dir.join("run.json");
@@ -137,6 +146,9 @@ fn the_paper_mpc_on_the_target_holds_the_pendulum_in_real_time_at_20_hz() {
 
 #[test]
 fn a_wrong_token_is_refused_and_of_two_right_ones_one_joins() {
+    if hil_tests::netns::skip_without_root() {
+        return;
+    }
     let dir = scratch("remote-token");
     let hosts = Hosts::new("tk");
     let endpoint = hosts.endpoint(7447);
@@ -190,6 +202,9 @@ fn a_wrong_token_is_refused_and_of_two_right_ones_one_joins() {
 
 #[test]
 fn the_target_killed_mid_run_brings_the_safe_state_and_the_report_names_it() {
+    if hil_tests::netns::skip_without_root() {
+        return;
+    }
     let dir = scratch("remote-killed");
     let hosts = Hosts::new("kl");
     let endpoint = hosts.endpoint(7447);
@@ -231,6 +246,9 @@ fn the_target_killed_mid_run_brings_the_safe_state_and_the_report_names_it() {
 
 #[test]
 fn a_bench_that_no_target_joins_says_where_it_listened() {
+    if hil_tests::netns::skip_without_root() {
+        return;
+    }
     let hosts = Hosts::new("nj");
     let endpoint = hosts.endpoint(7447);
     let out = hosts
@@ -301,6 +319,9 @@ fn python_on_target(tag: &str, target: impl FnOnce(&Hosts, &str) -> Command) -> 
 
 #[test]
 fn the_python_package_with_hil_remote_joins_directly_and_holds_the_pendulum() {
+    if hil_tests::netns::skip_without_root() {
+        return;
+    }
     let report = python_on_target("py", |hosts, endpoint| {
         let script = hil_tests::workspace().join("python/examples/lqr.py");
         let mut c = hosts.on_target(&hil_tests::python(), &[script.to_str().unwrap()]);
@@ -315,6 +336,9 @@ fn the_python_package_with_hil_remote_joins_directly_and_holds_the_pendulum() {
 
 #[test]
 fn join_with_controller_cmd_runs_the_python_example_on_the_target() {
+    if hil_tests::netns::skip_without_root() {
+        return;
+    }
     let report = python_on_target("pc", |hosts, endpoint| {
         let command = format!(
             "{} {}",
@@ -350,6 +374,9 @@ fn fault<'a>(report: &'a serde_json::Value, spec_start: &str) -> &'a serde_json:
 
 #[test]
 fn delay_link_and_drop_link_act_in_their_windows() {
+    if hil_tests::netns::skip_without_root() {
+        return;
+    }
     // 60 ms on each state in [1 s, 1.1 s): beyond the 25 ms deadline whatever the machine, and
     // shorter than the force timeout (0.2 s without an answer in time); then no state for 1 s
     // from 3 s: the plant's force timeout zeroes the force from about 3.15 s.
@@ -376,6 +403,9 @@ fn delay_link_and_drop_link_act_in_their_windows() {
 
 #[test]
 fn kill_controller_reaches_the_targets_controller_through_the_link() {
+    if hil_tests::netns::skip_without_root() {
+        return;
+    }
     let (report, bench, target) = run_with_faults("kc", "6", &["kill:controller@2s"]);
     assert!(!bench.status.success(), "the run failed");
     assert!(!target.status.success(), "the join failed");
@@ -391,6 +421,9 @@ fn kill_controller_reaches_the_targets_controller_through_the_link() {
 
 #[test]
 fn stall_controller_stops_the_targets_controller_and_the_force_timeout_zeroes_the_force() {
+    if hil_tests::netns::skip_without_root() {
+        return;
+    }
     let (report, bench, target) = run_with_faults("sc", "4", &["stall:controller@1s+500ms"]);
     assert!(bench.status.success() && target.status.success(), "a stall is survived");
     let stall = fault(&report, "stall:controller");

@@ -126,6 +126,11 @@ pub struct ReportHead {
     pub mode: String,
     pub samples_planned: u64,
     pub samples_recorded: u64,
+    /// Sample records the plant says it sent (its last record tells); null where there is no
+    /// such record (sim, a real drive, a plant that ended without it).
+    pub plant_records_sent: Option<u64>,
+    /// Of those, the ones that never reached hil-bench (null when the count sent is unknown).
+    pub plant_records_lost: Option<u64>,
     /// Why the loop ended: "completed", "interrupted", or the process that died.
     pub outcome: String,
     /// Whether the loop held the pendulum (the bench's own health is `outcome`).
@@ -170,6 +175,8 @@ impl ReportHead {
             mode,
             samples_planned: config.samples() as u64,
             samples_recorded: trajectory.rows(),
+            plant_records_sent: None,
+            plant_records_lost: None,
             outcome,
             control: trajectory.verdict(),
             metrics: trajectory.metrics(),

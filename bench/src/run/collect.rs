@@ -49,6 +49,10 @@ pub struct Collector<'a> {
     fell_seq: Option<u64>,
     /// Plant records taken (those after a fall's last one included) and states published.
     pub plant_records: u64,
+    /// Plant records that came after the loop had ended, tallied and not counted.
+    plant_records_after_loop: u64,
+    /// The plant's last record: how its loop ended, and how many records it sent.
+    plant_exit: Option<PlantRecord>,
     pub states_published: u64,
     trajectory: TrajectoryStats,
     hops: report::HopSet,
@@ -135,6 +139,8 @@ impl<'a> Collector<'a> {
             real_drive_force_n: 0.0,
             fell_seq: None,
             plant_records: 0,
+            plant_records_after_loop: 0,
+            plant_exit: None,
             states_published: 0,
             trajectory: TrajectoryStats::new(config),
             hops,
@@ -152,6 +158,10 @@ impl<'a> Collector<'a> {
     /// the run then ends [`SAMPLES_AFTER_FALL`] samples later, the same records every time
     /// however late hil-bench saw it.
     pub fn plant(&mut self, r: &PlantRecord) -> bool {
+        if r.is_exit() {
+            self.plant_exit = Some(*r);
+            return false;
+        }
         self.plant_records += 1;
         if self.fell_seq.is_some_and(|seq| r.seq > seq + SAMPLES_AFTER_FALL) {
             return false;
@@ -166,6 +176,27 @@ impl<'a> Collector<'a> {
             self.count_oldest();
         }
         fell
+    }
+
+    /// A plant record that came after the loop ended: only tallied (the run's figures stop where
+    /// its loop did), so that the plant's last record can say whether any was lost.
+    pub fn plant_after_loop(&mut self, r: &PlantRecord) {
+        if r.is_exit() {
+            self.plant_exit = Some(*r);
+        } else {
+            self.plant_records_after_loop += 1;
+        }
+    }
+
+    /// The plant's last record, once it came: everything the plant sent came before it.
+    pub fn plant_exit(&self) -> Option<&PlantRecord> {
+        self.plant_exit.as_ref()
+    }
+
+    /// The plant's records that never reached hil-bench, by its last record's count (None until
+    /// that record came).
+    pub fn plant_records_lost(&self) -> Option<u64> {
+        self.plant_exit.map(|e| e.seq.saturating_sub(self.plant_records + self.plant_records_after_loop))
     }
 
     /// An answer off the force tap (one for a sample beyond the run is not kept).
@@ -336,6 +367,7 @@ pub fn collect(
     };
     let samples = config.samples() as u64;
     let recorded = collector.trajectory.rows();
+    let lost = collector.plant_records_lost();
     let outcome = match (died, interrupted) {
         (Some("controller-proc"), _) if controller_cmd.is_some() => {
             format!("the controller `{}` died", controller_cmd.unwrap_or_default())
@@ -358,6 +390,17 @@ pub fn collect(
             "stopped: the pendulum fell at {:.3} s (run.stop_on_fall)",
             fell_seq.unwrap_or_default() as f64 * config.mpc.dt_s
         ),
+        (None, None) if lost.is_some_and(|n| n > 0) => {
+            let exit = collector.plant_exit.unwrap_or_default();
+            format!(
+                "incomplete: plant-proc's loop ended normally ({}, {} records sent), but {} of its {} records never \
+                 reached hil-bench",
+                PlantRecord::exit_name(exit.kind),
+                exit.seq,
+                lost.unwrap_or_default(),
+                exit.seq
+            )
+        }
         (None, None) if recorded >= samples => "completed".into(),
         _ => "incomplete".into(),
     };
@@ -378,6 +421,8 @@ pub fn collect(
     let controller = report::ControllerSummary::of(config, controller_cmd, &c.paths);
     let mut head = report::ReportHead::of(mode_name(mode, kind, config), config, &c.trajectory, outcome, controller);
     head.interruption = interrupted.map(|phase| report::Interruption::now(phase.name()));
+    head.plant_records_sent = collector.plant_exit.map(|e| e.seq);
+    head.plant_records_lost = lost;
     let hops = std::mem::take(&mut collector.hops.hops);
     let report = RunReport {
         head,
@@ -400,6 +445,7 @@ pub fn collect(
         ended_early: interrupted.is_some()
             || unsent_answers.0 > 0
             || broken.is_some()
+            || lost.is_some_and(|n| n > 0)
             || (died.is_none() && fell_seq.is_none() && recorded < samples),
         report,
         hops,

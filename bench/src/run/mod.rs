@@ -6,6 +6,7 @@
 mod board;
 mod collect;
 mod connect;
+mod last_records;
 pub(crate) mod process;
 mod rehearse;
 mod supervise;

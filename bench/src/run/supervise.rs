@@ -10,7 +10,7 @@ use crate::loops::{LoopKind, Mode};
 use anyhow::Result;
 use hil_core::Config;
 use hil_core::ipc::RunServices;
-use hil_core::messages::Command;
+use hil_core::messages::{Command, PlantRecord};
 use hil_core::rt::now_ns;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::prelude::Node;
@@ -92,6 +92,7 @@ pub fn supervise<'a>(run: &Run<'a>, procs: &mut [Proc], actions: &mut [Action]) 
         });
     }
     procs.iter_mut().for_each(Proc::find_program);
+    run.taps.connect()?;
     let start_ns = send_start(run, procs)?;
     let samples = run.config.samples() as u64;
     let mut records = Collector::new(run.config, run.kind, run.faults, start_ns, run.outputs)?;
@@ -110,7 +111,10 @@ pub fn supervise<'a>(run: &Run<'a>, procs: &mut [Proc], actions: &mut [Action]) 
             broken = Some(why);
             break;
         }
-        if records.recorded() >= samples {
+        // The plant's last record after its last sample: nothing more will come (a record
+        // lost on the way is counted as lost, not awaited).
+        if records.recorded() >= samples || records.plant_exit().is_some_and(|e| e.kind == PlantRecord::EXIT_COMPLETED)
+        {
             break;
         }
         // Lockstep has no deadline: a controller that stops answering (or answers another seq)
@@ -130,7 +134,9 @@ pub fn supervise<'a>(run: &Run<'a>, procs: &mut [Proc], actions: &mut [Action]) 
         }
         resend_start_until_recorded(run, &mut watch, &records, start_ns);
         send_due_signals(run, actions, procs, start_ns);
-        watch.notice_death(run, procs, start_ns);
+        if let Err(why) = watch.notice_death(run, procs, &mut records, start_ns) {
+            broken.get_or_insert(why);
+        }
         if watch.memory_read_at.elapsed() >= Duration::from_secs(1) {
             watch.memory_read_at = Instant::now();
             procs.iter_mut().for_each(Proc::note_memory);
@@ -159,19 +165,7 @@ pub fn supervise<'a>(run: &Run<'a>, procs: &mut [Proc], actions: &mut [Action]) 
     let end_ns = now_ns();
     progress.finish_and_clear();
     procs.iter_mut().for_each(Proc::note_memory);
-    if run.kind.on_can()
-        && let Err(why) = wait_for_exit_record(run, &mut records, Collector::bridge_exited, |r| {
-            drain(&run.taps.bridge, "bridge record", |b| r.bridge(b))
-        })
-    {
-        broken.get_or_insert(why);
-    }
-    let link_alive = procs.iter().any(|p| p.name == "remote-link" && p.ended.is_none());
-    if link_alive
-        && let Err(why) = wait_for_exit_record(run, &mut records, Collector::link_exited, |r| {
-            drain(&run.taps.link, "link record", |l| r.link(l))
-        })
-    {
+    if let Err(why) = super::last_records::take(run, procs, &mut records) {
         broken.get_or_insert(why);
     }
     // The last answers, which may reach the force tap after the plant records that end the
@@ -381,6 +375,9 @@ impl<'a> Watch<'a> {
     fn drain_plant_records(&mut self, run: &Run, records: &mut Collector) -> Result<usize, String> {
         drain_up_to(&run.taps.records, "plant record", PLANT_RECORDS_PER_PASS, |r| {
             let fell = records.plant(r);
+            if r.is_exit() {
+                return;
+            }
             self.safe_recorded |= r.safe != 0;
             self.last_seq = self.last_seq.max(r.seq);
             self.progress_at = Instant::now();
@@ -409,20 +406,42 @@ impl<'a> Watch<'a> {
         })
     }
 
-    /// A process that ended during the run: the safe state for the others.
-    fn notice_death(&mut self, run: &Run, procs: &mut [Proc], start_ns: u64) {
+    /// A process that ended during the run: the safe state for the others. A plant that ended
+    /// is first drained of everything it sent (it is all on the tap by now); one whose last
+    /// record says it ran every sample and that exited 0 ended normally, not by dying.
+    fn notice_death(
+        &mut self,
+        run: &Run,
+        procs: &mut [Proc],
+        records: &mut Collector,
+        start_ns: u64,
+    ) -> Result<(), String> {
         if self.died.is_some() {
-            return;
+            return Ok(());
         }
         for p in procs.iter_mut() {
-            if p.poll() {
-                self.died = Some(p.name);
-                let how = p.summary(start_ns, true).ended;
-                eprintln!("hil-bench: {} ended during the run ({how}); safe state", p.label());
-                let _ = run.commands.send_copy(Command { kind: Command::SAFE, start_ns: 0 });
-                self.safe_since = Some(Instant::now());
+            if !p.poll() {
+                continue;
             }
+            let mut last = String::new();
+            if p.name == "plant-proc" {
+                while self.drain_plant_records(run, records)? == PLANT_RECORDS_PER_PASS {}
+                let exited_0 = p.ended.is_some_and(|(status, _, _)| status.success());
+                match records.plant_exit() {
+                    Some(e) if e.kind == PlantRecord::EXIT_COMPLETED && exited_0 => continue,
+                    Some(e) => {
+                        last = format!("; its last record: {}, {} records sent", PlantRecord::exit_name(e.kind), e.seq)
+                    }
+                    None => last = "; it sent no last record".into(),
+                }
+            }
+            self.died = Some(p.name);
+            let how = p.summary(start_ns, true).ended;
+            eprintln!("hil-bench: {} ended during the run ({how}{last}); safe state", p.label());
+            let _ = run.commands.send_copy(Command { kind: Command::SAFE, start_ns: 0 });
+            self.safe_since = Some(Instant::now());
         }
+        Ok(())
     }
 
     /// After a fall (run.stop_on_fall), a few samples of the safe state have been recorded.
@@ -438,24 +457,6 @@ impl<'a> Watch<'a> {
         };
         self.safe_since.is_some_and(|since| since.elapsed() > self.safe_for && waited(since))
     }
-}
-
-/// STOP, then a process's last records until its exit record (the bridge's final counters, the
-/// remote link's record of the last sample's answer, may still be on their way to the tap): at
-/// most 500 ms.
-fn wait_for_exit_record<'c>(
-    run: &Run,
-    records: &mut Collector<'c>,
-    exited: fn(&Collector<'c>) -> bool,
-    mut take: impl FnMut(&mut Collector<'c>) -> Result<(), String>,
-) -> Result<(), String> {
-    let _ = run.commands.send_copy(Command { kind: Command::STOP, start_ns: 0 });
-    let until = Instant::now() + Duration::from_millis(500);
-    while !exited(records) && Instant::now() < until {
-        take(records)?;
-        std::thread::sleep(Duration::from_millis(2));
-    }
-    Ok(())
 }
 
 /// Plant records taken in one pass of [`Watch::drain`], well below the collector's hold.

@@ -5,6 +5,7 @@ use anyhow::Result;
 use hil_core::ipc::{self, RunServices};
 use hil_core::messages::{BridgeRecord, ForceMsg, LinkRecord, PlantRecord};
 use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::ZeroCopySend;
 use iceoryx2::service::ipc::Service as Ipc;
 
@@ -27,6 +28,21 @@ impl Taps {
             link: tap(&services.link_record, "link record")?,
             live,
         })
+    }
+}
+
+impl Taps {
+    /// Connects every tap to the publishers there are now. Called before START: a subscriber
+    /// connects to a publisher only when it looks (at a receive), and the samples of a publisher
+    /// that left before that are lost with it; a starved hil-bench whose first look came after a
+    /// short lockstep run had ended saw none of the plant's records.
+    pub fn connect(&self) -> Result<()> {
+        let failed = |what: &str, e: &dyn std::fmt::Debug| anyhow::anyhow!("connecting the {what} tap: {e:?}");
+        self.records.update_connections().map_err(|e| failed("record", &e))?;
+        self.forces.update_connections().map_err(|e| failed("force", &e))?;
+        self.bridge.update_connections().map_err(|e| failed("bridge record", &e))?;
+        self.link.update_connections().map_err(|e| failed("link record", &e))?;
+        Ok(())
     }
 }
 
@@ -68,4 +84,43 @@ pub fn drain_up_to<T: std::fmt::Debug + ZeroCopySend>(
         taken += 1;
     }
     Ok(taken)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use hil_core::ipc::Access;
+
+    /// `n` plant records published and the publisher gone, then what the taps take.
+    fn taken_after_the_publisher_left(n: u64, connect_first: bool) -> usize {
+        let run_id = format!("taps-test-{}-{connect_first}", std::process::id());
+        let node = ipc::node(&format!("bench-{run_id}")).unwrap();
+        let services = RunServices::new(&node, &run_id, Access::Create).unwrap();
+        let taps = Taps::new(&services, None).unwrap();
+        let publisher = services.record.publisher_builder().create().unwrap();
+        if connect_first {
+            taps.connect().unwrap();
+        }
+        for seq in 0..n {
+            publisher.send_copy(PlantRecord { seq, ..PlantRecord::default() }).unwrap();
+        }
+        drop(publisher);
+        let mut seqs = Vec::new();
+        drain(&taps.records, "record", |r| seqs.push(r.seq)).unwrap();
+        assert!(seqs.iter().copied().eq(0..seqs.len() as u64), "in order, none skipped: {seqs:?}");
+        seqs.len()
+    }
+
+    #[test]
+    fn records_of_a_plant_that_left_before_hil_bench_looked_are_kept_once_connected() {
+        assert_eq!(taken_after_the_publisher_left(100, true), 100);
+    }
+
+    #[test]
+    fn without_connecting_first_iceoryx2_loses_them_all() {
+        // Why Taps::connect is called before START (the CAN lockstep runs of issue 35: "0 of
+        // 100 samples" from a plant that had ended normally); if iceoryx2 ever keeps them, this
+        // test says so and the guard may go.
+        assert_eq!(taken_after_the_publisher_left(100, false), 0);
+    }
 }
