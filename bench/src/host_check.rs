@@ -117,8 +117,9 @@ pub fn measure(base: &Config, knobs: Knobs, duration_s: f64) -> Result<Row> {
         floor_p99_us: worst(|c| c.p99_us),
         floor_p999_us: worst(|c| c.p999_us),
         loop_miss_rate: r.deadline.rate,
-        loop_p99_us: hop("loop_sample_to_applied").map_or(0.0, |h| h.p99_us),
-        loop_p999_us: hop("loop_sample_to_applied").map_or(0.0, |h| h.p999_us),
+        // Every answer's time, late ones included: the tail a deadline has to cover.
+        loop_p99_us: hop("loop_sample_to_answer").map_or(0.0, |h| h.p99_us),
+        loop_p999_us: hop("loop_sample_to_answer").map_or(0.0, |h| h.p999_us),
         cpu_percent: [share("plant-proc"), share("controller-proc")],
         bench_over_floor: floor.bench_over_floor.unwrap_or(f64::NAN),
         outcome: r.head.outcome.clone(),

@@ -107,7 +107,8 @@ pub fn run(args: &SoakArgs) -> anyhow::Result<()> {
     write_outputs(&mut outcome, args.csv.as_deref(), args.report.as_deref())?;
     let r = &outcome.report;
     let hop = |name: &str| r.hops.iter().find(|h| h.name == name);
-    let (lp, wake) = (hop("loop_sample_to_applied"), hop("plant_wakeup_lateness"));
+    // The loop's tail from every answer, late ones included (an applied answer is in time).
+    let (lp, wake) = (hop("loop_sample_to_answer"), hop("plant_wakeup_lateness"));
     crate::output::print(&format!(
         "soak: {duration_s} s, {load_threads} load threads ({mips:.0} M iterations/s each): {} misses of {} (rate {:.2e}), \
          loop p99.9 {:.1} µs max {:.1} µs, wake-up lateness p99.9 {:.1} µs max {:.1} µs, safety {}\n",

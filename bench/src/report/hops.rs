@@ -208,6 +208,14 @@ const REMOTE_SPANS: [(&str, &str); 3] = [
     ("network", "the round trip minus the target's turn: both ways over the network and both links' Zenoh stacks"),
 ];
 
+/// Every answer that came, in time or late: a late answer is in no hop of [`SPANS`] (its force was
+/// never applied at its sample), so without this one a controller late on every sample reads
+/// "count 0" beside its misses.
+const ANSWER_SPAN: (&str, &str) = (
+    "loop_sample_to_answer",
+    "state sampled -> its answer sent by the controller: every answer that came, late ones included",
+);
+
 /// The board's answer: its solve and the bus's transport, which the bus's stamps cannot tell apart.
 const BOARD_ANSWER: (&str, &str) = (
     "can_board_answer",
@@ -240,6 +248,10 @@ impl HopSet {
         }
         if real_drive {
             hops.retain(|h| !NOT_SEEN_WITH_A_REAL_DRIVE.contains(&h.name));
+        }
+        // A board on the bus sends no force message: it has no answer's time of its own.
+        if !board {
+            hops.push(Hop::new(ANSWER_SPAN.0, ANSWER_SPAN.1, clock));
         }
         if remote {
             hops.extend(REMOTE_SPANS.iter().map(|&(name, description)| Hop::new(name, description, clock)));
@@ -290,6 +302,14 @@ impl HopSet {
         }
         if let Some(hop) = self.hop(BOARD_ANSWER.0) {
             hop.record(r.scheduled_ns, r.estimates_sent_ns, r.torque_frame_rx_ns);
+        }
+    }
+
+    /// The answer hil-bench's tap saw for the sample of `r` (none: it never came), whether the
+    /// plant applied it in time or not.
+    pub fn answer(&mut self, r: &PlantRecord, answer: Option<&hil_core::messages::ForceMsg>) {
+        if let (Some(f), Some(hop)) = (answer, self.hop(ANSWER_SPAN.0)) {
+            hop.record(r.scheduled_ns, f.sampled_ns, f.sent_ns);
         }
     }
 

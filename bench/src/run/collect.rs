@@ -305,6 +305,7 @@ impl<'a> Collector<'a> {
             r.force = *f;
         }
         self.hops.record(&r, torque.as_ref());
+        self.hops.answer(&r, self.answers.get(r.seq));
         self.deadline.push(&r, self.answers.get(r.seq));
         self.safety.record(&r);
         self.faults.record(&r);
