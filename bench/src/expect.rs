@@ -67,7 +67,10 @@ pub struct Checked {
 impl fmt::Display for Checked {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let verdict = if self.holds { "holds" } else { "VIOLATED" };
-        write!(f, "{}: {verdict} (measured {}, bound {})", self.text, self.measured, self.bound)
+        // A null figure is one with nothing behind it (a hop with no sample, a rate with no
+        // denominator) or a "never" (settling): it passes no bound, and says so.
+        let why = if self.measured == "null" && !self.holds { ": nothing measured (or never)" } else { "" };
+        write!(f, "{}: {verdict} (measured {}{why}, bound {})", self.text, self.measured, self.bound)
     }
 }
 

@@ -116,10 +116,10 @@ pub fn measure(base: &Config, knobs: Knobs, duration_s: f64) -> Result<Row> {
         floor_late_share: crate::floor::combined_rate(&floor.cpus.iter().map(|c| c.late_share).collect::<Vec<_>>()),
         floor_p99_us: worst(|c| c.p99_us),
         floor_p999_us: worst(|c| c.p999_us),
-        loop_miss_rate: r.deadline.rate,
+        loop_miss_rate: r.deadline.rate.unwrap_or(f64::NAN),
         // Every answer's time, late ones included: the tail a deadline has to cover.
-        loop_p99_us: hop("loop_sample_to_answer").map_or(0.0, |h| h.p99_us),
-        loop_p999_us: hop("loop_sample_to_answer").map_or(0.0, |h| h.p999_us),
+        loop_p99_us: hop("loop_sample_to_answer").and_then(|h| h.p99_us).unwrap_or(f64::NAN),
+        loop_p999_us: hop("loop_sample_to_answer").and_then(|h| h.p999_us).unwrap_or(f64::NAN),
         cpu_percent: [share("plant-proc"), share("controller-proc")],
         bench_over_floor: floor.bench_over_floor.unwrap_or(f64::NAN),
         outcome: r.head.outcome.clone(),

@@ -83,7 +83,8 @@ fn a_hundred_million_samples_go_through_the_collector_in_constant_memory() {
     assert!((report.deadline.worst_lateness_us - 705.0).abs() < 1e-9, "{}", report.deadline.worst_lateness_us);
     let solve = report.hops.iter().find(|h| h.name == "solve").unwrap();
     assert_eq!(solve.count, SAMPLES - misses, "every answered sample's solve");
-    assert!((solve.p50_us - 5.0).abs() <= 5.0e-3, "{}", solve.p50_us);
+    let p50_us = solve.p50_us.expect("measured");
+    assert!((p50_us - 5.0).abs() <= 5.0e-3, "{p50_us}");
     assert_eq!(report.head.controller.paths["fast"], SAMPLES - misses);
     assert!((report.head.metrics.max_abs_theta_rad - 0.005).abs() < 1e-12);
     assert_eq!(report.safety.max_abs_force_applied_n, 1.0);

@@ -86,7 +86,11 @@ pub fn csv_rows(path: &std::path::Path) -> Vec<bench::csv::Row> {
 /// those checks are skipped; the checks on every answer that did come are not.
 pub fn kept_deadlines(report: &serde_json::Value) -> bool {
     let d = &report["deadline"];
-    let rate = d["rate_after_start_up"].as_f64().expect("a real-time report's deadline.rate_after_start_up");
+    // Null: no sample was answered in time at all.
+    let Some(rate) = d["rate_after_start_up"].as_f64() else {
+        eprintln!("no sample answered in time on this machine: what needs answers in time is not judged");
+        return false;
+    };
     let dt_s = report["config"]["mpc"]["dt_s"].as_f64().expect("the report's config.mpc.dt_s");
     let start_up_s = d["start_up_misses"].as_u64().expect("deadline.start_up_misses") as f64 * dt_s;
     eprintln!(

@@ -34,3 +34,47 @@ fn a_controller_30_ms_late_on_every_sample_reads_30_ms_in_the_answers_hop() {
     assert!(line.split_whitespace().nth(1) == Some(&(samples - never).to_string()), "{line}");
     assert!(dir.join("r.loop_sample_to_answer.hlog").exists());
 }
+
+#[test]
+fn a_controller_that_never_answers_measures_nothing_and_passes_no_bound() {
+    let dir = scratch("silent");
+    let report = dir.join("r.json");
+    let out = run_with_python(
+        "tests/controllers/silent.py",
+        &[
+            "--duration",
+            "1",
+            "--x0",
+            "0,0,0,0",
+            "--report",
+            report.to_str().unwrap(),
+            "--expect",
+            "deadline.rate_after_start_up <= 0.01",
+            "--expect",
+            "hops.solve.p99_us < 1",
+        ],
+    );
+    let (stdout, stderr) = (String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    // Nothing was answered: no figure of the controller's can pass a bound.
+    assert_eq!(out.status.code(), Some(1), "{stdout}\n{stderr}");
+    let r = json(&report);
+    let d = &r["deadline"];
+    assert_eq!(d["never_answered"], r["samples_recorded"], "{d}");
+    assert!(d["rate_after_start_up"].is_null(), "no sample answered in time, no rate after the start-up: {d}");
+    assert_eq!(d["rate"], 1.0);
+    let solve = r["hops"].as_array().unwrap().iter().find(|h| h["name"] == "solve").unwrap().clone();
+    assert_eq!(solve["count"], 0);
+    for q in ["min_us", "p50_us", "p90_us", "p99_us", "p999_us", "max_us"] {
+        assert!(solve[q].is_null(), "{q}: {solve}");
+    }
+    let said = format!("{stdout}{stderr}");
+    for expectation in ["deadline.rate_after_start_up <= 0.01", "hops.solve.p99_us < 1"] {
+        assert!(
+            said.contains(&format!("{expectation}: VIOLATED (measured null: nothing measured (or never)")),
+            "{said}"
+        );
+    }
+    let line = stdout.lines().find(|l| l.trim_start().starts_with("solve ")).expect("the solve row");
+    assert_eq!(line.split_whitespace().skip(2).collect::<Vec<_>>(), ["—"; 6], "{line}");
+    assert!(stdout.contains("there is no rate after the start-up"), "{stdout}");
+}

@@ -34,11 +34,18 @@ fn a_real_time_run_fills_every_histogram() {
     let samples = 40; // 2 s at 0.05 s
     assert_eq!(r["samples_recorded"], samples);
     let misses = r["deadline"]["misses"].as_u64().unwrap();
+    let never_answered = r["deadline"]["never_answered"].as_u64().unwrap();
     let hops = r["hops"].as_array().unwrap();
-    assert_eq!(hops.len(), 8);
+    assert_eq!(hops.len(), 9);
     for hop in hops {
         let (name, count) = (hop["name"].as_str().unwrap(), hop["count"].as_u64().unwrap());
-        let expected = if name == "plant_wakeup_lateness" { samples } else { samples - misses };
+        // Every sample wakes the plant; every answer that came is timed, late ones too; the
+        // other hops time the answers applied in time.
+        let expected = match name {
+            "plant_wakeup_lateness" => samples,
+            "loop_sample_to_answer" => samples - never_answered,
+            _ => samples - misses,
+        };
         assert_eq!(count, expected, "{name}");
         assert!(hop["min_us"].as_f64().unwrap() <= hop["p50_us"].as_f64().unwrap());
         assert!(hop["p50_us"].as_f64().unwrap() <= hop["max_us"].as_f64().unwrap());

@@ -114,11 +114,11 @@ pub fn run(args: &SoakArgs) -> anyhow::Result<()> {
          loop p99.9 {:.1} µs max {:.1} µs, wake-up lateness p99.9 {:.1} µs max {:.1} µs, safety {}\n",
         r.deadline.misses,
         r.head.samples_recorded,
-        r.deadline.rate,
-        lp.map_or(0.0, |h| h.p999_us),
-        lp.map_or(0.0, |h| h.max_us),
-        wake.map_or(0.0, |h| h.p999_us),
-        wake.map_or(0.0, |h| h.max_us),
+        r.deadline.rate.unwrap_or(f64::NAN),
+        lp.and_then(|h| h.p999_us).unwrap_or(f64::NAN),
+        lp.and_then(|h| h.max_us).unwrap_or(f64::NAN),
+        wake.and_then(|h| h.p999_us).unwrap_or(f64::NAN),
+        wake.and_then(|h| h.max_us).unwrap_or(f64::NAN),
         if r.safety.holds { "held" } else { "VIOLATED" }
     ));
     let judged = judge_expectations(&args.expect, r);

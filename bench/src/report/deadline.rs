@@ -10,15 +10,15 @@ pub struct DeadlineSummary {
     pub deadline_us: f64,
     /// Samples whose answer came late or never.
     pub misses: u64,
-    /// misses / samples.
-    pub rate: f64,
+    /// misses / samples (null: no sample recorded).
+    pub rate: Option<f64>,
     /// The misses before the first sample answered in time, counted in `misses` too: the loop's
     /// start (a controller still starting; on CAN the drive idle until its first force). All of
     /// them when no sample was answered in time.
     pub start_up_misses: u64,
     /// The rate after the start-up: (misses - start_up_misses) / (samples - start_up_misses);
-    /// 0 when no sample was answered in time.
-    pub rate_after_start_up: f64,
+    /// null when no sample was answered in time (there is no "after the start-up").
+    pub rate_after_start_up: Option<f64>,
     /// Latest answer beyond its deadline (as sent by the controller), µs; 0 without misses.
     pub worst_lateness_us: f64,
     /// Misses whose answer never reached the plant at all.
@@ -90,9 +90,9 @@ impl DeadlineStats {
             summary: DeadlineSummary {
                 deadline_us,
                 misses: 0,
-                rate: 0.0,
+                rate: None,
                 start_up_misses: 0,
-                rate_after_start_up: 0.0,
+                rate_after_start_up: None,
                 worst_lateness_us: 0.0,
                 never_answered: 0,
                 first_missed_seqs: Vec::new(),
@@ -167,10 +167,10 @@ impl DeadlineStats {
     pub fn finish(self) -> DeadlineSummary {
         let mut summary = self.summary;
         summary.never_answered = summary.causes.never_answered;
-        summary.rate = if self.samples == 0 { 0.0 } else { summary.misses as f64 / self.samples as f64 };
+        summary.rate = (self.samples > 0).then(|| summary.misses as f64 / self.samples as f64);
         let after = self.samples - summary.start_up_misses;
         summary.rate_after_start_up =
-            if after == 0 { 0.0 } else { (summary.misses - summary.start_up_misses) as f64 / after as f64 };
+            (after > 0).then(|| (summary.misses - summary.start_up_misses) as f64 / after as f64);
         let mut worst: Vec<(u64, u64)> = self.worst.into_iter().map(|std::cmp::Reverse(w)| w).collect();
         worst.sort_by(|a, b| b.cmp(a));
         summary.worst_misses =
@@ -233,7 +233,7 @@ mod tests {
         let answers: Vec<Option<ForceMsg>> = samples.iter().map(|s| s.1).collect();
         let d = deadline_summary(&records, &answers, 500.0);
         assert_eq!(d.misses, 6);
-        assert_eq!((d.start_up_misses, d.rate_after_start_up), (0, 0.75), "sample 0 in time");
+        assert_eq!((d.start_up_misses, d.rate_after_start_up), (0, Some(0.75)), "sample 0 in time");
         assert_eq!(d.first_missed_seqs, [1, 2, 4, 5, 6, 7]);
         assert_eq!((d.bursts, d.longest_burst), (2, 4), "runs 1-2 and 4-7");
         let expected = MissCauses {
@@ -263,10 +263,11 @@ mod tests {
             missed.iter().enumerate().map(|(k, &m)| sample(k as u64, m, 5, None).0).collect();
         let d = deadline_summary(&records, &[], 500.0);
         assert_eq!((d.misses, d.start_up_misses), (5, 3));
-        assert!((d.rate_after_start_up - 2.0 / 5.0).abs() < 1e-15, "{}", d.rate_after_start_up);
+        let after = d.rate_after_start_up.unwrap();
+        assert!((after - 2.0 / 5.0).abs() < 1e-15, "{after}");
         // Never answered in time: every miss is the start-up's, and no rate after it.
         let d = deadline_summary(&records[..3], &[], 500.0);
-        assert_eq!((d.misses, d.start_up_misses, d.rate_after_start_up), (3, 3, 0.0));
+        assert_eq!((d.misses, d.start_up_misses, d.rate_after_start_up), (3, 3, None));
     }
 
     /// The first 1000 and the worst 100 of many misses, whatever their number.

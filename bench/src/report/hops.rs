@@ -360,18 +360,19 @@ pub fn hops_from_records(records: &[PlantRecord], can: bool, clock: IntervalCloc
     set.hops
 }
 
-/// Summary of one hop, µs.
+/// Summary of one hop, µs; every figure null when the hop measured nothing (`count` 0): a hop
+/// with no sample reads "—", never 0.
 #[derive(Serialize, Debug, Clone, PartialEq)]
 pub struct HopSummary {
     pub name: String,
     pub description: String,
     pub count: u64,
-    pub min_us: f64,
-    pub p50_us: f64,
-    pub p90_us: f64,
-    pub p99_us: f64,
-    pub p999_us: f64,
-    pub max_us: f64,
+    pub min_us: Option<f64>,
+    pub p50_us: Option<f64>,
+    pub p90_us: Option<f64>,
+    pub p99_us: Option<f64>,
+    pub p999_us: Option<f64>,
+    pub max_us: Option<f64>,
 }
 
 /// The shared-memory loop's hops: name and what is measured.
@@ -424,17 +425,17 @@ pub fn sample_latencies_us(r: &PlantRecord) -> recorder::Latencies {
 
 pub fn summarize(hop: &Hop) -> HopSummary {
     let h = &hop.histogram;
-    let us = |ns: u64| ns as f64 / 1e3;
-    let empty = h.is_empty();
+    let measured = !h.is_empty();
+    let us = |ns: u64| measured.then_some(ns as f64 / 1e3);
     HopSummary {
         name: hop.name.into(),
         description: hop.description.into(),
         count: h.len(),
-        min_us: if empty { 0.0 } else { us(h.min()) },
+        min_us: us(h.min()),
         p50_us: us(h.value_at_quantile(0.5)),
         p90_us: us(h.value_at_quantile(0.9)),
         p99_us: us(h.value_at_quantile(0.99)),
         p999_us: us(h.value_at_quantile(0.999)),
-        max_us: if empty { 0.0 } else { us(h.max()) },
+        max_us: us(h.max()),
     }
 }

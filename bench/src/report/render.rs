@@ -51,11 +51,20 @@ fn hops(s: &mut String, report: &RunReport) {
         "  {:<27} {:>7} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9}   (µs)",
         "hop", "count", "min", "p50", "p90", "p99", "p99.9", "max"
     );
+    // Nothing measured reads "—", not 0.
+    let us = |v: Option<f64>| v.map_or_else(|| "—".to_string(), |v| format!("{v:.1}"));
     for h in &report.hops {
         let _ = writeln!(
             s,
-            "  {:<27} {:>7} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>9.1}",
-            h.name, h.count, h.min_us, h.p50_us, h.p90_us, h.p99_us, h.p999_us, h.max_us
+            "  {:<27} {:>7} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9}",
+            h.name,
+            h.count,
+            us(h.min_us),
+            us(h.p50_us),
+            us(h.p90_us),
+            us(h.p99_us),
+            us(h.p999_us),
+            us(h.max_us)
         );
     }
 }
@@ -64,10 +73,10 @@ fn deadline(s: &mut String, report: &RunReport) {
     let d = &report.deadline;
     let _ = writeln!(
         s,
-        "  deadline {} µs: {} misses (rate {:.2e}), worst lateness {:.1} µs, {} never answered, first {:?}{}",
+        "  deadline {} µs: {} misses (rate {}), worst lateness {:.1} µs, {} never answered, first {:?}{}",
         d.deadline_us,
         d.misses,
-        d.rate,
+        d.rate.map_or_else(|| "—".to_string(), |r| format!("{r:.2e}")),
         d.worst_lateness_us,
         d.never_answered,
         &d.first_missed_seqs[..d.first_missed_seqs.len().min(10)],
@@ -76,12 +85,18 @@ fn deadline(s: &mut String, report: &RunReport) {
     if let Some(floor) = &report.host_floor {
         let _ = writeln!(s, "  {}", floor.line());
     }
-    if d.start_up_misses > 0 {
-        let _ = writeln!(
-            s,
-            "    {} of them before the first answer in time (the start-up); after it the rate is {:.2e}",
-            d.start_up_misses, d.rate_after_start_up
-        );
+    match d.rate_after_start_up {
+        _ if d.start_up_misses == 0 => {}
+        Some(rate) => {
+            let _ = writeln!(
+                s,
+                "    {} of them before the first answer in time (the start-up); after it the rate is {rate:.2e}",
+                d.start_up_misses
+            );
+        }
+        None => {
+            let _ = writeln!(s, "    no sample was answered in time: there is no rate after the start-up (null)");
+        }
     }
     if d.misses > 0 {
         let c = &d.causes;
