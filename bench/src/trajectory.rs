@@ -26,13 +26,18 @@ pub struct TrajectoryStats {
     tail_hi: [f64; 3],
     fell_at_s: Option<f64>,
     rail_end_at_s: Option<f64>,
+    /// The samples the run planned, and its period, s (None: the rows in hand are the whole run).
+    planned: Option<(u64, f64)>,
 }
 
 impl TrajectoryStats {
     /// The figures of a run of `config` (its fluctuation window from 0.6 of the planned duration).
     pub fn new(config: &Config) -> TrajectoryStats {
         let planned_s = config.samples() as f64 * config.mpc.dt_s;
-        TrajectoryStats::with(config.run.fall_angle_rad, config.plant.rail_half_length_m, TAIL_FROM * planned_s)
+        let mut stats =
+            TrajectoryStats::with(config.run.fall_angle_rad, config.plant.rail_half_length_m, TAIL_FROM * planned_s);
+        stats.planned = Some((config.samples() as u64, config.mpc.dt_s));
+        stats
     }
 
     pub fn with(fall_angle_rad: f64, rail_m: f64, tail_from_s: f64) -> TrajectoryStats {
@@ -48,6 +53,7 @@ impl TrajectoryStats {
             tail_hi: [f64::NEG_INFINITY; 3],
             fell_at_s: None,
             rail_end_at_s: None,
+            planned: None,
         }
     }
 
@@ -102,16 +108,27 @@ impl TrajectoryStats {
         }
     }
 
+    /// Held only where it was earned: a fall is a fall whenever it came, but a pendulum upright
+    /// when the run ended before its planned end was not held by anything: not judged (null).
     pub fn verdict(&self) -> ControlVerdict {
-        let mut summary = match self.fell_at_s {
-            Some(t) => format!("pendulum fell at {t:.2} s"),
-            None => "pendulum held".to_string(),
+        let short = self.planned.filter(|&(samples, _)| self.rows < samples);
+        let (held, mut summary) = match (self.fell_at_s, short) {
+            (Some(t), _) => (Some(false), format!("pendulum fell at {t:.2} s")),
+            (None, None) => (Some(true), "pendulum held".to_string()),
+            (None, Some((samples, dt_s))) => (
+                None,
+                format!(
+                    "not judged: the run ended at {:.2} s of its {:.2} s (upright until then)",
+                    self.rows as f64 * dt_s,
+                    samples as f64 * dt_s
+                ),
+            ),
         };
         if let Some(t) = self.rail_end_at_s {
             summary.push_str(&format!("; cart at the rail end from {t:.2} s"));
         }
         ControlVerdict {
-            held: self.fell_at_s.is_none(),
+            held,
             fell_at_s: self.fell_at_s,
             rail_end_at_s: self.rail_end_at_s,
             max_abs_theta_rad: self.max_abs[1],

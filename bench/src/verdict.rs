@@ -9,8 +9,9 @@ use serde::Serialize;
 /// What the loop did to the pendulum; the same in every report (`sim`, `run`, `soak`).
 #[derive(Serialize, Debug, Clone, PartialEq)]
 pub struct ControlVerdict {
-    /// No sample's |theta| went beyond the fall angle.
-    pub held: bool,
+    /// No sample's |theta| went beyond the fall angle over the whole planned run; false: it
+    /// fell; null: the run ended before its planned end upright (not judged; `summary` says when).
+    pub held: Option<bool>,
     /// The first sample past the fall angle, s (null: it never fell).
     pub fell_at_s: Option<f64>,
     /// The first sample with the cart at an end stop, s (null: never, or no rail).
@@ -18,7 +19,8 @@ pub struct ControlVerdict {
     /// Largest |theta| over the run, rad, and largest |y|, m.
     pub max_abs_theta_rad: f64,
     pub max_abs_y_m: f64,
-    /// "pendulum held", or "pendulum fell at 2.35 s; cart at the rail end from 2.80 s".
+    /// "pendulum held", "pendulum fell at 2.35 s; cart at the rail end from 2.80 s", or "not
+    /// judged: the run ended at 0.45 s of its 10.00 s (upright until then)".
     pub summary: String,
 }
 
@@ -47,7 +49,7 @@ mod tests {
         let mut config = Config::default();
         config.plant.rail_half_length_m = 1.0;
         let held = ControlVerdict::of(&rows(&[[0.0, 0.0, 0.8, 0.0], [0.5, 0.0, -0.3, 0.0]]), &config);
-        assert!(held.held && held.fell_at_s.is_none() && held.rail_end_at_s.is_none());
+        assert!(held.held == Some(true) && held.fell_at_s.is_none() && held.rail_end_at_s.is_none());
         assert_eq!((held.max_abs_theta_rad, held.max_abs_y_m, held.summary.as_str()), (0.8, 0.5, "pendulum held"));
         let fell = ControlVerdict::of(
             &rows(&[[0.0, 0.0, 1.2, 0.0], [0.9, 0.0, 1.6, 0.0], [1.0, 0.0, 2.5, 0.0], [-1.0, 0.0, -3.0, 0.0]]),
@@ -55,6 +57,6 @@ mod tests {
         );
         assert_eq!((fell.fell_at_s, fell.rail_end_at_s), (Some(0.05), Some(0.1)));
         assert_eq!(fell.summary, "pendulum fell at 0.05 s; cart at the rail end from 0.10 s");
-        assert!(!fell.held && fell.max_abs_theta_rad == 3.0);
+        assert!(fell.held == Some(false) && fell.max_abs_theta_rad == 3.0);
     }
 }

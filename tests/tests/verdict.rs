@@ -121,3 +121,25 @@ fn stop_on_fall_makes_the_force_zero_at_the_fall_and_ends_the_run() {
         assert!(r["safety"]["safe_state_at_s"].as_f64().unwrap() <= fell_at_s + DT_S + 1e-9, "{mode}: {}", r["safety"]);
     }
 }
+
+#[test]
+fn a_run_cut_short_upright_is_not_judged_held() {
+    // The controller exits at 1 s of a 3 s run, the pendulum at rest: upright when the run ended,
+    // held by nothing; and a run interrupted while connecting has nothing to judge at all.
+    let dir = hil_tests::scratch("verdict-short");
+    let report = dir.join("r.json");
+    let out = hil_tests::run_with_python(
+        "tests/controllers/quits.py",
+        &["--duration", "3", "--x0", "0,0,0,0", "--report", report.to_str().unwrap()],
+    );
+    assert_eq!(out.status.code(), Some(1));
+    let r = hil_tests::json(&report);
+    let control = &r["control"];
+    assert!(control["held"].is_null() && control["fell_at_s"].is_null(), "{control}");
+    let summary = control["summary"].as_str().unwrap();
+    assert!(
+        summary.starts_with("not judged: the run ended at ") && summary.ends_with("of its 3.00 s (upright until then)")
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains(summary) && !stdout.contains("pendulum held"), "{stdout}");
+}
