@@ -346,3 +346,21 @@ fn a_rust_controller_written_from_the_protocol_alone_runs_as_the_python_one() {
         assert_eq!(r["outcome"], "completed");
     }
 }
+
+#[test]
+fn an_external_controller_can_be_gated_on_its_answers_in_time() {
+    // docs/ci.md's gate on an external controller: its path is in the report before the run, so
+    // the expectation is accepted, and after it the count is its answers applied in time.
+    let dir = scratch("external-gate");
+    let report = dir.join("r.json");
+    let out = run_with_python(
+        "python/examples/lqr.py",
+        &["--duration", "2", "--expect", "controller.paths.external >= 1", "--report", report.to_str().unwrap()],
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("has no controller.paths.external"), "{stderr}");
+    let r = json(&report);
+    let in_time = r["samples_recorded"].as_u64().unwrap() - r["deadline"]["misses"].as_u64().unwrap();
+    assert_eq!(r["controller"]["paths"]["external"].as_u64(), Some(in_time), "{}", r["controller"]);
+    assert_eq!(out.status.success(), in_time >= 1, "{stderr}");
+}

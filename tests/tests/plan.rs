@@ -385,6 +385,7 @@ fn every_path_docs_report_md_names_is_in_a_report() {
         &["run", "--mode", "can", "--fault", "kill:bridge@1s", "--fault", "can-drop:5%"],
         &["run", "--controller", "lqr", "--fault", "stall:controller@1s+300ms"],
         &["run", "--controller", "remote", "--listen", "tcp/127.0.0.1:7447"],
+        &["run", "--controller-cmd", "true"],
         &["sim"],
         &["soak"],
     ] {

@@ -59,7 +59,7 @@ pub struct ControllerSummary {
     pub command: Option<String>,
     /// Answers applied in time by the path that computed them (`ForceMsg::path_name`). A built-in
     /// controller's own paths are always present: fast, active-set, clarabel and failed for the MPC, lqr,
-    /// none; an external controller's are those it stamped (external, user, ...).
+    /// none; an external controller's `external` too, and any other it stamped (user, ...).
     pub paths: std::collections::BTreeMap<String, u64>,
 }
 
@@ -78,7 +78,11 @@ impl ControllerSummary {
         use hil_core::ControllerKind;
         use hil_core::messages::ForceMsg;
         let own: &[u32] = match (command, config.controller.kind) {
-            (Some(_), _) => &[],
+            // A board on the bus sends no force message, hence no path.
+            (Some(_), ControllerKind::Bus) => &[],
+            // An external program's answers are "external" unless it stamps a path of its own:
+            // always present, so that `controller.paths.external` can be gated on before the run.
+            (Some(_), _) => &[ForceMsg::PATH_EXTERNAL],
             (None, ControllerKind::Mpc) => {
                 &[ForceMsg::PATH_FAST, ForceMsg::PATH_ACTIVE_SET, ForceMsg::PATH_CLARABEL, ForceMsg::PATH_FAILED]
             }
