@@ -45,6 +45,10 @@ pub struct Row {
     pub change_percent: Option<f64>,
     pub worse: bool,
     pub better: bool,
+    /// The figure in words where it is a word or a flag (an outcome, `held`), as the reports say
+    /// it: `base` and `new` are then only its rank (null where there is none).
+    pub base_word: Option<String>,
+    pub new_word: Option<String>,
     /// What the numbers do not say: the outcomes compared, a figure or a case that appeared or
     /// disappeared (neither better nor worse, except a case missing in NEW, which is worse).
     pub note: Option<String>,
@@ -79,6 +83,11 @@ struct Pairs {
 }
 
 fn pairs(base: &Path, new: &Path) -> Result<Pairs> {
+    for (name, path) in [("BASE", base), ("NEW", new)] {
+        if !path.exists() {
+            return Err(CannotCompare(format!("{name} {} does not exist", path.display())).into());
+        }
+    }
     match (base.is_dir(), new.is_dir()) {
         (false, false) => Ok(Pairs {
             both: vec![(String::new(), read(base)?, read(new)?)],
@@ -234,7 +243,44 @@ fn judge(base: Option<f64>, new: Option<f64>, unit: Unit, threshold: f64) -> (bo
 }
 
 /// Every row of the comparison.
-pub fn compare(base: &Path, new: &Path, threshold_percent: f64) -> Result<Vec<Row>> {
+/// What makes two reports runs of different things: the mode, the configuration key by key (x0,
+/// the duration, the controller's settings are keys), the controller's kind and command; each as
+/// "path: BASE -> NEW".
+pub fn differences(base: &Value, new: &Value) -> Vec<String> {
+    let mut out = Vec::new();
+    let shown = |v: Option<&Value>| v.map_or_else(|| "absent".to_string(), Value::to_string);
+    for path in ["mode", "controller.kind", "controller.command"] {
+        let (b, n) = (lookup_dotted(base, path), lookup_dotted(new, path));
+        if b != n {
+            out.push(format!("{path}: {} -> {}", shown(b), shown(n)));
+        }
+    }
+    let leaves = |v: &Value| {
+        let mut leaves = std::collections::BTreeMap::new();
+        flatten(&v["config"], "config", &mut leaves);
+        leaves
+    };
+    let (b, n) = (leaves(base), leaves(new));
+    let keys: std::collections::BTreeSet<&String> = b.keys().chain(n.keys()).collect();
+    for key in keys {
+        if b.get(key) != n.get(key) {
+            out.push(format!("{key}: {} -> {}", shown(b.get(key)), shown(n.get(key))));
+        }
+    }
+    out
+}
+
+fn flatten(value: &Value, at: &str, out: &mut std::collections::BTreeMap<String, Value>) {
+    match value {
+        Value::Object(map) => map.iter().for_each(|(k, v)| flatten(v, &format!("{at}.{k}"), out)),
+        Value::Null => {}
+        v => {
+            out.insert(at.to_string(), v.clone());
+        }
+    }
+}
+
+pub fn compare(base: &Path, new: &Path, threshold_percent: f64, anyway: bool) -> Result<Vec<Row>> {
     let threshold = threshold_percent / 100.0;
     let mut rows = Vec::new();
     let Pairs { both, only_in_base, only_in_new } = pairs(base, new)?;
@@ -248,6 +294,33 @@ pub fn compare(base: &Path, new: &Path, threshold_percent: f64) -> Result<Vec<Ro
             ))
             .into());
         }
+        let differ = differences(&b, &n);
+        let what = if case.is_empty() { String::new() } else { format!("case {case}: ") };
+        if !differ.is_empty() && !anyway {
+            return Err(CannotCompare(format!(
+                "{what}BASE and NEW are runs of different things ({}); their figures do not compare as a \
+                 change (--anyway compares them all the same, the differences listed first)",
+                differ.join("; ")
+            ))
+            .into());
+        }
+        for difference in differ {
+            let (path, change) = difference.split_once(": ").unwrap_or((&difference, ""));
+            let (was, is) = change.split_once(" -> ").unwrap_or((change, ""));
+            rows.push(Row {
+                case: case.clone(),
+                path: path.to_string(),
+                base: None,
+                new: None,
+                change: None,
+                change_percent: None,
+                worse: false,
+                better: false,
+                base_word: Some(was.to_string()),
+                new_word: Some(is.to_string()),
+                note: Some("differs".into()),
+            });
+        }
         let mut paths = figures(&b);
         for extra in figures(&n) {
             if !paths.iter().any(|(p, _)| p == &extra.0) {
@@ -258,7 +331,9 @@ pub fn compare(base: &Path, new: &Path, threshold_percent: f64) -> Result<Vec<Ro
             let (base_value, new_value) = (lookup_dotted(&b, &path), lookup_dotted(&n, &path));
             let (base, new) = (number(base_value, unit), number(new_value, unit));
             let (worse, better) = judge(base, new, unit, threshold);
-            let change = base.zip(new).map(|(b, n)| n - b).filter(|_| unit != Unit::Outcome);
+            // A word or a flag has no arithmetic change.
+            let words = matches!(unit, Unit::Outcome | Unit::Flag | Unit::GoodFlag);
+            let change = base.zip(new).map(|(b, n)| n - b).filter(|_| !words);
             let change_percent = change.zip(base).filter(|(_, b)| *b != 0.0).map(|(c, b)| 100.0 * c / b.abs());
             let text = |v: Option<&Value>| v.and_then(Value::as_str).unwrap_or("none").to_string();
             let note = match (unit, base, new) {
@@ -268,7 +343,26 @@ pub fn compare(base: &Path, new: &Path, threshold_percent: f64) -> Result<Vec<Ro
                 (_, None, Some(_)) => Some("appeared".into()),
                 _ => None,
             };
-            rows.push(Row { case: case.clone(), path, base, new, change, change_percent, worse, better, note });
+            let word = |v: Option<&Value>| match (unit, v) {
+                (Unit::Outcome, Some(Value::String(s))) => Some(s.clone()),
+                (Unit::Flag | Unit::GoodFlag, Some(Value::Bool(b))) => Some(b.to_string()),
+                (Unit::Flag | Unit::GoodFlag, Some(Value::Null)) => Some("null".to_string()),
+                _ => None,
+            };
+            let (base_word, new_word) = (word(base_value), word(new_value));
+            rows.push(Row {
+                case: case.clone(),
+                path,
+                base,
+                new,
+                change,
+                change_percent,
+                worse,
+                better,
+                base_word,
+                new_word,
+                note,
+            });
         }
     }
     let case_row = |case: &String, worse: bool, note: &str| Row {
@@ -280,6 +374,8 @@ pub fn compare(base: &Path, new: &Path, threshold_percent: f64) -> Result<Vec<Ro
         change_percent: None,
         worse,
         better: false,
+        base_word: None,
+        new_word: None,
         note: Some(note.into()),
     };
     rows.extend(only_in_base.iter().map(|case| case_row(case, true, "only in BASE: it did not run in NEW")));
@@ -309,13 +405,11 @@ pub fn render(rows: &[Row], threshold_percent: f64) -> String {
             (_, _, Some(note)) => note.clone(),
             _ => String::new(),
         };
-        s.push_str(&format!(
-            "| {} | {} | {} | {} | {change} | {mark} |\n",
-            r.case,
-            r.path,
-            value(r.base),
-            value(r.new)
-        ));
+        let (base, new) = match (&r.base_word, &r.new_word) {
+            (None, None) => (value(r.base), value(r.new)),
+            (b, n) => (b.clone().unwrap_or_else(|| "none".into()), n.clone().unwrap_or_else(|| "none".into())),
+        };
+        s.push_str(&format!("| {} | {} | {base} | {new} | {change} | {mark} |\n", r.case, r.path));
     }
     let worse = rows.iter().filter(|r| r.worse).count();
     s.push_str(&format!(

@@ -485,3 +485,35 @@ config = "not-here.toml"
     assert_eq!(whole.status.code(), Some(2), "{stderr}");
     assert!(stderr.contains("\"elsewhere\"") && stderr.contains("not-here.toml"), "{stderr}");
 }
+
+#[test]
+fn compare_names_what_differs_and_compares_it_only_when_asked() {
+    let dir = scratch("compare-differs");
+    let (a, b) = (dir.join("a.json"), dir.join("b.json"));
+    assert!(hil_bench(&["sim", "--report", a.to_str().unwrap()]).status.success());
+    let other = ["sim", "--x0", "0,0,0.3,0", "--duration", "5", "--report", b.to_str().unwrap()];
+    assert!(hil_bench(&other).status.success());
+    let refused = hil_bench(&["compare", a.to_str().unwrap(), b.to_str().unwrap()]);
+    let said = String::from_utf8_lossy(&refused.stderr);
+    assert_eq!(refused.status.code(), Some(2), "{said}");
+    assert!(said.contains("config.plant.x0: [0.0,0.0,0.8,0.0] -> [0.0,0.0,0.3,0.0]"), "{said}");
+    assert!(said.contains("config.run.duration_s: 10.0 -> 5.0") && said.contains("--anyway"), "{said}");
+    let anyway = hil_bench(&["compare", a.to_str().unwrap(), b.to_str().unwrap(), "--anyway", "--json"]);
+    let rows: Vec<serde_json::Value> = serde_json::from_slice(&anyway.stdout).unwrap();
+    let first: Vec<(&str, &str)> =
+        rows.iter().take(2).map(|r| (r["path"].as_str().unwrap(), r["note"].as_str().unwrap())).collect();
+    assert_eq!(first, [("config.plant.x0", "differs"), ("config.run.duration_s", "differs")]);
+    // Words as words: the outcome and the verdict are shown as the reports say them.
+    let row = |path: &str| rows.iter().find(|r| r["path"] == path).unwrap().clone();
+    assert_eq!(
+        (row("outcome")["base_word"].as_str(), row("outcome")["new_word"].as_str()),
+        (Some("completed"), Some("completed"))
+    );
+    assert_eq!(row("control.held")["base_word"], "true");
+    assert!(row("control.held")["change"].is_null());
+    // The same run twice: nothing differs, nothing refused.
+    assert_eq!(hil_bench(&["compare", a.to_str().unwrap(), a.to_str().unwrap()]).status.code(), Some(0));
+    let missing = hil_bench(&["compare", dir.join("nope.json").to_str().unwrap(), a.to_str().unwrap()]);
+    assert_eq!(missing.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&missing.stderr).contains("nope.json does not exist"));
+}

@@ -19,6 +19,10 @@ pub struct CompareArgs {
     /// Print the rows as JSON instead of a table.
     #[arg(long)]
     pub json: bool,
+    /// Compare reports of different modes or configurations all the same (refused by default,
+    /// exit 2); the differences are the first rows.
+    #[arg(long)]
+    pub anyway: bool,
 }
 
 /// What `compare` checks before it reads anything: the threshold.
@@ -31,7 +35,7 @@ pub fn prepare(args: &CompareArgs) -> Result<(), UsageError> {
 
 pub fn run(args: &CompareArgs) -> anyhow::Result<()> {
     prepare(args)?;
-    let rows = crate::compare::compare(&args.base, &args.new, args.threshold)?;
+    let rows = crate::compare::compare(&args.base, &args.new, args.threshold, args.anyway)?;
     if args.json {
         crate::output::print(&format!("{}\n", serde_json::to_string_pretty(&rows)?));
     } else {
