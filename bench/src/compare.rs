@@ -262,7 +262,8 @@ pub fn differences(base: &Value, new: &Value) -> Vec<String> {
     };
     let (b, n) = (leaves(base), leaves(new));
     let keys: std::collections::BTreeSet<&String> = b.keys().chain(n.keys()).collect();
-    for key in keys {
+    // The join token is made anew for each remote run: a credential, not what ran.
+    for key in keys.into_iter().filter(|k| *k != "config.remote.token") {
         if b.get(key) != n.get(key) {
             out.push(format!("{key}: {} -> {}", shown(b.get(key)), shown(n.get(key))));
         }
