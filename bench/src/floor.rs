@@ -40,9 +40,32 @@ pub struct HostFloor {
     /// 1 - Π(1 - p_i), each p_i estimated as (late + 1) / (wake-ups + 2) so that a clean
     /// measurement still gives a finite, positive figure.
     pub expected_miss_rate: f64,
+    /// Its upper 95 % confidence bound (each p_i's Wilson bound, combined the same way): what
+    /// the host may cause, as far as these wake-ups can tell.
+    pub expected_miss_rate_upper_95: f64,
     /// The loop's miss rate, estimated the same way ((misses + 1) / (samples + 2)), over
-    /// `expected_miss_rate`: about 1 when the host explains the misses, above when the bench adds.
+    /// `expected_miss_rate`: about 1 when the host explains the misses, above when the bench adds;
+    /// null when the floor is too short to tell (`too_short` says why and how long to measure).
     pub bench_over_floor: Option<f64>,
+    /// Why there is no `bench_over_floor`: a floor of n wake-ups per CPU tells a rate down to
+    /// about 3 / n (no late wake-up in n: below 3 / n with 95 % confidence), and the loop's miss
+    /// rate (1e-3 at the least) needs that many; null when it was long enough.
+    pub too_short: Option<String>,
+}
+
+/// The smallest miss rate a comparison with the floor has to tell from none.
+const SMALLEST_COMPARED_RATE: f64 = 1e-3;
+
+/// The upper bound of the Wilson score interval (95 %) of a rate of `late` in `n`.
+pub fn rate_upper_95(late: u64, n: u64) -> f64 {
+    if n == 0 {
+        return 1.0;
+    }
+    let (z, n_f) = (1.96_f64, n as f64);
+    let p = late as f64 / n_f;
+    let centre = p + z * z / (2.0 * n_f);
+    let spread = z * (p * (1.0 - p) / n_f + z * z / (4.0 * n_f * n_f)).sqrt();
+    ((centre + spread) / (1.0 + z * z / n_f)).min(1.0)
 }
 
 /// (late + 1) / (n + 2): the rule of succession, finite and positive for any count.
@@ -149,13 +172,16 @@ pub fn measure(config: &Config, can: bool, duration_s: f64) -> HostFloor {
         })
         .collect();
     let shares: Vec<f64> = cpus.iter().map(|c| rate_estimate(c.late, c.wakeups)).collect();
+    let uppers: Vec<f64> = cpus.iter().map(|c| rate_upper_95(c.late, c.wakeups)).collect();
     HostFloor {
         duration_s,
         period_us: period_ns as f64 / 1e3,
         deadline_us,
         expected_miss_rate: combined_rate(&shares),
+        expected_miss_rate_upper_95: combined_rate(&uppers),
         cpus,
         bench_over_floor: None,
+        too_short: None,
     }
 }
 
@@ -174,13 +200,31 @@ impl HostFloor {
             deadline_us: config.run.deadline_us,
             cpus,
             expected_miss_rate: 0.0,
+            expected_miss_rate_upper_95: 0.0,
             bench_over_floor: Some(0.0),
+            too_short: None,
         }
     }
 
-    /// Sets `bench_over_floor` from the loop's misses.
+    /// Sets `bench_over_floor` from the loop's misses, where the floor's wake-ups are enough to
+    /// tell the loop's rate (or 1e-3, the smallest compared) from none; else says how long to
+    /// measure.
     pub fn compare(&mut self, misses: u64, samples: u64) {
-        self.bench_over_floor = Some(rate_estimate(misses, samples) / self.expected_miss_rate);
+        let loop_rate = if samples == 0 { 0.0 } else { misses as f64 / samples as f64 };
+        let needed = (3.0 / loop_rate.max(SMALLEST_COMPARED_RATE)).ceil() as u64;
+        let fewest = self.cpus.iter().map(|c| c.wakeups).min().unwrap_or(0);
+        if fewest < needed {
+            let seconds = (needed as f64 * self.period_us * 1e-6).ceil();
+            self.bench_over_floor = None;
+            self.too_short = Some(format!(
+                "floor too short: {fewest} wake-ups per CPU tell a miss rate down to {:.1e}, and the loop's {loop_rate:.1e} \
+                 needs {needed}: measure {seconds} s",
+                3.0 / fewest.max(1) as f64
+            ));
+        } else {
+            self.too_short = None;
+            self.bench_over_floor = Some(rate_estimate(misses, samples) / self.expected_miss_rate);
+        }
     }
 
     /// The report's line, under the deadline's.
@@ -200,12 +244,17 @@ impl HostFloor {
                 )
             })
             .collect();
+        let over = match (&self.too_short, self.bench_over_floor) {
+            (Some(why), _) => format!("— ({why})"),
+            (None, Some(r)) => format!("{r:.2}"),
+            (None, None) => "—".into(),
+        };
         format!(
-            "host floor over {:.1} s: {}; expected miss rate from the host alone {:.2e}, bench over floor {}",
+            "host floor over {:.1} s: {}; expected miss rate from the host alone {:.2e} (95 % bound {:.2e}), bench over floor {over}",
             self.duration_s,
             cpus.join("; "),
             self.expected_miss_rate,
-            self.bench_over_floor.map_or("-".into(), |r| format!("{r:.2}"))
+            self.expected_miss_rate_upper_95,
         )
     }
 }
@@ -295,5 +344,14 @@ mod tests {
         assert!((brute - formula).abs() < 1e-12, "{brute} vs {formula}");
         assert_eq!(combined_rate(&[]), 0.0);
         assert_eq!(rate_estimate(0, 998), 1.0 / 1000.0);
+    }
+
+    #[test]
+    fn the_wilson_bound_matches_its_known_values() {
+        // 0 of n: z^2 / (n + z^2); 5 of 100: the textbook interval [0.0215, 0.1118].
+        assert!((rate_upper_95(0, 20) - 3.8416 / 23.8416).abs() < 1e-12);
+        assert!((rate_upper_95(0, 3000) - 3.8416 / 3003.8416).abs() < 1e-12);
+        assert!((rate_upper_95(5, 100) - 0.1118).abs() < 5e-5, "{}", rate_upper_95(5, 100));
+        assert_eq!(rate_upper_95(0, 0), 1.0);
     }
 }

@@ -58,7 +58,8 @@ pub struct Row {
     pub loop_p999_us: f64,
     /// CPU of plant-proc and controller-proc over their lives, % of one CPU.
     pub cpu_percent: [f64; 2],
-    pub bench_over_floor: f64,
+    /// Null where the floor was too short to tell the loop's rate.
+    pub bench_over_floor: Option<f64>,
     /// The run did not complete (interrupted, a process died).
     pub outcome: String,
 }
@@ -121,7 +122,7 @@ pub fn measure(base: &Config, knobs: Knobs, duration_s: f64) -> Result<Row> {
         loop_p99_us: hop("loop_sample_to_answer").and_then(|h| h.p99_us).unwrap_or(f64::NAN),
         loop_p999_us: hop("loop_sample_to_answer").and_then(|h| h.p999_us).unwrap_or(f64::NAN),
         cpu_percent: [share("plant-proc"), share("controller-proc")],
-        bench_over_floor: floor.bench_over_floor.unwrap_or(f64::NAN),
+        bench_over_floor: floor.bench_over_floor,
         outcome: r.head.outcome.clone(),
     })
 }
@@ -144,8 +145,13 @@ pub fn render(rows: &[Row], config: &Config, interrupted: bool) -> String {
         };
         let looped = if r.outcome == "completed" {
             format!(
-                "{:.2e} | {:.1} / {:.1} | {:.0} % / {:.0} % | {:.2}",
-                r.loop_miss_rate, r.loop_p99_us, r.loop_p999_us, r.cpu_percent[0], r.cpu_percent[1], r.bench_over_floor
+                "{:.2e} | {:.1} / {:.1} | {:.0} % / {:.0} % | {}",
+                r.loop_miss_rate,
+                r.loop_p99_us,
+                r.loop_p999_us,
+                r.cpu_percent[0],
+                r.cpu_percent[1],
+                r.bench_over_floor.map_or_else(|| "— (floor too short)".to_string(), |b| format!("{b:.2}"))
             )
         } else {
             "- | - | - | -".into()

@@ -21,9 +21,21 @@ fn check_floor(r: &serde_json::Value, wakeups: u64) {
     }
     let expected = floor["expected_miss_rate"].as_f64().unwrap();
     assert!((expected - (1.0 - clean)).abs() < 1e-15, "{floor}");
+    let upper = floor["expected_miss_rate_upper_95"].as_f64().unwrap();
+    assert!(upper > expected && upper < 1.0, "{floor}");
+    let (misses, samples) = (r["deadline"]["misses"].as_f64().unwrap(), r["samples_recorded"].as_f64().unwrap());
+    // A floor of n wake-ups tells a rate down to 3 / n: too few for the loop's rate (1e-3 at the
+    // least), and there is no ratio, only how long to measure.
+    let needed = (3.0 / (misses / samples).max(1e-3)).ceil();
+    if (wakeups as f64) < needed {
+        assert!(floor["bench_over_floor"].is_null(), "{floor}");
+        let why = floor["too_short"].as_str().expect("why there is no ratio");
+        assert!(why.starts_with("floor too short") && why.contains(&format!("needs {needed}: measure")), "{why}");
+        return;
+    }
+    assert!(floor["too_short"].is_null(), "{floor}");
     let ratio = floor["bench_over_floor"].as_f64().expect("bench_over_floor");
     assert!(ratio.is_finite() && ratio > 0.0, "{floor}");
-    let (misses, samples) = (r["deadline"]["misses"].as_f64().unwrap(), r["samples_recorded"].as_f64().unwrap());
     assert!((ratio - (misses + 1.0) / (samples + 2.0) / expected).abs() <= 1e-12 * ratio, "{floor}");
 }
 
@@ -70,9 +82,12 @@ fn a_soak_measures_the_floor_first_and_compares_the_loop_with_it() {
 
 #[test]
 fn run_takes_a_baseline_and_lockstep_refuses_it() {
-    let (_, r) = report_of("floor-run", &["run", "--duration", "1", "--baseline", "2s"]);
-    // 2 s at the default 20 Hz.
+    let (stdout, r) = report_of("floor-run", &["run", "--duration", "1", "--baseline", "2s"]);
+    // 2 s at the default 20 Hz: 40 wake-ups, far too few to compare a loop's rate with (a rate
+    // of 1e-3 at the least needs 3000): no ratio, and how long to measure instead.
     check_floor(&r, 40);
+    assert!(r["host_floor"]["bench_over_floor"].is_null());
+    assert!(stdout.contains("bench over floor — (floor too short: 40 wake-ups per CPU"), "{stdout}");
     let refused = hil_bench(&["run", "--lockstep", "--baseline", "1s"]);
     assert_eq!(refused.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&refused.stderr).contains("--lockstep has no deadline"));
