@@ -364,3 +364,43 @@ fn an_external_controller_can_be_gated_on_its_answers_in_time() {
     assert_eq!(r["controller"]["paths"]["external"].as_u64(), Some(in_time), "{}", r["controller"]);
     assert_eq!(out.status.success(), in_time >= 1, "{stderr}");
 }
+
+#[test]
+fn a_killed_external_controllers_cpu_is_its_programs_not_its_shells() {
+    // kill:controller kills the shell and the program it started together: the shell never
+    // waits for it, so its rusage has none of the program's time. The report's figure is at
+    // least what the program counted of itself before it was killed.
+    let dir = scratch("external-cpu-killed");
+    let (report, counted) = (dir.join("r.json"), dir.join("cpu.txt"));
+    let command = format!(
+        "{} {} {}",
+        python().display(),
+        workspace().join("tests/controllers/cpu_writer.py").display(),
+        counted.display()
+    );
+    let out = hil_bench(&[
+        "run",
+        "--controller-cmd",
+        &command,
+        "--duration",
+        "3",
+        "--x0",
+        "0,0,0,0",
+        "--fault",
+        "kill:controller@1s",
+        "--report",
+        report.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(1), "the controller died: {}", String::from_utf8_lossy(&out.stderr));
+    let r = json(&report);
+    let controller = r["processes"].as_array().unwrap().iter().find(|p| p["name"] == "controller-proc").unwrap();
+    let own_s: f64 = std::fs::read_to_string(&counted).unwrap().trim().parse().unwrap();
+    let reported_s = controller["cpu_s"].as_f64().unwrap();
+    // /proc counts in clock ticks, user and system time each rounded down: two ticks at most.
+    // SAFETY: sysconf has no preconditions.
+    let tick_s = 1.0 / unsafe { libc::sysconf(libc::_SC_CLK_TCK) } as f64;
+    assert!(
+        own_s > 0.0 && reported_s + 2.0 * tick_s >= own_s,
+        "reported {reported_s} s, the program counted {own_s} s: {controller}"
+    );
+}

@@ -120,7 +120,7 @@ pub fn run(
     let before_start = matches!(&supervised, Ok(s) if s.interrupted == Some(supervise::Phase::Connecting));
     // A program on the bus hears no STOP (it speaks CAN only): SIGTERM, to idle the drive and go.
     if kind == LoopKind::CanBoard {
-        procs.iter().filter(|p| p.command.is_some() && p.ended.is_none()).for_each(|p| p.signal(libc::SIGTERM));
+        procs.iter_mut().filter(|p| p.command.is_some() && p.ended.is_none()).for_each(|p| p.signal(libc::SIGTERM));
     }
     stop_processes(&mut procs, &commands, if before_start { Duration::from_millis(300) } else { EXIT_TIMEOUT });
     let _ = std::fs::remove_dir_all(&run_dir);
@@ -342,7 +342,7 @@ pub fn skeleton(
 /// STOP to every process (one still stopped by a stall fault is let go first, so that it can
 /// hear it); those that do not exit within `timeout` are killed. All are reaped.
 fn stop_processes(procs: &mut [Proc], commands: &Publisher<Ipc, Command, ()>, timeout: Duration) {
-    for p in procs.iter().filter(|p| p.ended.is_none()) {
+    for p in procs.iter_mut().filter(|p| p.ended.is_none()) {
         p.signal(libc::SIGCONT);
     }
     let _ = commands.send_copy(Command { kind: Command::STOP, start_ns: 0 });

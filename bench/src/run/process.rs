@@ -28,6 +28,10 @@ pub struct Proc {
     /// come), and the pid of its program when the shell did not exec it.
     stderr_tail: Option<Arc<Mutex<StderrTail>>>,
     program_pid: Option<u32>,
+    /// An external controller's group (the programs its shell started), CPU time as last read
+    /// from /proc, s: what the shell's rusage misses when the group is killed before the shell
+    /// waited for them.
+    group_cpu_s: f64,
 }
 
 /// The last lines a process wrote to stderr, and whether the stream has ended.
@@ -73,6 +77,7 @@ impl Proc {
             max_rss_kib: None,
             stderr_tail: None,
             program_pid: None,
+            group_cpu_s: 0.0,
         })
     }
 
@@ -107,6 +112,7 @@ impl Proc {
             max_rss_kib: None,
             stderr_tail,
             program_pid: None,
+            group_cpu_s: 0.0,
         })
     }
 
@@ -148,7 +154,8 @@ impl Proc {
     }
 
     /// Sends `signal` to its process group: an external controller's shell and what it started.
-    pub fn signal(&self, signal: i32) {
+    pub fn signal(&mut self, signal: i32) {
+        self.note_group_cpu();
         // SAFETY: a signal to the group our own unreaped child leads (it was spawned as its leader).
         unsafe { libc::kill(-(self.child.id() as i32), signal) };
     }
@@ -179,6 +186,16 @@ impl Proc {
         {
             self.max_rss_kib = Some(self.max_rss_kib.unwrap_or(0).max(kib));
         }
+        self.note_group_cpu();
+    }
+
+    /// Reads the CPU time of an external controller's group but its shell from /proc (done each
+    /// second, and before a signal is sent to the group: a program killed with its shell is never
+    /// waited for, and its CPU time would be lost with it).
+    pub fn note_group_cpu(&mut self) {
+        if self.command.is_some() && self.ended.is_none() {
+            self.group_cpu_s = self.group_cpu_s.max(group_cpu_s(self.child.id()));
+        }
     }
 
     /// Kills the process (its whole group) and reaps it.
@@ -193,7 +210,9 @@ impl Proc {
 
     /// How it ended, when (s from sample 0 at `start_ns`), and its CPU time over its life.
     pub fn summary(&self, start_ns: u64, died: bool) -> ProcessSummary {
-        let cpu_s = self.ended.map(|(_, _, cpu)| cpu);
+        // The shell's rusage has its programs' time once it waited for them; killed together,
+        // what /proc last said of them.
+        let cpu_s = self.ended.map(|(_, _, cpu)| cpu.max(self.group_cpu_s));
         let life_s = self.ended.map(|(_, at_ns, _)| at_ns.saturating_sub(self.spawned_ns) as f64 * 1e-9);
         let (ended, ended_at_s) = match self.ended {
             Some((status, at_ns, _)) => {
@@ -222,6 +241,39 @@ impl Proc {
             max_rss_kib: self.max_rss_kib,
         }
     }
+}
+
+/// CPU time, s, of the processes of the group `leader` leads, but the leader, from /proc (their
+/// own time and that of the children they waited for).
+fn group_cpu_s(leader: u32) -> f64 {
+    // SAFETY: sysconf has no preconditions.
+    let ticks_per_s = unsafe { libc::sysconf(libc::_SC_CLK_TCK) }.max(1) as f64;
+    let Ok(entries) = std::fs::read_dir("/proc") else {
+        return 0.0;
+    };
+    let mut ticks = 0u64;
+    for entry in entries.flatten() {
+        let Some(pid) = entry.file_name().to_str().and_then(|n| n.parse::<u32>().ok()) else {
+            continue;
+        };
+        if pid == leader {
+            continue;
+        }
+        let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else {
+            continue;
+        };
+        // After the command's name (in parentheses, which may hold spaces): state, ppid, pgrp, ...,
+        // utime and stime (fields 14, 15), cutime and cstime (16, 17).
+        let Some((_, rest)) = stat.rsplit_once(')') else {
+            continue;
+        };
+        let fields: Vec<&str> = rest.split_whitespace().collect();
+        let field = |i: usize| fields.get(i).and_then(|f| f.parse::<u64>().ok()).unwrap_or(0);
+        if fields.get(2).and_then(|g| g.parse::<u32>().ok()) == Some(leader) {
+            ticks += field(11) + field(12) + field(13) + field(14);
+        }
+    }
+    ticks as f64 / ticks_per_s
 }
 
 /// CPU time as a share of one CPU over the same interval, %: the process's whole life, start-up

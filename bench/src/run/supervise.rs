@@ -205,7 +205,7 @@ fn resend_start_until_recorded(run: &Run, watch: &mut Watch, records: &Collector
 
 /// The injected faults' signals that are due, sent to their processes (a process already gone
 /// gets none: its action is marked u64::MAX).
-fn send_due_signals(run: &Run, actions: &mut [Action], procs: &[Proc], start_ns: u64) {
+fn send_due_signals(run: &Run, actions: &mut [Action], procs: &mut [Proc], start_ns: u64) {
     let now = now_ns();
     let remote = run.config.controller.kind == hil_core::ControllerKind::Remote;
     for action in actions.iter_mut().filter(|a| a.sent_ns == 0 && now >= start_ns + a.after_ns) {
@@ -214,7 +214,7 @@ fn send_due_signals(run: &Run, actions: &mut [Action], procs: &[Proc], start_ns:
             // The controller is on the target: the link carries the signal to it.
             let command = Command { kind: Command::SIGNAL_TARGET, start_ns: action.signal as u64 };
             action.sent_ns = if run.commands.send_copy(command).is_ok() { now_ns() } else { u64::MAX };
-        } else if let Some(p) = procs.iter().find(|p| p.name == action.process && p.ended.is_none()) {
+        } else if let Some(p) = procs.iter_mut().find(|p| p.name == action.process && p.ended.is_none()) {
             p.signal(action.signal);
             action.sent_ns = now_ns();
         } else {
