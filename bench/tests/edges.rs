@@ -249,3 +249,39 @@ fn reproduce_says_that_x0_and_the_duration_have_no_effect() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn two_outputs_on_one_file_are_refused_before_anything_runs() {
+    let dir = std::env::temp_dir().join(format!("hil-edges-same-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (out, link, hard) = (dir.join("out.json"), dir.join("link.json"), dir.join("hard.json"));
+    std::fs::write(&out, "kept").unwrap();
+    std::os::unix::fs::symlink(&out, &link).unwrap();
+    std::fs::hard_link(&out, &hard).unwrap();
+    let s = |p: &std::path::Path| p.to_str().unwrap().to_string();
+    let rrd = format!("save={}", s(&out));
+    let cases: [(&[&str], &str, &str); 5] = [
+        (&["sim", "--csv", &s(&out), "--report", &s(&out)], "--csv", "--report"),
+        (&["run", "--csv", &s(&out), "--report", &s(&out)], "--csv", "--report"),
+        (&["sim", "--csv", &s(&out), "--report", &s(&link)], "--csv", "--report"),
+        (&["sim", "--csv", &s(&hard), "--report", &s(&out)], "--csv", "--report"),
+        (&["sim", "--csv", &s(&out), "--rerun", &rrd], "--csv", "--rerun save="),
+    ];
+    for (args, first, second) in cases {
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_hil-bench")).args(args).output().unwrap();
+        let said = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {said}");
+        assert!(said.contains(first) && said.contains(second) && said.contains("name the same file"), "{args:?}: {said}");
+        assert_eq!(std::fs::read_to_string(&out).unwrap(), "kept", "{args:?}: nothing was written");
+    }
+    // A new file named twice, by two spellings of one path.
+    let fresh = dir.join("fresh.csv");
+    let other = dir.join(".").join("fresh.csv");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_hil-bench"))
+        .args(["sim", "--csv", &s(&fresh), "--report", &s(&other)])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(!fresh.exists());
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -104,7 +104,9 @@ pub struct PreparedRun {
 /// What `run` checks before it starts anything: the configuration, the loop and mode, the faults,
 /// the controller, `--baseline`, the expectations.
 pub fn prepare(args: &RunArgs) -> Result<PreparedRun, UsageError> {
-    super::shared::check_outputs(&[("--csv", args.csv.as_deref()), ("--report", args.report.as_deref())])?;
+    let mut outputs = vec![("--csv", args.csv.as_deref()), ("--report", args.report.as_deref())];
+    outputs.extend(args.rerun.save_paths().map(|path| ("--rerun save=", Some(path))));
+    super::shared::check_outputs(&outputs)?;
     let mut sets = args.run.sets()?;
     if let Some(interface) = &args.can_if {
         sets.push(format!("can.interface={interface:?}"));

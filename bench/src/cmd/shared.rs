@@ -30,6 +30,16 @@ pub struct RerunArgs {
     pub sinks: Vec<recorder::Sink>,
 }
 
+impl RerunArgs {
+    /// The files the `save=` sinks write.
+    pub fn save_paths(&self) -> impl Iterator<Item = &std::path::Path> {
+        self.sinks.iter().filter_map(|s| match s {
+            recorder::Sink::Save(path) => Some(path.as_path()),
+            _ => None,
+        })
+    }
+}
+
 /// Where the loop starts and how long it runs (`sim` and `run`).
 #[derive(Args, Debug, Clone, Default)]
 pub struct LoopArgs {
@@ -145,6 +155,21 @@ pub fn check_outputs(outputs: &[(&str, Option<&std::path::Path>)]) -> Result<(),
             crate::output::check(flag, path)?;
         }
     }
+    // Two outputs on one file (by name, through a symlink, or a hard link): the second would
+    // overwrite the first.
+    let files: Vec<(&str, &std::path::Path, std::path::PathBuf)> = outputs
+        .iter()
+        .filter_map(|(flag, path)| Some((*flag, (*path)?, same_file_key((*path)?)?)))
+        .collect();
+    for (i, (flag_a, path_a, key_a)) in files.iter().enumerate() {
+        if let Some((flag_b, path_b, _)) = files[i + 1..].iter().find(|(_, _, key_b)| key_b == key_a) {
+            return Err(UsageError::Message(format!(
+                "{flag_a} {} and {flag_b} {} name the same file: the second would overwrite the first; give each its own path",
+                path_a.display(),
+                path_b.display()
+            )));
+        }
+    }
     let to_stdout: Vec<&str> =
         outputs.iter().filter(|(_, p)| *p == Some(std::path::Path::new("-"))).map(|(flag, _)| *flag).collect();
     match to_stdout.as_slice() {
@@ -154,6 +179,23 @@ pub fn check_outputs(outputs: &[(&str, Option<&std::path::Path>)]) -> Result<(),
             flags.join(" and ")
         ))),
     }
+}
+
+/// What makes two output paths one file: an existing file's device and inode (a hard link, a
+/// symlink), else its folder's canonical path and its name; None for stdout and streams.
+fn same_file_key(path: &std::path::Path) -> Option<std::path::PathBuf> {
+    use std::os::unix::fs::MetadataExt;
+    let crate::output::Target::File(file) = crate::output::target(path).ok()? else {
+        return None;
+    };
+    if let Ok(m) = std::fs::metadata(&file) {
+        return Some(std::path::PathBuf::from(format!("inode {}:{}", m.dev(), m.ino())));
+    }
+    let folder = match file.parent() {
+        Some(dir) if !dir.as_os_str().is_empty() => dir.to_path_buf(),
+        _ => std::path::PathBuf::from("."),
+    };
+    Some(folder.canonicalize().ok()?.join(file.file_name()?))
 }
 
 /// Refuses, before anything runs, a controller that cannot be built (exit 2, as a bad key):

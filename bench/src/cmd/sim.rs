@@ -45,7 +45,9 @@ fn sim_reads(table: &str, key: &str) -> bool {
 
 /// What `sim` checks before it runs: the configuration, the controller, the expectations.
 pub fn prepare(args: &SimArgs) -> Result<Config, UsageError> {
-    super::shared::check_outputs(&[("--csv", args.csv.as_deref()), ("--report", args.report.as_deref())])?;
+    let mut outputs = vec![("--csv", args.csv.as_deref()), ("--report", args.report.as_deref())];
+    outputs.extend(args.rerun.save_paths().map(|path| ("--rerun save=", Some(path))));
+    super::shared::check_outputs(&outputs)?;
     let config = args.config.load(&args.run.sets()?)?;
     super::shared::check_some_samples(&config, args.run.duration.as_deref())?;
     check_controller(&config)?;
