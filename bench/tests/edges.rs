@@ -271,7 +271,10 @@ fn two_outputs_on_one_file_are_refused_before_anything_runs() {
         let o = std::process::Command::new(env!("CARGO_BIN_EXE_hil-bench")).args(args).output().unwrap();
         let said = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(2), "{args:?}: {said}");
-        assert!(said.contains(first) && said.contains(second) && said.contains("name the same file"), "{args:?}: {said}");
+        assert!(
+            said.contains(first) && said.contains(second) && said.contains("name the same file"),
+            "{args:?}: {said}"
+        );
         assert_eq!(std::fs::read_to_string(&out).unwrap(), "kept", "{args:?}: nothing was written");
     }
     // A new file named twice, by two spellings of one path.

@@ -157,10 +157,8 @@ pub fn check_outputs(outputs: &[(&str, Option<&std::path::Path>)]) -> Result<(),
     }
     // Two outputs on one file (by name, through a symlink, or a hard link): the second would
     // overwrite the first.
-    let files: Vec<(&str, &std::path::Path, std::path::PathBuf)> = outputs
-        .iter()
-        .filter_map(|(flag, path)| Some((*flag, (*path)?, same_file_key((*path)?)?)))
-        .collect();
+    let files: Vec<(&str, &std::path::Path, std::path::PathBuf)> =
+        outputs.iter().filter_map(|(flag, path)| Some((*flag, (*path)?, same_file_key((*path)?)?))).collect();
     for (i, (flag_a, path_a, key_a)) in files.iter().enumerate() {
         if let Some((flag_b, path_b, _)) = files[i + 1..].iter().find(|(_, _, key_b)| key_b == key_a) {
             return Err(UsageError::Message(format!(
