@@ -13,13 +13,17 @@ const U_MAX_N: f64 = 500.0;
 
 /// A real-time run from 0.2 rad with `faults`; returns (exit success, report, CSV forces).
 fn run_with(name: &str, duration_s: &str, faults: &[&str]) -> (bool, Value, Vec<f64>) {
+    let args: Vec<&str> = faults.iter().flat_map(|f| ["--fault", f]).collect();
+    run_with_args(name, duration_s, &args)
+}
+
+/// As [`run_with`], with any arguments of `run` (faults given as `--fault SPEC`).
+fn run_with_args(name: &str, duration_s: &str, extra: &[&str]) -> (bool, Value, Vec<f64>) {
     let dir = scratch(&format!("fault-{name}"));
     let (report, csv) = (dir.join("report.json"), dir.join("run.csv"));
     let mut args = vec!["run", "--duration", duration_s, "--x0", "0,0,0.2,0"];
     args.extend(["--report", report.to_str().unwrap(), "--csv", csv.to_str().unwrap()]);
-    for f in faults {
-        args.extend(["--fault", f]);
-    }
+    args.extend_from_slice(extra);
     let out = hil_bench(&args);
     let rows = bench::csv::read_rows(&std::fs::read_to_string(&csv).unwrap()).unwrap();
     (out.status.success(), json(&report), rows.iter().map(|r| r.force_n).collect())
@@ -85,8 +89,11 @@ fn a_stalled_controller_means_zero_force_within_the_force_timeout() {
 
 #[test]
 fn delayed_answers_miss_their_deadlines_and_the_old_force_holds() {
-    // 30 ms on a 25 ms deadline, for 3 samples: each misses; too short for the force timeout.
-    let (ok, r, forces) = run_with("delay", "3", &["delay:controller=30ms@1s..1.15s"]);
+    // 30 ms on a 25 ms deadline, for 3 samples: each misses. The force timeout (0.2 s by
+    // default) is set to 2 s: with the default, the three misses leave one period of margin,
+    // and a loaded machine's one miss after the window fired it (CI beside the VM bed).
+    let (ok, r, forces) =
+        run_with_args("delay", "3", &["--fault", "delay:controller=30ms@1s..1.15s", "--set", "run.force_timeout_s=2"]);
     assert!(ok);
     assert_safe(&r, &forces);
     let f = fault(&r);
