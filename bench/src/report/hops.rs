@@ -420,6 +420,12 @@ pub fn sample_latencies_us(r: &PlantRecord) -> recorder::Latencies {
             latencies.push(name, (to - from) as f64 / 1e3);
         }
     }
+    // The answer's own time where the record carries it (an answer applied in time): a late
+    // answer is in the hop's histogram, but its record, which the live trace is fed, has none.
+    let f = &r.force;
+    if r.missed == 0 && f.sampled_ns != 0 && f.sent_ns >= f.sampled_ns {
+        latencies.push(ANSWER_SPAN.0, (f.sent_ns - f.sampled_ns) as f64 / 1e3);
+    }
     latencies
 }
 
