@@ -2,7 +2,9 @@
 //! dispatch to them.
 
 use crate::cmd::{self, compare::CompareArgs, host_check::HostCheckArgs, reproduce::ReproduceArgs, run::RunArgs};
-use crate::cmd::{join::JoinArgs, shared::ConfigArgs, sim::SimArgs, soak::SoakArgs, test::TestArgs};
+use crate::cmd::{
+    join::JoinArgs, replay::ReplayArgs, shared::ConfigArgs, sim::SimArgs, soak::SoakArgs, test::TestArgs,
+};
 use clap::{Parser, Subcommand};
 use hil_core::Config;
 
@@ -13,7 +15,8 @@ use hil_core::Config;
     about = "Hardware-in-the-loop bench for an MPC-controlled inverted pendulum on a cart",
     long_about = "Hardware-in-the-loop bench for an MPC-controlled inverted pendulum on a cart.\n\n\
         The plant is the nonlinear cart-pole with Coulomb friction of the paper's two-step model; \
-        the controller is their linear MPC, its QP solved by Clarabel. The embedded default \
+        the controller is their linear MPC, its QP solved by an active-set method (or Clarabel: \
+        mpc.qp_solver). The embedded default \
         configuration is the paper's Tables 1 and 2 (see `hil-bench config`)."
 )]
 pub struct Cli {
@@ -31,6 +34,9 @@ pub enum Command {
     /// Every experiment of the paper's Section 4 (Figs. 5-13, Table 3) and the region of
     /// attraction: CSVs, PNGs and report.md with a verdict on each of the paper's conclusions.
     Reproduce(ReproduceArgs),
+    /// A real-time run re-integrated from its records (`run --report`'s RUN.json names them) and
+    /// compared with its trajectory bit for bit: exit 1 where they differ.
+    Replay(ReplayArgs),
     /// A long real-time run of the 1 kHz loop (configs/1khz.toml) under a CPU load of its own:
     /// misses and latency tails, with and without load (`--load 0`).
     Soak(SoakArgs),
@@ -56,6 +62,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Sim(args) => cmd::sim::run(&args),
         Command::Run(args) => cmd::run::run(&args),
         Command::Reproduce(args) => cmd::reproduce::run(&args),
+        Command::Replay(args) => cmd::replay::run(&args),
         Command::Soak(args) => cmd::soak::run(&args),
         Command::Config(args) => cmd::config::run(&args),
         Command::Test(args) => cmd::test::run(&args, &check),
@@ -79,8 +86,9 @@ pub fn check(args: &[String]) -> Result<Option<Config>, String> {
         Command::Run(args) => cmd::run::prepare(args).map(|prepared| Some(prepared.config)),
         Command::Soak(args) => cmd::soak::prepare(args).map(|(config, _)| Some(config)),
         Command::Reproduce(args) => cmd::reproduce::prepare(args).map(Some),
-        Command::Config(args) => cmd::config::prepare(args).map(Some),
-        Command::HostCheck(args) => cmd::host_check::prepare(args).map(|(config, _)| Some(config)),
+        Command::Replay(args) => cmd::replay::prepare(args).map(|prepared| Some(prepared.config)),
+        Command::Config(args) => cmd::config::prepare(args).map(|(config, _)| Some(config)),
+        Command::HostCheck(args) => cmd::host_check::prepare(args).map(|(config, ..)| Some(config)),
         Command::Test(args) => cmd::test::prepare(args, &check).map(|_| None),
         Command::Compare(args) => cmd::compare::prepare(args).map(|()| None),
         Command::Join(args) => cmd::join::prepare(args).map(|_| None),

@@ -24,17 +24,42 @@ pub fn write_rows(out: &mut (impl Write + ?Sized), rows: &[Row]) -> io::Result<(
 /// Writes the CSV to `path` through a temporary file and a rename, so no half-written file is
 /// ever left under the final name.
 pub fn write_file(path: &Path, rows: &[Row]) -> anyhow::Result<()> {
-    crate::output::write(path, |out| write_rows(out, rows))
+    write_lines(path, rows)
 }
 
-/// A trajectory CSV written as its rows come, by a thread of its own (a disk that stalls never
-/// holds up whoever pushes the rows), in batches; under its final name only once finished
+/// Writes a file of `L`'s lines (its header first) as [`write_file`] does.
+pub fn write_lines<L: Line>(path: &Path, lines: &[L]) -> anyhow::Result<()> {
+    crate::output::write(path, |out| {
+        writeln!(out, "{}", L::HEADER)?;
+        lines.iter().try_for_each(|line| line.write(out))
+    })
+}
+
+/// A line of a CSV written by [`Stream`]: its header, and how one is written.
+pub trait Line: Copy + Send + 'static {
+    const HEADER: &'static str;
+    /// A value to fill the batches with when they are made (their memory touched at the open).
+    const FILLER: Self;
+    fn write(&self, out: &mut (impl Write + ?Sized)) -> io::Result<()>;
+}
+
+impl Line for Row {
+    const HEADER: &'static str = HEADER;
+    const FILLER: Row = Row { t_s: f64::NAN, state: [f64::NAN; 4], force_n: f64::NAN };
+    fn write(&self, out: &mut (impl Write + ?Sized)) -> io::Result<()> {
+        let [y, y_dot, theta, theta_dot] = self.state;
+        writeln!(out, "{},{y},{y_dot},{theta},{theta_dot},{}", self.t_s, self.force_n)
+    }
+}
+
+/// A CSV written as its rows come, by a thread of its own (a disk that stalls never holds up
+/// whoever pushes the rows), in batches; under its final name only once finished
 /// (crate::output::Streamed). Its memory is a few batches, whatever the run's length.
-pub struct Stream {
-    batch: Vec<Row>,
-    to_writer: Option<std::sync::mpsc::SyncSender<Vec<Row>>>,
+pub struct Stream<L: Line = Row> {
+    batch: Vec<L>,
+    to_writer: Option<std::sync::mpsc::SyncSender<Vec<L>>>,
     /// Batches the writer has emptied, for reuse.
-    spare: std::sync::mpsc::Receiver<Vec<Row>>,
+    spare: std::sync::mpsc::Receiver<Vec<L>>,
     writer: Option<std::thread::JoinHandle<anyhow::Result<()>>>,
 }
 
@@ -44,17 +69,17 @@ pub struct Stream {
 const BATCH_ROWS: usize = 1024;
 const BATCHES_QUEUED: usize = 4;
 
-impl Stream {
+impl<L: Line> Stream<L> {
     /// Opens `path` (an error now, not at the end) and writes the header.
-    pub fn open(path: &Path) -> anyhow::Result<Stream> {
+    pub fn open(path: &Path) -> anyhow::Result<Stream<L>> {
         use anyhow::Context;
         let mut out = crate::output::Streamed::open(path)?;
-        writeln!(out, "{HEADER}").with_context(|| format!("writing {}", out.writing().display()))?;
-        let (to_writer, batches) = std::sync::mpsc::sync_channel::<Vec<Row>>(BATCHES_QUEUED);
+        writeln!(out, "{}", L::HEADER).with_context(|| format!("writing {}", out.writing().display()))?;
+        let (to_writer, batches) = std::sync::mpsc::sync_channel::<Vec<L>>(BATCHES_QUEUED);
         let (give_back, spare) = std::sync::mpsc::sync_channel(BATCHES_QUEUED + 2);
         // The batches, made and touched now: one being filled, the others spare.
         let touched = || {
-            let mut batch = vec![Row { t_s: f64::NAN, state: [f64::NAN; 4], force_n: f64::NAN }; BATCH_ROWS];
+            let mut batch = vec![L::FILLER; BATCH_ROWS];
             batch.clear();
             batch
         };
@@ -85,7 +110,7 @@ impl Stream {
         Ok(Stream { batch: touched(), to_writer: Some(to_writer), spare, writer: Some(writer) })
     }
 
-    pub fn push(&mut self, row: Row) {
+    pub fn push(&mut self, row: L) {
         self.batch.push(row);
         if self.batch.len() >= BATCH_ROWS {
             self.send();
@@ -113,30 +138,32 @@ impl Stream {
     }
 }
 
-fn write_batch(out: &mut (impl Write + ?Sized), rows: &[Row]) -> io::Result<()> {
+fn write_batch<L: Line>(out: &mut (impl Write + ?Sized), rows: &[L]) -> io::Result<()> {
     for r in rows {
-        let [y, y_dot, theta, theta_dot] = r.state;
-        writeln!(out, "{},{y},{y_dot},{theta},{theta_dot},{}", r.t_s, r.force_n)?;
+        r.write(out)?;
     }
     Ok(())
 }
 
-/// Reads a trajectory CSV written by [`write_rows`].
-pub fn read_rows(text: &str) -> Result<Vec<Row>, String> {
+/// The lines after `header` (which must come first), each with its line number (from 2).
+pub fn body_lines<'a>(text: &'a str, header: &str) -> Result<impl Iterator<Item = (usize, &'a str)>, String> {
     let mut lines = text.lines();
     match lines.next() {
-        Some(h) if h.trim() == HEADER => {}
-        other => return Err(format!("expected header {HEADER:?}, found {other:?}")),
+        Some(h) if h.trim() == header => Ok(lines.enumerate().map(|(i, line)| (i + 2, line))),
+        other => Err(format!("expected header {header:?}, found {other:?}")),
     }
-    lines
-        .enumerate()
-        .map(|(i, line)| {
+}
+
+/// Reads a trajectory CSV written by [`write_rows`].
+pub fn read_rows(text: &str) -> Result<Vec<Row>, String> {
+    body_lines(text, HEADER)?
+        .map(|(n, line)| {
             let v: Vec<f64> = line
                 .split(',')
-                .map(|f| f.trim().parse::<f64>().map_err(|e| format!("line {}: {e}", i + 2)))
+                .map(|f| f.trim().parse::<f64>().map_err(|e| format!("line {n}: {e}")))
                 .collect::<Result<_, _>>()?;
             if v.len() != 6 {
-                return Err(format!("line {}: expected 6 fields, found {}", i + 2, v.len()));
+                return Err(format!("line {n}: expected 6 fields, found {}", v.len()));
             }
             Ok(Row { t_s: v[0], state: [v[1], v[2], v[3], v[4]], force_n: v[5] })
         })

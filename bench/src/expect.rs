@@ -173,7 +173,7 @@ pub(crate) fn lookup_dotted<'a>(value: &'a Value, path: &str) -> Option<&'a Valu
 }
 
 /// A fault found as the user typed it: `delay:controller=2ms@1s..3s` is the report's
-/// `delay:controller=0.002s@1s..3s`, `nan:controller@2s` its `force:controller=NaN@2s..`: both
+/// `delay:controller=0.002s@1s..3s`, `force:controller=NaN@2s` its `nan:controller@2s..`: both
 /// parse to the same fault (compared in canonical form, where NaN equals NaN).
 fn same_fault(item: &Value, segment: &str) -> bool {
     let canonical = |text: &str| text.parse::<hil_core::fault::Fault>().ok().map(|f| f.to_string());

@@ -201,10 +201,11 @@ pub fn render(rows: &[Row], config: &Config, interrupted: bool) -> String {
 }
 
 /// The configuration of `base` with the best knobs, as TOML.
-pub fn config_with(base: &Config, knobs: Knobs) -> String {
+/// `set_keys`: the keys the configuration's file and sets gave (kept as keys).
+pub fn config_with(base: &Config, set_keys: &hil_core::config::SetKeys, knobs: Knobs) -> String {
     let mut config = base.clone();
     knobs.apply(&mut config);
-    config.to_editable_toml_string()
+    config.to_editable_toml_string(set_keys)
 }
 
 #[cfg(test)]

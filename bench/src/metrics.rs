@@ -6,16 +6,18 @@ use serde::Serialize;
 /// The closed-loop figures of a trajectory, as `sim` prints them and every report holds them.
 #[derive(Serialize, Debug, Clone, PartialEq)]
 pub struct Metrics {
-    /// When the trajectory entered [`SettleBand::default`] for good, s (null: it never did).
+    /// When the trajectory entered [`SettleBand::default`] for good, s (null: it never did, or
+    /// the run ended before its planned end, when "for good" is not known).
     pub settling_s: Option<f64>,
-    /// Largest |y|, m; |theta|, rad; |u|, N.
-    pub max_abs_y_m: f64,
-    pub max_abs_theta_rad: f64,
-    pub max_abs_u_n: f64,
-    /// Peak-to-peak over the last 40 % of the run (from 0.6 of its duration): y m, theta rad, u N.
-    pub ptp_y_m: f64,
-    pub ptp_theta_rad: f64,
-    pub ptp_u_n: f64,
+    /// Largest |y|, m; |theta|, rad; |u|, N; null for a run with no sample (nothing measured).
+    pub max_abs_y_m: Option<f64>,
+    pub max_abs_theta_rad: Option<f64>,
+    pub max_abs_u_n: Option<f64>,
+    /// Peak-to-peak over the last 40 % of the run (from 0.6 of its duration): y m, theta rad, u N;
+    /// null when no sample reached that window (a run that ended before it measured nothing there).
+    pub ptp_y_m: Option<f64>,
+    pub ptp_theta_rad: Option<f64>,
+    pub ptp_u_n: Option<f64>,
     /// Some sample's |theta| was beyond `run.fall_angle_rad` (π/2 by default).
     pub fell: bool,
 }
@@ -134,8 +136,16 @@ mod tests {
         r[7].force_n = 2.0;
         let m = Metrics::of(&r, 0.5, 0.4);
         assert_eq!(m.settling_s, Some(2.0));
-        assert_eq!((m.max_abs_theta_rad, m.max_abs_u_n, m.max_abs_y_m), (0.5, 7.0, 0.0));
-        assert!((m.ptp_theta_rad - 0.03).abs() < 1e-15 && m.ptp_u_n == 9.0 && m.ptp_y_m == 0.0);
+        assert_eq!((m.max_abs_theta_rad, m.max_abs_u_n, m.max_abs_y_m), (Some(0.5), Some(7.0), Some(0.0)));
+        // No sample, no maximum: null, not 0.
+        let none = Metrics::of(&[], 0.5, 0.4);
+        assert_eq!((none.max_abs_theta_rad, none.max_abs_u_n, none.max_abs_y_m), (None, None, None));
+        assert!((m.ptp_theta_rad.unwrap() - 0.03).abs() < 1e-15 && m.ptp_u_n == Some(9.0) && m.ptp_y_m == Some(0.0));
+        // A run that ended before its window measured no fluctuation: null, not 0.
+        let mut early = crate::trajectory::TrajectoryStats::with(0.4, 0.0, 10.0);
+        r.iter().for_each(|row| early.push(row));
+        let m = early.metrics();
+        assert_eq!((m.ptp_y_m, m.ptp_theta_rad, m.ptp_u_n), (None, None, None));
         assert!(m.fell);
         assert!(!Metrics::of(&r, 0.5, 0.6).fell);
         let never = Metrics::of(&rows(&[0.5, 0.5]), 0.5, 1.0);

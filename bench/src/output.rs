@@ -100,9 +100,9 @@ pub fn check(flag: &str, path: &Path) -> Result<(), UsageError> {
 
 /// Refuses, before anything runs, an output folder `flag` would replace as a whole when that would
 /// destroy something: a path that is not a folder, a folder holding files but not `marker` (so
-/// not an earlier output of the command), the current folder or one above it, or one of
-/// `forbidden` (the plan's own folder); and a folder whose parent (where the new one is made
-/// first) is missing or read-only.
+/// not an earlier output of the command), the current folder or one above it, or a folder that
+/// holds one of `forbidden` (the plan and the files it reads), at any depth; and a folder whose
+/// parent (where the new one is made first) is missing or read-only.
 pub fn check_out_dir(flag: &str, path: &Path, marker: &str, forbidden: &[&Path]) -> Result<(), UsageError> {
     let refuse = |why: String| UsageError::Message(format!("{flag} {}: {why}; nothing was run", path.display()));
     if let Ok(m) = std::fs::symlink_metadata(path) {
@@ -114,8 +114,11 @@ pub fn check_out_dir(flag: &str, path: &Path, marker: &str, forbidden: &[&Path])
         if cwd.starts_with(&real) {
             return Err(refuse("is the current folder or one above it, which the results would replace".into()));
         }
-        if forbidden.iter().any(|f| std::fs::canonicalize(f).is_ok_and(|f| f == real)) {
-            return Err(refuse("is the plan's own folder, which the results would replace".into()));
+        if let Some(held) = forbidden.iter().find(|f| std::fs::canonicalize(f).is_ok_and(|f| f.starts_with(&real))) {
+            return Err(refuse(format!(
+                "holds {}, which the plan reads, and the results would replace it",
+                held.display()
+            )));
         }
         let holds_files = std::fs::read_dir(&real).map_err(|e| refuse(e.to_string()))?.next().is_some();
         if holds_files && !real.join(marker).exists() {
@@ -277,6 +280,78 @@ impl Drop for Streamed {
             drop(out.take());
             let _ = std::fs::remove_file(tmp);
         }
+    }
+}
+
+/// A lock on an output folder for one command's run (`test --out DIR`): `DIR.lock` beside the
+/// folder (which is replaced as a whole, so the lock cannot live in it), held with flock(2), so
+/// the kernel lets it go when its holder dies however it dies; the file holds the holder's pid.
+/// Removed when dropped.
+pub struct OutLock {
+    /// Held open: the lock lasts as long as the descriptor.
+    _file: std::fs::File,
+    path: PathBuf,
+}
+
+impl OutLock {
+    /// Takes the lock, or refuses (exit 2) naming the pid that holds it; a lock file left by a
+    /// process that died is taken over and said on stderr.
+    pub fn take(flag: &str, dir: &Path) -> Result<OutLock> {
+        use std::io::{Read, Seek};
+        use std::os::fd::AsRawFd;
+        let name = dir.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_else(|| "out".into());
+        let path = dir.with_file_name(format!("{name}.lock"));
+        let refuse = |why: String| UsageError::Message(format!("{flag} {}: {why}; nothing was run", dir.display()));
+        loop {
+            let mut file = std::fs::OpenOptions::new()
+                .read(true)
+                .write(true)
+                .create(true)
+                .truncate(false)
+                .open(&path)
+                .map_err(|e| refuse(format!("cannot open its lock {}: {e}", path.display())))?;
+            let mut holder = String::new();
+            // SAFETY: flock on a descriptor this function owns.
+            let locked = unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } == 0;
+            let _ = file.read_to_string(&mut holder);
+            let holder = holder.trim().to_string();
+            if !locked {
+                let who = if holder.is_empty() { "another command".to_string() } else { format!("pid {holder}") };
+                return Err(refuse(format!(
+                    "another `hil-bench test` ({who}) is writing into it (its lock {}); wait for it, or give another --out",
+                    path.display()
+                ))
+                .into());
+            }
+            // The file may have been removed (its holder finished) between the open and the lock:
+            // then this lock is on a file nobody else sees; open again.
+            let same = |a: &std::fs::Metadata, b: &std::fs::Metadata| {
+                use std::os::unix::fs::MetadataExt;
+                a.ino() == b.ino() && a.dev() == b.dev()
+            };
+            match (file.metadata(), std::fs::metadata(&path)) {
+                (Ok(held), Ok(named)) if same(&held, &named) => {}
+                _ => continue,
+            }
+            if !holder.is_empty() {
+                eprintln!(
+                    "hil-bench: {flag} {}: took over the lock {} left by pid {holder}, which no longer runs",
+                    dir.display(),
+                    path.display()
+                );
+            }
+            file.set_len(0)?;
+            file.rewind()?;
+            write!(file, "{}", std::process::id())?;
+            return Ok(OutLock { _file: file, path });
+        }
+    }
+}
+
+impl Drop for OutLock {
+    fn drop(&mut self) {
+        // Removed while still held: a second command waiting on the old file opens again.
+        let _ = std::fs::remove_file(&self.path);
     }
 }
 

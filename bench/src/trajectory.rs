@@ -7,7 +7,7 @@ use crate::verdict::ControlVerdict;
 use hil_core::Config;
 
 /// A trajectory's figures so far. The fluctuation window (peak-to-peak) starts at a time known
-/// in advance: 0.6 of the planned duration (a run that ended before it has 0 there).
+/// in advance: 0.6 of the planned duration (a run that ended before it has no sample there: null).
 #[derive(Clone, Debug)]
 pub struct TrajectoryStats {
     band: SettleBand,
@@ -95,12 +95,14 @@ impl TrajectoryStats {
     }
 
     pub fn metrics(&self) -> Metrics {
-        let ptp = |i: usize| if self.tail_hi[i] >= self.tail_lo[i] { self.tail_hi[i] - self.tail_lo[i] } else { 0.0 };
+        // No sample in the window: nothing measured there.
+        let ptp = |i: usize| (self.tail_hi[i] >= self.tail_lo[i]).then(|| self.tail_hi[i] - self.tail_lo[i]);
         Metrics {
-            settling_s: self.settled_since,
-            max_abs_y_m: self.max_abs[0],
-            max_abs_theta_rad: self.max_abs[1],
-            max_abs_u_n: self.max_abs[2],
+            // "For good" is unknown for a run that ended before its planned end: not measured.
+            settling_s: self.settled_since.filter(|_| self.planned.is_none_or(|(samples, _)| self.rows >= samples)),
+            max_abs_y_m: self.max_abs(0),
+            max_abs_theta_rad: self.max_abs(1),
+            max_abs_u_n: self.max_abs(2),
             ptp_y_m: ptp(0),
             ptp_theta_rad: ptp(1),
             ptp_u_n: ptp(2),
@@ -108,11 +110,17 @@ impl TrajectoryStats {
         }
     }
 
+    /// The largest |y|, |theta|, |u| (index 0, 1, 2) of the rows seen; None before the first.
+    fn max_abs(&self, i: usize) -> Option<f64> {
+        (self.rows > 0).then_some(self.max_abs[i])
+    }
+
     /// Held only where it was earned: a fall is a fall whenever it came, but a pendulum upright
     /// when the run ended before its planned end was not held by anything: not judged (null).
     pub fn verdict(&self) -> ControlVerdict {
         let short = self.planned.filter(|&(samples, _)| self.rows < samples);
         let (held, mut summary) = match (self.fell_at_s, short) {
+            (None, Some(_)) if self.rows == 0 => (None, "not judged: no sample was taken".to_string()),
             (Some(t), _) => (Some(false), format!("pendulum fell at {t:.2} s")),
             (None, None) => (Some(true), "pendulum held".to_string()),
             (None, Some((samples, dt_s))) => (
@@ -131,8 +139,8 @@ impl TrajectoryStats {
             held,
             fell_at_s: self.fell_at_s,
             rail_end_at_s: self.rail_end_at_s,
-            max_abs_theta_rad: self.max_abs[1],
-            max_abs_y_m: self.max_abs[0],
+            max_abs_theta_rad: self.max_abs(1),
+            max_abs_y_m: self.max_abs(0),
             summary,
         }
     }
@@ -160,8 +168,8 @@ mod tests {
         assert!(stats.metrics().settling_s.is_some_and(|t| t > 15.0), "the kick at 15 s restarts settling");
         let tail_from_s = 0.6 * 20.0;
         let ptp = crate::metrics::peak_to_peak(&rows, tail_from_s, |r| r.force_n);
-        assert!((stats.metrics().ptp_u_n - ptp).abs() < 1e-12 && ptp > 19.0);
-        assert_eq!(stats.metrics().max_abs_theta_rad, crate::metrics::max_abs(&rows, |r| r.state[2]));
+        assert!((stats.metrics().ptp_u_n.unwrap() - ptp).abs() < 1e-12 && ptp > 19.0);
+        assert_eq!(stats.metrics().max_abs_theta_rad, Some(crate::metrics::max_abs(&rows, |r| r.state[2])));
         let fell = rows.iter().find(|r| r.state[2].abs() > 1.5).map(|r| r.t_s);
         let rail = rows.iter().find(|r| r.state[0].abs() >= 1.0).map(|r| r.t_s);
         assert_eq!((stats.verdict().fell_at_s, stats.verdict().rail_end_at_s), (fell, rail));

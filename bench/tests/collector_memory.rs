@@ -55,7 +55,7 @@ fn a_hundred_million_samples_go_through_the_collector_in_constant_memory() {
     assert_eq!(config.samples() as u64, SAMPLES);
     let start_ns = 1_000_000_000;
     let stem = dir.join("r");
-    let outputs = Outputs { csv: None, hlog_stem: Some(&stem) };
+    let outputs = Outputs { csv: None, hlog_stem: Some(&stem), timing: None };
     let mut collector = Collector::new(&config, LoopKind::Sil, &[], start_ns, outputs).unwrap();
     let mut after_warm_up_kib = 0;
     for seq in 0..SAMPLES {
@@ -80,13 +80,17 @@ fn a_hundred_million_samples_go_through_the_collector_in_constant_memory() {
     assert_eq!(report.deadline.first_missed_seqs.len(), 1000);
     assert_eq!(report.deadline.first_missed_seqs[..2], [999, 1999]);
     assert_eq!(report.deadline.worst_misses.len(), 100);
-    assert!((report.deadline.worst_lateness_us - 705.0).abs() < 1e-9, "{}", report.deadline.worst_lateness_us);
+    assert!(
+        (report.deadline.worst_lateness_us.unwrap() - 705.0).abs() < 1e-9,
+        "{:?}",
+        report.deadline.worst_lateness_us
+    );
     let solve = report.hops.iter().find(|h| h.name == "solve").unwrap();
     assert_eq!(solve.count, SAMPLES - misses, "every answered sample's solve");
     let p50_us = solve.p50_us.expect("measured");
     assert!((p50_us - 5.0).abs() <= 5.0e-3, "{p50_us}");
     assert_eq!(report.head.controller.paths["fast"], SAMPLES - misses);
-    assert!((report.head.metrics.max_abs_theta_rad - 0.005).abs() < 1e-12);
+    assert!((report.head.metrics.max_abs_theta_rad.unwrap() - 0.005).abs() < 1e-12);
     assert_eq!(report.safety.max_abs_force_applied_n, 1.0);
     // One interval per 100 s over 10^5 s, written as they ended.
     let hlog = std::fs::read_to_string(dir.join("r.solve.hlog")).unwrap();

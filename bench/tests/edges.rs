@@ -142,7 +142,7 @@ fn test_out_onto_a_file_or_a_foreign_folder_or_the_current_one_is_refused_and_no
         ("..".to_string(), "current folder or one above"),
         ("/".to_string(), "current folder or one above"),
         (p(&dir).to_string(), "current folder or one above"),
-        (p(&plans).to_string(), "plan's own folder"),
+        (p(&plans).to_string(), "plan.toml, which the plan reads"),
     ] {
         let out = Command::new(env!("CARGO_BIN_EXE_hil-bench"))
             .args(["test", p(&plan), "--out", &out_dir])
@@ -164,11 +164,55 @@ fn test_out_onto_a_file_or_a_foreign_folder_or_the_current_one_is_refused_and_no
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// `test --out` above the plan's folder (not the current one) used to pass and delete the plan;
+/// a folder holding a file a case reads (its --config) is refused the same way.
 #[test]
-fn no_sample_and_a_floor_of_a_few_wakeups_are_refused_by_name() {
+fn test_out_onto_a_folder_that_holds_the_plan_or_a_file_it_reads_is_refused() {
+    let dir = scratch("test-out-holds");
+    let base = dir.join("base");
+    let plans = base.join("myplans");
+    let configs = dir.join("configs");
+    std::fs::create_dir_all(&plans).unwrap();
+    std::fs::create_dir_all(&configs).unwrap();
+    let plan = plans.join("p.toml");
+    std::fs::write(&plan, "[[case]]\nname = \"one\"\ncommand = \"sim\"\nduration_s = 0.5\n").unwrap();
+    let config = configs.join("slow.toml");
+    std::fs::write(&config, "[mpc]\nnp = 10\n").unwrap();
+    let with_config = dir.join("with-config.toml");
+    std::fs::write(
+        &with_config,
+        format!("[[case]]\nname = \"one\"\ncommand = \"sim\"\nduration_s = 0.5\nconfig = {:?}\n", p(&config)),
+    )
+    .unwrap();
+    for (plan, out_dir, held) in [(&plan, &base, &plan), (&with_config, &configs, &config)] {
+        let out = hil_bench(&["test", p(plan), "--out", p(out_dir)]);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "--out {}: {stderr}", out_dir.display());
+        assert!(
+            stderr.contains(&format!("holds {}", held.display())) && stderr.contains("nothing was run"),
+            "{stderr}"
+        );
+        assert!(held.exists(), "{} kept", held.display());
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn no_sample_a_part_of_a_period_and_a_floor_of_a_few_wakeups_are_refused_by_name() {
     let cases: &[(&[&str], &[&str])] = &[
         (&["sim", "--duration", "0.01"], &["--duration 0.01", "shorter than one control period", "mpc.dt_s = 0.05"]),
         (&["run", "--duration", "0.01"], &["--duration 0.01", "no sample"]),
+        (&["sim", "--duration", "0.025"], &["--duration 0.025", "no sample", "the shortest run is 0.05 s (1 sample)"]),
+        // Not a whole number of periods: refused with the two nearest (they were rounded in silence).
+        (
+            &["sim", "--duration", "0.075"],
+            &["--duration 0.075", "not a whole number", "0.05 s (1 sample) or 0.1 s (2 samples)"],
+        ),
+        (
+            &["run", "--duration", "1.01"],
+            &["--duration 1.01", "20.200 periods", "1 s (20 samples) or 1.05 s (21 samples)"],
+        ),
+        (&["sim", "--set", "run.duration_s=0.049"], &["run.duration_s = 0.049", "no sample"]),
         (&["run", "--baseline", "0s"], &["--baseline 0s", "at least 1 s"]),
         (
             &["run", "--baseline", "10s", "--set", "mpc.dt_s=1", "--controller", "none"],

@@ -162,8 +162,13 @@ pub struct RunConfig {
     /// A force must reach the actuator this long after its state was sampled, µs.
     pub deadline_us: f64,
     /// The shared-memory plant zeroes the force, for the rest of the run, when no answer came
-    /// this long (as a drive's watchdog does; the CAN loop has `can.force_timeout_s`), s.
+    /// this long (as a drive's watchdog does; the CAN loop has `can.force_timeout_s`), s; looked
+    /// at each sample's deadline, so it latches within one period past this.
     pub force_timeout_s: f64,
+    /// A force timeout that latched zero force (the plant's, or can-bridge's on the CAN loop)
+    /// ends the run at that sample as a failure, "actuator off", exit 1; false: the run goes on
+    /// under zero force to its end (answers then are counted as misses, cause "actuator off").
+    pub force_timeout_fails: bool,
     /// How plant-proc and controller-proc wait for messages.
     pub wait: WaitStrategy,
     /// Predictive: wake this long before a message is due, then poll, µs.
@@ -341,16 +346,36 @@ impl Config {
     /// The embedded default, overridden by `file` (if any), then by each `table.key=value` in
     /// `sets`, in order; then validated.
     pub fn load(file: Option<&Path>, sets: &[String]) -> Result<Config, ConfigError> {
+        Ok(Config::load_noting_keys(file, sets)?.0)
+    }
+
+    /// As [`Config::load`], with the keys the file and the sets gave (`table.key`): the ones
+    /// [`Config::to_editable_toml_string`] keeps as keys even when they equal a derived value.
+    pub fn load_noting_keys(file: Option<&Path>, sets: &[String]) -> Result<(Config, SetKeys), ConfigError> {
+        let text = file
+            .map(|path| {
+                read_limited(path, MAX_FILE_BYTES)
+                    .map(|text| (text, path.display().to_string()))
+                    .map_err(|message| ConfigError::Io { path: path.display().to_string(), message })
+            })
+            .transpose()?;
+        Config::from_text_noting_keys(text.as_ref().map(|(text, origin)| (text.as_str(), origin.as_str())), sets)
+    }
+
+    /// As [`Config::load_noting_keys`], the file's `(text, origin)` given (a preset's).
+    pub fn from_text_noting_keys(
+        text: Option<(&str, &str)>,
+        sets: &[String],
+    ) -> Result<(Config, SetKeys), ConfigError> {
         let mut layered = Layered::default_layer();
-        if let Some(path) = file {
-            let text = read_limited(path, MAX_FILE_BYTES)
-                .map_err(|message| ConfigError::Io { path: path.display().to_string(), message })?;
-            layered.overlay_text(&text, &path.display().to_string())?;
+        if let Some((text, origin)) = text {
+            layered.overlay_text(text, origin)?;
         }
         for arg in sets {
             layered.overlay_set(arg)?;
         }
-        layered.finish()
+        let set_keys = layered.explicit.clone();
+        Ok((layered.finish()?, set_keys))
     }
 
     /// Parses a TOML text over the default and validates it (the text may be partial).
@@ -387,10 +412,11 @@ impl Config {
     }
 
     /// As [`Config::to_toml_string`], for a person to keep and edit (`hil-bench config`): a key
-    /// that follows `mpc.dt_s` and holds the value it follows to is written as a comment saying
-    /// so, so that the saved file run with another period keeps following it; one set to
-    /// another value is written as a key. Loading the file gives this configuration again.
-    pub fn to_editable_toml_string(&self) -> String {
+    /// that follows `mpc.dt_s`, holds the value it follows to and is not in `set_keys` (the keys
+    /// a file or a `--set` gave, [`Config::load_noting_keys`]) is written as a comment saying so,
+    /// so that the saved file run with another period keeps following it; one set, to whatever
+    /// value, is written as a key. Loading the file gives this configuration again.
+    pub fn to_editable_toml_string(&self, set_keys: &SetKeys) -> String {
         let mut out = String::new();
         let mut section = String::new();
         for line in self.to_toml_string().lines() {
@@ -399,7 +425,8 @@ impl Config {
             }
             let follows = line.split_once(" = ").and_then(|(key, value)| {
                 let derived = derived_default(&section, key, self.mpc.dt_s)?;
-                (value.parse::<f64>().ok() == Some(derived)).then_some(key)
+                let set = set_keys.contains(&format!("{section}.{key}"));
+                (!set && value.parse::<f64>().ok() == Some(derived)).then_some(key)
             });
             match follows {
                 Some(key) => out.push_str(&format!("# {line}  (follows mpc.dt_s; uncomment to fix {key})")),
@@ -675,7 +702,18 @@ fn check(key: &str, value: f64, ok: bool, allowed: &str) -> Result<(), ConfigErr
     if ok && value.is_finite() {
         Ok(())
     } else {
-        Err(ConfigError::OutOfRange { key: key.into(), value: value.to_string(), allowed: allowed.into() })
+        Err(ConfigError::OutOfRange { key: key.into(), value: shown(value), allowed: allowed.into() })
+    }
+}
+
+/// A number as a message shows it: shortest round-trip digits, with an exponent beyond 1e16 or
+/// below 1e-5 (1e308 was echoed as its 309 digits).
+pub fn shown(value: f64) -> String {
+    let magnitude = value.abs();
+    if value.is_finite() && value != 0.0 && !(1e-5..1e16).contains(&magnitude) {
+        format!("{value:e}")
+    } else {
+        value.to_string()
     }
 }
 
@@ -704,8 +742,11 @@ struct Layered {
     table: toml::Table,
     /// The keys a layer above the default set (`table.key`): these keep their value, the
     /// others of [`DERIVED`] follow what they depend on.
-    explicit: std::collections::BTreeSet<String>,
+    explicit: SetKeys,
 }
+
+/// Keys a configuration file or a `--set` gave, as `table.key`.
+pub type SetKeys = std::collections::BTreeSet<String>;
 
 /// Keys whose default depends on the control period: unless a layer sets them, they take
 /// `value(dt_s)`, so that changing `mpc.dt_s` alone never leaves another key out of its range.
@@ -982,7 +1023,7 @@ mod tests {
     /// comments, so they follow the new period; one set by the user stays a key and stays fixed.
     #[test]
     fn a_saved_configuration_follows_another_period_and_keeps_what_was_set() {
-        let saved = Config::default().to_editable_toml_string();
+        let saved = Config::default().to_editable_toml_string(&SetKeys::new());
         assert!(saved.contains("# deadline_us = 25000.0  (follows mpc.dt_s"), "{saved}");
         assert_eq!(Config::from_toml_str(&saved).unwrap(), Config::default(), "it reads back equal");
         let dir = std::env::temp_dir().join(format!("hil-editable-{}", std::process::id()));
@@ -991,10 +1032,44 @@ mod tests {
         std::fs::write(&file, &saved).unwrap();
         let faster = Config::load(Some(&file), &["mpc.dt_s=0.001".into()]).unwrap();
         assert_eq!((faster.run.deadline_us, faster.run.predictive_spin_us), (500.0, 200.0));
-        let fixed = load(&["run.deadline_us=20000"]).unwrap().to_editable_toml_string();
+        let (config, set_keys) = Config::load_noting_keys(None, &["run.deadline_us=20000".into()]).unwrap();
+        let fixed = config.to_editable_toml_string(&set_keys);
         std::fs::write(&file, &fixed).unwrap();
         assert!(fixed.lines().any(|l| l == "deadline_us = 20000.0"), "a value the user set stays a key");
         assert_eq!(Config::load(Some(&file), &["mpc.dt_s=0.04".into()]).unwrap().run.deadline_us, 20_000.0);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// A huge or tiny value out of range is echoed with an exponent, not as its 309 digits.
+    #[test]
+    fn an_out_of_range_value_is_echoed_short() {
+        let error = load(&["plant.mu=1e308"]).unwrap_err().to_string();
+        assert!(error.contains("`plant.mu` = 1e308 is out of range"), "{error}");
+        assert_eq!((shown(0.05), shown(-2.5e-7), shown(123456.0)), ("0.05".into(), "-2.5e-7".into(), "123456".into()));
+    }
+
+    /// A key the user gave stays a key even when it equals the value it would follow to: saved
+    /// and run with another period, it keeps the value given (it used to become a comment, and
+    /// `--set run.deadline_us=25000` then ran at 50 000 µs with `mpc.dt_s=0.1`).
+    #[test]
+    fn a_key_set_to_its_derived_value_is_saved_as_a_key() {
+        let dir = std::env::temp_dir().join(format!("hil-editable-set-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("full.toml");
+        let (config, set_keys) = Config::load_noting_keys(None, &["run.deadline_us=25000".into()]).unwrap();
+        assert_eq!(config.run.deadline_us, 0.5 * config.mpc.dt_s * 1e6, "the derived value itself");
+        let saved = config.to_editable_toml_string(&set_keys);
+        assert!(saved.lines().any(|l| l == "deadline_us = 25000.0"), "{saved}");
+        assert!(saved.contains("# force_timeout_s = 0.2  (follows mpc.dt_s"), "an untouched key follows: {saved}");
+        std::fs::write(&file, &saved).unwrap();
+        let slower = Config::load(Some(&file), &["mpc.dt_s=0.1".into()]).unwrap();
+        assert_eq!((slower.run.deadline_us, slower.run.force_timeout_s), (25_000.0, 0.4));
+        // A file's keys are given keys too (the 1 kHz preset's explicit deadline_us = 500.0).
+        std::fs::write(&file, "[mpc]\ndt_s = 0.001\n[run]\ndeadline_us = 500.0\n").unwrap();
+        let (preset, set_keys) = Config::load_noting_keys(Some(&file), &[]).unwrap();
+        let saved = preset.to_editable_toml_string(&set_keys);
+        assert!(saved.lines().any(|l| l == "deadline_us = 500.0"), "{saved}");
+        assert!(saved.contains("# predictive_spin_us = 200.0  (follows"), "{saved}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

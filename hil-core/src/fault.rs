@@ -249,11 +249,14 @@ impl fmt::Display for Fault {
             }
             // A one-sample window (`@FROM` alone) prints as typed: its computed end may lie past
             // the last time a spec may name (FROM = 1e6 s) and would not parse back.
-            Fault::Force { force_n, from_s, to_s } if to_s == from_s + ONE_SAMPLE_S => {
-                write!(f, "force:controller={force_n}@{}", secs(from_s))
-            }
+            // A NaN force is written as the user typed it, `nan:controller@...`.
             Fault::Force { force_n, from_s, to_s } => {
-                write!(f, "force:controller={force_n}@{}..{}", secs(from_s), secs(to_s))
+                let kind =
+                    if force_n.is_nan() { "nan:controller".to_string() } else { format!("force:controller={force_n}") };
+                match to_s == from_s + ONE_SAMPLE_S {
+                    true => write!(f, "{kind}@{}", secs(from_s)),
+                    false => write!(f, "{kind}@{}..{}", secs(from_s), secs(to_s)),
+                }
             }
             Fault::CanDrop { share } => write!(f, "can-drop:{}%", share * 100.0),
             Fault::CanCorrupt { share } => write!(f, "can-corrupt:{}%", share * 100.0),
@@ -355,6 +358,11 @@ mod tests {
         }
         let Fault::Force { force_n, from_s, to_s } = "nan:controller@2s".parse().unwrap() else { panic!() };
         assert!(force_n.is_nan() && from_s == 2.0 && to_s > 2.0 && to_s < 2.001);
+        // Echoed as typed (it was `force:controller=NaN@2s`).
+        for spec in ["nan:controller@2s", "nan:controller@1.5s..1.6s"] {
+            assert_eq!(spec.parse::<Fault>().unwrap().to_string(), spec);
+        }
+        assert_eq!("force:controller=nan@2s".parse::<Fault>().unwrap().to_string(), "nan:controller@2s");
     }
 
     #[test]

@@ -15,9 +15,33 @@ use iceoryx2::service::Service;
 /// Longest single block, so a waiting process still looks at its commands, ns.
 const MAX_BLOCK_NS: u64 = 10_000_000;
 
-/// A subscriber (buffer of one: the newest message wins) and the event that announces it. Its
-/// ports are `S`'s: `ipc::Service` in a loop's thread, `ipc_threadsafe::Service` where another
-/// thread (remote-link's Zenoh callbacks) sends or receives.
+/// A message that names its sample: of two buffered, the later sample's wins, and of two for one
+/// sample, the first (a controller's second answer to a seq never replaces its first).
+pub trait Sequenced {
+    fn seq(&self) -> u64;
+}
+
+impl Sequenced for crate::messages::StateMsg {
+    fn seq(&self) -> u64 {
+        self.seq
+    }
+}
+
+impl Sequenced for crate::messages::ForceMsg {
+    fn seq(&self) -> u64 {
+        self.seq
+    }
+}
+
+/// Answers buffered by a force inbox between two looks: enough that a second answer to a seq
+/// cannot push out the first before the reader sees it (iceoryx2 drops the oldest of a full
+/// buffer), whatever the timing.
+pub const FORCE_INBOX_BUFFER: usize = 16;
+
+/// A subscriber (by default a buffer of one: the newest message wins) and the event that
+/// announces it. Its ports are `S`'s: `ipc::Service` in a loop's thread,
+/// `ipc_threadsafe::Service` where another thread (remote-link's Zenoh callbacks) sends or
+/// receives.
 pub struct Inbox<T: std::fmt::Debug + ZeroCopySend + Copy + 'static, S: Service = ipc::Service> {
     subscriber: Subscriber<S, T, ()>,
     listener: Listener<S>,
@@ -26,16 +50,27 @@ pub struct Inbox<T: std::fmt::Debug + ZeroCopySend + Copy + 'static, S: Service 
     spin_ns: u64,
 }
 
-impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static, S: Service> Inbox<T, S> {
+impl<T: std::fmt::Debug + ZeroCopySend + Copy + Sequenced + 'static, S: Service> Inbox<T, S> {
     pub fn new(
         channel: &crate::ipc::ChannelOf<S, T>,
         wakeup: &crate::ipc::WakeupOf<S>,
         run: &RunConfig,
     ) -> Result<Inbox<T, S>> {
+        Inbox::with_buffer(channel, wakeup, run, 1)
+    }
+
+    /// As [`Inbox::new`], buffering up to `buffer` messages between two looks (at most the
+    /// channel's limit: the force channel's is ipc::TAP_BUFFER).
+    pub fn with_buffer(
+        channel: &crate::ipc::ChannelOf<S, T>,
+        wakeup: &crate::ipc::WakeupOf<S>,
+        run: &RunConfig,
+        buffer: usize,
+    ) -> Result<Inbox<T, S>> {
         Ok(Inbox {
             subscriber: channel
                 .subscriber_builder()
-                .buffer_size(1)
+                .buffer_size(buffer)
                 .create()
                 .map_err(|e| anyhow::anyhow!("creating subscriber: {e:?}"))?,
             listener: wakeup.listener_builder().create().map_err(|e| anyhow::anyhow!("creating listener: {e:?}"))?,
@@ -86,11 +121,12 @@ impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static, S: Service> Inbox<T, S>
         self.subscriber.update_connections().map_err(|e| anyhow::anyhow!("connecting the subscriber: {e:?}"))
     }
 
-    /// The newest buffered message that `accept`s, without waiting.
+    /// The newest buffered message that `accept`s, without waiting: the one of the latest
+    /// sample, the first that came for it ([`Sequenced`]).
     pub fn newest(&self, accept: &impl Fn(&T) -> bool) -> Result<Option<T>> {
-        let mut found = None;
+        let mut found: Option<T> = None;
         while let Some(sample) = self.subscriber.receive().map_err(|e| anyhow::anyhow!("receiving: {e:?}"))? {
-            if accept(&sample) {
+            if accept(&sample) && found.is_none_or(|f| sample.seq() > f.seq()) {
                 found = Some(*sample);
             }
         }

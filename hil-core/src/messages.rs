@@ -102,6 +102,13 @@ impl PlantRecord {
     pub const EXIT_BENCH_GONE: u32 = 3;
     /// The plant's last record: its loop failed (what failed is on its stderr).
     pub const EXIT_FAILED: u32 = 4;
+    /// The plant's last record: its force timeout latched zero force and `run.force_timeout_fails`
+    /// ended the loop at that sample (it then waits for STOP, as after its last sample).
+    pub const EXIT_ACTUATOR_OFF: u32 = 5;
+    /// The plant's last record: in lockstep, SAFE (a stalled or dead controller, Ctrl-C) ended
+    /// the loop at the sample it came in (lockstep has no time to go on in; it then waits for
+    /// STOP, so that hil-bench takes every record).
+    pub const EXIT_SAFE: u32 = 6;
 
     /// The last record of a plant that sent `sent` sample records and ended as `kind`.
     pub fn exit(kind: u32, sent: u64, now_ns: u64) -> PlantRecord {
@@ -113,6 +120,13 @@ impl PlantRecord {
         self.kind != Self::SAMPLE
     }
 
+    /// Whether this last record ends a loop that will send nothing more and waits for STOP
+    /// (every sample run, the force timeout with `run.force_timeout_fails`, a lockstep loop ended
+    /// by SAFE); the others answer STOP, a lost hil-bench or a failure, and the process exits.
+    pub fn waits_for_stop(&self) -> bool {
+        self.is_exit() && matches!(self.kind, Self::EXIT_COMPLETED | Self::EXIT_ACTUATOR_OFF | Self::EXIT_SAFE)
+    }
+
     /// How a plant's loop ended, in words.
     pub fn exit_name(kind: u32) -> &'static str {
         match kind {
@@ -120,6 +134,8 @@ impl PlantRecord {
             Self::EXIT_STOPPED => "stopped by STOP",
             Self::EXIT_BENCH_GONE => "hil-bench went away",
             Self::EXIT_FAILED => "its loop failed",
+            Self::EXIT_ACTUATOR_OFF => "its force timeout latched zero force",
+            Self::EXIT_SAFE => "the safe state ended its lockstep loop",
             _ => "unknown",
         }
     }
@@ -206,7 +222,7 @@ impl BridgeRecord {
 /// and `force_taken_ns` are the bench's, `target_turn_ns` a duration the target measured on its own.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
-#[type_name("pendulum_hil::LinkRecord/v1")]
+#[type_name("pendulum_hil::LinkRecord/v2")]
 pub struct LinkRecord {
     /// [`LinkRecord::ANSWER`] or one of the events.
     pub kind: u32,
@@ -235,6 +251,10 @@ pub struct LinkRecord {
     pub delayed_by_fault: u64,
     /// Join queries with a wrong token, refused.
     pub wrong_tokens: u64,
+    /// Join queries with the right token refused because a target had already joined.
+    pub joins_already_joined: u64,
+    /// Join queries with the right token refused because another target was joining.
+    pub joins_another_joining: u64,
 }
 
 impl LinkRecord {
@@ -247,6 +267,8 @@ impl LinkRecord {
     pub const EVENT_TARGET_LEFT: u32 = 12;
     /// Sent at exit with the final counters.
     pub const EVENT_EXIT: u32 = 13;
+    /// A join with the right token was refused: a target had joined, or another was joining.
+    pub const EVENT_JOIN_REFUSED: u32 = 14;
 }
 
 /// Commands from hil-bench to the processes.

@@ -83,7 +83,9 @@ impl Rig<'_> {
     }
 
     /// Acts on one frame (counting it); returns the torque command's (frame index, rx) if it
-    /// was one.
+    /// was one. A non-finite torque for this drive is refused (the old torque stays) but is an
+    /// answer all the same: (0, rx), so that the sample reads "answered, refused", not "never
+    /// answered" (and lockstep does not wait on after it).
     fn on_arrival(&mut self, arrival: &Arrival) -> Option<(u64, u64)> {
         let c = &mut self.counters;
         let (id, extended, payload) = arrival.frame.data_or_count(c)?;
@@ -104,7 +106,12 @@ impl Rig<'_> {
                 if codec::split_id(id as u16).0 == self.cart {
                     match e {
                         codec::DecodeError::WrongLength { .. } => c.wrong_length += 1,
-                        codec::DecodeError::NonFinite(_) => c.non_finite += 1,
+                        codec::DecodeError::NonFinite(cmd) => {
+                            c.non_finite += 1;
+                            if cmd == codec::CMD_SET_INPUT_TORQUE {
+                                return Some((0, arrival.rx_ns));
+                            }
+                        }
                         _ => c.wrong_format += 1,
                     }
                 } else {
@@ -189,6 +196,8 @@ pub fn run(config: &Config, run_id: Option<&str>, pacing: Pacing, faults: &[Faul
     let mut next_heartbeat_ns = start_ns;
     // Sample records sent, and how the loop ended: said in the last record.
     let mut sent = 0u64;
+    // SAFE came from hil-bench.
+    let mut safe_seen = false;
     let mut run_samples = || -> Result<u32> {
         for k in 0..samples {
             let mut sampled = (0u64, [0.0; 4], 0u64);
@@ -228,20 +237,26 @@ pub fn run(config: &Config, run_id: Option<&str>, pacing: Pacing, faults: &[Faul
                                 && answer.is_none()
                                 && (pacing == Pacing::Lockstep || rx_ns >= sampled.2)
                             {
-                                let flags = rig.drive.last_torque_flags;
-                                answer = Some(Answer { frame_index, rx_ns, applied_ns: arrival.read_ns, flags });
+                                answer = Some(if frame_index == 0 {
+                                    // Refused: nothing applied.
+                                    Answer { frame_index, rx_ns, applied_ns: 0, flags: hil_core::safety::NON_FINITE }
+                                } else {
+                                    let flags = rig.drive.last_torque_flags;
+                                    Answer { frame_index, rx_ns, applied_ns: arrival.read_ns, flags }
+                                });
                                 await_answer = false;
                             }
                         }
                         None if await_answer => {
-                            if stop_requested(commands.as_ref(), board.then_some(&mut rig.drive))? {
+                            if stop_requested(commands.as_ref(), board.then_some(&mut rig.drive), &mut safe_seen)? {
                                 return Ok(PlantRecord::EXIT_STOPPED);
                             }
                             if parent_is_gone() {
                                 return Ok(PlantRecord::EXIT_BENCH_GONE);
                             }
-                            // Stopped, the drive awaits no answer: the plant goes on with zero force.
-                            await_answer &= !rig.drive.stopped;
+                            // SAFE (a stalled or dead controller, Ctrl-C) ends the wait, and the
+                            // loop at this sample; a stopped drive awaits no answer either.
+                            await_answer &= !rig.drive.stopped && !safe_seen;
                         }
                         None => break,
                     }
@@ -256,11 +271,14 @@ pub fn run(config: &Config, run_id: Option<&str>, pacing: Pacing, faults: &[Faul
                     }
                 }
             }
-            let force_n = rig.force_n();
+            // A lockstep loop ended by SAFE: this sample is its last, and the safe state's.
+            let lockstep_safe = pacing == Pacing::Lockstep && safe_seen;
+            let force_n = if lockstep_safe { 0.0 } else { rig.force_n() };
             let friction = rig.plant.friction(force_n);
             let answered = answer.unwrap_or_default();
-            let in_time =
-                answer.is_some_and(|a| a.applied_ns <= scheduled_ns + deadline_ns || pacing == Pacing::Lockstep);
+            let in_time = answer.is_some_and(|a| {
+                a.applied_ns != 0 && (a.applied_ns <= scheduled_ns + deadline_ns || pacing == Pacing::Lockstep)
+            });
             let record = PlantRecord {
                 seq: k,
                 scheduled_ns,
@@ -269,8 +287,9 @@ pub fn run(config: &Config, run_id: Option<&str>, pacing: Pacing, faults: &[Faul
                 force_n,
                 applied_ns: answered.applied_ns,
                 missed: u32::from(!in_time),
-                safe: u32::from(rig.drive.axis_state != codec::AXIS_STATE_CLOSED_LOOP),
-                force_flags: answered.flags | if rig.drive.stopped { hil_core::safety::SAFE_STATE } else { 0 },
+                safe: u32::from(rig.drive.axis_state != codec::AXIS_STATE_CLOSED_LOOP || lockstep_safe),
+                force_flags: answered.flags
+                    | if rig.drive.stopped || lockstep_safe { hil_core::safety::SAFE_STATE } else { 0 },
                 estimates_sent_ns: sampled.2,
                 friction_n: [friction.coulomb_n, friction.viscous_n, friction.normal_n],
                 torque_frame_index: answered.frame_index,
@@ -283,8 +302,13 @@ pub fn run(config: &Config, run_id: Option<&str>, pacing: Pacing, faults: &[Faul
                 records.send_copy(record).map_err(|e| anyhow::anyhow!("sending a record: {e:?}"))?;
                 sent += 1;
             }
-            if stop_requested(commands.as_ref(), board.then_some(&mut rig.drive))? {
+            if stop_requested(commands.as_ref(), board.then_some(&mut rig.drive), &mut safe_seen)? {
                 return Ok(PlantRecord::EXIT_STOPPED);
+            }
+            // Lockstep has no time to go on in under the safe state: nothing after this sample is
+            // stepped or counted.
+            if pacing == Pacing::Lockstep && safe_seen {
+                return Ok(PlantRecord::EXIT_SAFE);
             }
             if records.is_some() && parent_is_gone() {
                 return Ok(PlantRecord::EXIT_BENCH_GONE);
@@ -324,13 +348,15 @@ pub fn run(config: &Config, run_id: Option<&str>, pacing: Pacing, faults: &[Faul
 /// True on STOP. A drive on a bus does not hear hil-bench's SAFE when can-bridge is there (the
 /// bridge does, and the drive's own watchdog covers a bridge that is gone); with the controller
 /// on the bus itself (`e_stop`) SAFE is the rig's emergency stop: the drive goes idle and stays so.
-fn stop_requested(commands: Option<&Commands>, e_stop: Option<&mut Drive>) -> Result<bool> {
+/// `safe_seen` is set on SAFE.
+fn stop_requested(commands: Option<&Commands>, e_stop: Option<&mut Drive>, safe_seen: &mut bool) -> Result<bool> {
     let Some(commands) = commands else { return Ok(false) };
     let mut e_stop = e_stop;
     while let Some(c) = commands.poll()? {
         match c.kind {
             Command::STOP => return Ok(true),
             Command::SAFE => {
+                *safe_seen = true;
                 if let Some(drive) = e_stop.as_deref_mut() {
                     drive.emergency_stop();
                 }

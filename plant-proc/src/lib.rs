@@ -8,9 +8,11 @@ pub mod emulator;
 mod integrator;
 mod model;
 pub mod process;
+mod wall;
 
 pub use integrator::{DormandPrince, IntervalStats};
 pub use model::{Derivative, Friction, Mode, PlantParams, State, coulomb_coefficient, viscous_coefficient};
+pub use wall::WallTime;
 
 use hil_core::PlantConfig;
 

@@ -27,10 +27,16 @@ pub fn run(config: &Config, run_id: &str, pacing: Pacing) -> Result<()> {
     let node = hil_core::ipc::process_node(&format!("plant-{run_id}"))?;
     let services = RunServices::new(&node, run_id, Access::Open)?;
     let mut states = Outbox::<StateMsg>::new(&services.state, &services.state_wakeup)?;
-    let forces = Inbox::<ForceMsg>::new(&services.force, &services.force_wakeup, &config.run)?;
+    // A second answer to a seq never replaces the first (docs/protocol.md, answers).
+    let forces = Inbox::<ForceMsg>::with_buffer(
+        &services.force,
+        &services.force_wakeup,
+        &config.run,
+        hil_core::inbox::FORCE_INBOX_BUFFER,
+    )?;
     let records = services.record.publisher_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
     let commands = Commands::new(&services)?;
-    let mut plant = Plant::new(&config.plant);
+    let plant = Plant::new(&config.plant);
     let samples = config.samples() as u64;
     let period_ns = (config.mpc.dt_s * 1e9).round() as u64;
     let deadline_ns = (config.run.deadline_us * 1e3).round() as u64;
@@ -53,15 +59,16 @@ pub fn run(config: &Config, run_id: &str, pacing: Pacing) -> Result<()> {
 
     // Per cycle. In real time the plant evolves in wall time: the force that acts until the
     // answer arrives is integrated up to that moment, the new one from then on.
-    let mut force_n = 0.0;
     let mut safe = false;
     // SAFE from hil-bench (a death, Ctrl-C, a stalled lockstep controller): in lockstep it also
     // ends the wait for an answer that may never come.
     let mut commanded_safe = false;
+    // A STOP taken while lockstep waited for an answer (it ends the loop after this sample).
+    let mut stop_seen = false;
     // Latched, as a drive's watchdog: once the controller has been silent too long, zero force.
     let mut timed_out = false;
     let mut last_answer_ns = start_ns;
-    let mut plant_time_ns = start_ns;
+    let mut wall = crate::WallTime::new(plant, start_ns);
     // Sample records sent, and how the loop ended: said in the last record.
     let mut sent = 0u64;
     let mut run_samples = || -> Result<u32> {
@@ -74,10 +81,9 @@ pub fn run(config: &Config, run_id: &str, pacing: Pacing) -> Result<()> {
             let woke_ns = now_ns();
             if pacing == Pacing::RealTime {
                 // Only the wake-up lateness is left to integrate: the rest was done ahead.
-                plant.step(force_n, woke_ns.saturating_sub(plant_time_ns) as f64 * 1e-9);
-                plant_time_ns = plant_time_ns.max(woke_ns);
+                wall.advance_to(woke_ns);
             }
-            let state = plant.state();
+            let state = wall.state();
             states.send(|| StateMsg { seq: k, sampled_ns: woke_ns, sent_ns: now_ns(), state })?;
             // A rig's operator stops at the fall: zero force from this sample on (run.stop_on_fall).
             safe |= config.run.stop_on_fall && state[2].abs() > config.run.fall_angle_rad;
@@ -88,7 +94,8 @@ pub fn run(config: &Config, run_id: &str, pacing: Pacing) -> Result<()> {
                     if let Some(f) = forces.wait(None, now_ns() + 20_000_000, |f| f.seq == k)? {
                         break Some(f);
                     }
-                    if stop_requested(&commands, &mut commanded_safe)? || commanded_safe || parent_is_gone() {
+                    stop_seen |= stop_requested(&commands, &mut commanded_safe)?;
+                    if stop_seen || commanded_safe || parent_is_gone() {
                         break None;
                     }
                 },
@@ -97,24 +104,34 @@ pub fn run(config: &Config, run_id: &str, pacing: Pacing) -> Result<()> {
             // An answer found after the deadline (the plant woke late from its wait) is a miss too:
             // it could only be applied late. The previous force stays.
             let answer = answer.filter(|_| pacing == Pacing::Lockstep || found_ns <= scheduled_ns + deadline_ns);
-            let applied_ns = if answer.is_some() { found_ns } else { 0 };
-            if pacing == Pacing::RealTime && answer.is_some() {
-                // The old force acts until the new one arrives.
-                plant.step(force_n, applied_ns.saturating_sub(plant_time_ns) as f64 * 1e-9);
-                plant_time_ns = applied_ns;
-            }
             // A SAFE that came while waiting acts on this sample already, not the next.
-            let stop = stop_requested(&commands, &mut commanded_safe)?;
+            let stop = stop_seen || stop_requested(&commands, &mut commanded_safe)?;
             safe |= commanded_safe;
+            // (In the safe state the force is zero anyway: no timeout to latch.)
+            if answer.is_none()
+                && !safe
+                && pacing == Pacing::RealTime
+                && found_ns.saturating_sub(last_answer_ns) >= force_timeout_ns
+            {
+                timed_out = true;
+            }
+            // With the actuator off (the latched timeout, the safe state) an answer in time is not
+            // applied: a miss, kept in the record with its times (cause "actuator off").
+            let actuator_off = timed_out || safe;
+            let applied = answer.filter(|_| !actuator_off);
+            let applied_ns = if applied.is_some() { found_ns } else { 0 };
+            if pacing == Pacing::RealTime && applied.is_some() {
+                // The old force acts until the new one arrives.
+                wall.advance_to(applied_ns);
+            }
             // Only a finite force within ±u_max_n is applied; silence and the safe state mean zero.
+            let mut force_n = wall.force_n();
             let mut force_flags = 0;
-            if let Some(f) = answer {
+            if let Some(f) = applied {
                 last_answer_ns = applied_ns.max(scheduled_ns);
                 let (allowed_n, flags) = hil_core::safety::safe_force_n(f.force_n, u_max_n);
                 force_n = allowed_n;
                 force_flags |= flags;
-            } else if pacing == Pacing::RealTime && now_ns().saturating_sub(last_answer_ns) >= force_timeout_ns {
-                timed_out = true;
             }
             if timed_out {
                 force_n = 0.0;
@@ -124,18 +141,15 @@ pub fn run(config: &Config, run_id: &str, pacing: Pacing) -> Result<()> {
                 force_n = 0.0;
                 force_flags |= hil_core::safety::SAFE_STATE;
             }
-            let friction = plant.friction(force_n);
+            let friction = wall.plant().friction(force_n);
             match pacing {
                 // As `sim`: the answer acts from the sample on, for one whole period.
-                Pacing::Lockstep => {
-                    plant.step(force_n, config.mpc.dt_s);
-                }
+                Pacing::Lockstep => wall.step_period(force_n, config.mpc.dt_s),
                 // Integrate ahead to the next sample while idle (no other force comes this period),
                 // so that sampling costs only the wake-up lateness.
                 Pacing::RealTime => {
-                    let next_ns = scheduled_ns + period_ns;
-                    plant.step(force_n, next_ns.saturating_sub(plant_time_ns) as f64 * 1e-9);
-                    plant_time_ns = plant_time_ns.max(next_ns);
+                    wall.set_force(force_n);
+                    wall.advance_to(scheduled_ns + period_ns);
                 }
             }
             let record = PlantRecord {
@@ -146,7 +160,7 @@ pub fn run(config: &Config, run_id: &str, pacing: Pacing) -> Result<()> {
                 force_n,
                 force: answer.unwrap_or_default(),
                 applied_ns,
-                missed: u32::from(answer.is_none()),
+                missed: u32::from(applied.is_none()),
                 safe: u32::from(safe),
                 force_flags,
                 friction_n: [friction.coulomb_n, friction.viscous_n, friction.normal_n],
@@ -154,6 +168,14 @@ pub fn run(config: &Config, run_id: &str, pacing: Pacing) -> Result<()> {
             };
             records.send_copy(record).map_err(|e| anyhow::anyhow!("sending a record: {e:?}"))?;
             sent += 1;
+            if timed_out && config.run.force_timeout_fails {
+                return Ok(PlantRecord::EXIT_ACTUATOR_OFF);
+            }
+            // Lockstep has no time to go on in under the safe state: the failure (or Ctrl-C) that
+            // brought it ends the loop at this sample, and nothing after it is stepped or counted.
+            if pacing == Pacing::Lockstep && commanded_safe {
+                return Ok(PlantRecord::EXIT_SAFE);
+            }
             if stop || stop_requested(&commands, &mut commanded_safe)? {
                 return Ok(PlantRecord::EXIT_STOPPED);
             }
@@ -180,7 +202,7 @@ pub(crate) fn finish(
     let last = records.send_copy(PlantRecord::exit(kind, sent, now_ns()));
     let kind = ended?;
     last.map_err(|e| anyhow::anyhow!("sending the last record: {e:?}"))?;
-    if kind == PlantRecord::EXIT_COMPLETED {
+    if PlantRecord::exit(kind, sent, 0).waits_for_stop() {
         commands.wait_for_stop()?;
     }
     Ok(())

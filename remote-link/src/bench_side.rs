@@ -82,6 +82,8 @@ struct Link {
     forces_unmatched: AtomicU64,
     refused: AtomicU64,
     wrong_tokens: AtomicU64,
+    joins_already_joined: AtomicU64,
+    joins_another_joining: AtomicU64,
     dropped_by_fault: AtomicU64,
     delayed_by_fault: AtomicU64,
     /// Whether a force could not be sent to the plant (said once: the callback runs per sample).
@@ -107,6 +109,8 @@ impl Link {
             forces_unmatched: self.forces_unmatched.load(Ordering::Relaxed),
             refused: self.refused.load(Ordering::Relaxed),
             wrong_tokens: self.wrong_tokens.load(Ordering::Relaxed),
+            joins_already_joined: self.joins_already_joined.load(Ordering::Relaxed),
+            joins_another_joining: self.joins_another_joining.load(Ordering::Relaxed),
             dropped_by_fault: self.dropped_by_fault.load(Ordering::Relaxed),
             delayed_by_fault: self.delayed_by_fault.load(Ordering::Relaxed),
             ..LinkRecord::default()
@@ -121,13 +125,18 @@ impl Link {
 
     /// Whether the target `id` may join: the first to ask, or the same one asking again (its
     /// answer lost); another while one is joined, or joining, is refused with the reason.
+    /// A refusal is counted by its cause.
     fn claim(&self, id: &str) -> Result<(), &'static str> {
         let mut claim = self.claim.lock().map_err(|_| "the bench's join lock failed")?;
         let now = now_ns();
         match claim.as_ref() {
             Some((claimed, _)) if claimed == id => return Ok(()),
-            Some(_) if self.joined.load(Ordering::Relaxed) => return Err("a target has already joined this run"),
+            Some(_) if self.joined.load(Ordering::Relaxed) => {
+                self.joins_already_joined.fetch_add(1, Ordering::Relaxed);
+                return Err("a target has already joined this run");
+            }
             Some((_, at)) if now.saturating_sub(*at) < CLAIM_NS => {
+                self.joins_another_joining.fetch_add(1, Ordering::Relaxed);
                 return Err("another target is joining this run");
             }
             _ => {}
@@ -225,6 +234,8 @@ pub fn run(config: &Config, run_id: &str, lockstep: bool, faults: &[Fault]) -> R
         forces_unmatched: AtomicU64::new(0),
         refused: AtomicU64::new(0),
         wrong_tokens: AtomicU64::new(0),
+        joins_already_joined: AtomicU64::new(0),
+        joins_another_joining: AtomicU64::new(0),
         dropped_by_fault: AtomicU64::new(0),
         delayed_by_fault: AtomicU64::new(0),
         force_send_failed: AtomicBool::new(false),
@@ -284,6 +295,7 @@ pub fn run(config: &Config, run_id: &str, lockstep: bool, faults: &[Fault]) -> R
                 eprintln!("remote-link: refused a target that presented a wrong token");
                 query.reply_err("wrong token: the bench's is printed by hil-bench run (or set with --token)").wait()
             } else if let Err(why) = on_join.claim(query.parameters().get("id").unwrap_or("")) {
+                on_join.record(on_join.counters(LinkRecord::EVENT_JOIN_REFUSED, now_ns()));
                 eprintln!("remote-link: refused a target: {why}");
                 query.reply_err(why).wait()
             } else {
@@ -325,6 +337,8 @@ pub fn run(config: &Config, run_id: &str, lockstep: bool, faults: &[Fault]) -> R
     let mut command_number = 0u64;
     let mut held = [None::<Held>; HELD];
     let mut connect_at_ns = 0;
+    let mut last_taken_seq: Option<u64> = None;
+    let drops_link = faults.iter().any(|f| matches!(f, Fault::LinkDrop { .. }));
     let result = loop {
         if now_ns() >= connect_at_ns {
             // The plant may come after us; the connections are made before sample 0 matters.
@@ -343,6 +357,21 @@ pub fn run(config: &Config, run_id: &str, lockstep: bool, faults: &[Fault]) -> R
             let taken_ns = now_ns();
             let t_s = state.seq as f64 * config.mpc.dt_s;
             let rehearsal = state.seq == StateMsg::REHEARSAL_SEQ;
+            // States a newer one superseded before this thread took them (the inbox keeps the
+            // newest) did not go out either: in a drop:link window they count as dropped, so the
+            // window's count is its samples whatever this machine's load.
+            if !rehearsal {
+                if let Some(last) = last_taken_seq.filter(|_| drops_link) {
+                    let superseded_in_window = (last + 1..state.seq)
+                        .filter(|q| {
+                            let t_q = *q as f64 * config.mpc.dt_s;
+                            faults.iter().any(|f| matches!(f, Fault::LinkDrop { .. }) && f.covers(t_q))
+                        })
+                        .count();
+                    link.dropped_by_fault.fetch_add(superseded_in_window as u64, Ordering::Relaxed);
+                }
+                last_taken_seq = Some(state.seq);
+            }
             let mut dropped = false;
             let mut delay_ns = 0;
             for fault in faults.iter().filter(|f| !rehearsal && f.covers(t_s)) {

@@ -6,8 +6,13 @@ python/examples/lqr_gain.py, as python/examples/can_ecu.py, with one of
     --late-every N       sleeps --late-s (default 0.030) before answering samples N-1, 2N-1, ...
     --oversize-from S    from S seconds on, for --oversize-for (default 0.2 s), asks for 1000
                          times the force limit
+    --nan-at S           answers the first sample at or after S seconds with a NaN torque
     --garbage            after engaging, sends the drive frames it cannot use: a 3-byte and a
                          NaN Set_Input_Torque, the torque id as a 29-bit and as a remote frame
+    --tag                writes its count of the sample it answers (mod 256) into the 8 lowest
+                         mantissa bits of each finite torque (a change of at most 3e-5 of it),
+                         so a test can tell which sample an answer was for: a torque frame
+                         carries no sample number
 
 It counts the samples from the first encoder pair it sees (it engages before the run starts,
 so its count is the plant's)."""
@@ -27,6 +32,8 @@ parser.add_argument("--late-s", type=float, default=0.030)
 parser.add_argument("--oversize-from", type=float)
 parser.add_argument("--oversize-for", type=float, default=0.2)
 parser.add_argument("--garbage", action="store_true")
+parser.add_argument("--nan-at", type=float)
+parser.add_argument("--tag", action="store_true")
 args = parser.parse_args()
 
 with open(os.environ["HIL_CONFIG"], "rb") as f:
@@ -64,7 +71,13 @@ def answer_samples() -> None:
             t_s = k_sample * dt_s
             if args.oversize_from is not None and args.oversize_from <= t_s < args.oversize_from + args.oversize_for:
                 force_n = 1000 * u_max
-            send(0x0E, struct.pack("<fxxxx", force_n * c["pulley_radius_m"]))
+            if args.nan_at is not None and t_s >= args.nan_at:
+                force_n, args.nan_at = float("nan"), None
+            torque = struct.pack("<f", force_n * c["pulley_radius_m"])
+            if args.tag and math.isfinite(force_n):
+                bits = struct.unpack("<I", torque)[0]
+                torque = struct.pack("<I", (bits & ~0xFF) | (k_sample & 0xFF))
+            send(0x0E, torque + bytes(4))
 
 
 try:

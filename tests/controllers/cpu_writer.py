@@ -2,6 +2,7 @@
 (time.process_time(), s) to the file argv[1]: what hil-bench reports of it can be checked
 against its own count, also when a fault kills it."""
 
+import os
 import sys
 import time
 
@@ -11,5 +12,8 @@ out = sys.argv[1]
 with ph.connect() as link:
     for s in link.states():
         link.send(s, 0.0)
-        with open(out, "w") as f:
+        # Written aside and renamed: a kill between the truncation and the write of the file
+        # itself left it empty (seen once); a rename is all or nothing.
+        with open(out + ".tmp", "w") as f:
             f.write(repr(time.process_time()))
+        os.replace(out + ".tmp", out)

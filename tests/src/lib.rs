@@ -62,6 +62,8 @@ fn newest_file(dir: &std::path::Path) -> Option<(std::time::SystemTime, PathBuf)
 }
 
 /// Runs `hil-bench args`, printing the command, its status and its output (shown on failure).
+/// A `run` that wrote both `--report` and `--csv` is checked: its report agrees with its files
+/// ([`records_agree`]), whatever the run's outcome.
 pub fn hil_bench(args: &[&str]) -> Output {
     let out = Command::new(bin("hil-bench")).args(args).output().expect("hil-bench runs");
     eprintln!(
@@ -71,7 +73,120 @@ pub fn hil_bench(args: &[&str]) -> Output {
         String::from_utf8_lossy(&out.stdout),
         String::from_utf8_lossy(&out.stderr)
     );
+    let flag = |name: &str| args.iter().position(|a| *a == name).and_then(|i| args.get(i + 1)).map(PathBuf::from);
+    if args.first() == Some(&"run")
+        && let (Some(report), Some(csv)) = (flag("--report"), flag("--csv"))
+        && report.is_file()
+        && csv.is_file()
+    {
+        records_agree(&report, &csv);
+        replays_bit_for_bit(&report);
+    }
     out
+}
+
+/// `hil-bench replay` of a shared-memory run's report (real time or lockstep, local or remote:
+/// the CAN loop's is refused) re-integrates its trajectory from its timing records and finds it
+/// equal to the run's CSV bit for bit; the replayed CSV written is byte for byte the run's.
+pub fn replays_bit_for_bit(report: &std::path::Path) {
+    let r = json(report);
+    let mode = r["mode"].as_str().unwrap_or_default();
+    if !matches!(mode, "real-time" | "lockstep") {
+        return;
+    }
+    let replayed = report.with_extension("replayed.csv");
+    let out = Command::new(bin("hil-bench"))
+        .args(["replay", report.to_str().unwrap(), "--csv", replayed.to_str().unwrap()])
+        .output()
+        .expect("hil-bench replay runs");
+    let said = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert!(out.status.success(), "hil-bench replay {}: {}\n{said}", report.display(), out.status);
+    let recorded = r["records"]["csv"].as_str().map(PathBuf::from).unwrap_or_else(|| panic!("no CSV named: {said}"));
+    assert!(said.contains("bit for bit"), "{said}");
+    let (ours, theirs) = (std::fs::read(&replayed).unwrap(), std::fs::read(&recorded).unwrap());
+    assert!(ours == theirs, "{} and {} differ", replayed.display(), recorded.display());
+    let _ = std::fs::remove_file(&replayed);
+}
+
+/// The property every run's files keep: the report's counts are those of its CSV and of the
+/// timing records beside it (bench::timing), recomputed here from the rows alone: samples, misses,
+/// answers applied in time, the forces (a miss keeps the previous force, an answer in time is
+/// applied as asked, in the shared-memory loop), the maxima, the fall and the verdict.
+pub fn records_agree(report_path: &std::path::Path, csv_path: &std::path::Path) {
+    let r = json(report_path);
+    let rows = csv_rows(csv_path);
+    let timing_path = bench::timing::beside(csv_path).unwrap();
+    let text = std::fs::read_to_string(&timing_path).unwrap_or_else(|e| panic!("{}: {e}", timing_path.display()));
+    let timing = bench::timing::read_rows(&text).unwrap_or_else(|e| panic!("{}: {e}", timing_path.display()));
+    let what = format!("{} against {} and {}", report_path.display(), csv_path.display(), timing_path.display());
+    let n = rows.len() as u64;
+    assert_eq!(timing.len() as u64, n, "{what}: rows");
+    assert_eq!(r["samples_recorded"].as_u64(), Some(n), "{what}: samples_recorded");
+    if let Some(sent) = r["plant_records_sent"].as_u64() {
+        let (lost, after) = (r["plant_records_lost"].as_u64().unwrap(), r["plant_records_after_end"].as_u64().unwrap());
+        assert_eq!(sent, n + lost + after, "{what}: every record the plant sent is recorded, lost or after the end");
+    }
+    let dt_s = r["config"]["mpc"]["dt_s"].as_f64().unwrap();
+    for (k, (row, t)) in rows.iter().zip(&timing).enumerate() {
+        assert_eq!(t.seq, k as u64, "{what}: seq of row {k}");
+        assert_eq!(row.t_s, k as f64 * dt_s, "{what}: t of row {k}");
+        assert_eq!(row.force_n.to_bits(), t.force_n.to_bits(), "{what}: u of row {k}");
+    }
+    let d = &r["deadline"];
+    let missed = timing.iter().filter(|t| t.missed).count() as u64;
+    assert_eq!(d["misses"].as_u64(), Some(missed), "{what}: deadline.misses");
+    let hop = |name: &str| r["hops"].as_array().unwrap().iter().find(|h| h["name"] == name).cloned();
+    if let Some(h) = hop("loop_sample_to_applied") {
+        let applied_in_time = timing.iter().filter(|t| !t.missed && t.applied_ns.is_some()).count() as u64;
+        let counted = h["count"].as_u64().unwrap() + h["not_positive"].as_u64().unwrap();
+        assert_eq!(counted, applied_in_time, "{what}: loop_sample_to_applied counts the answers applied in time");
+    }
+    let can = r["mode"].as_str().unwrap().contains("CAN");
+    if !can {
+        let actuator_off = hil_core::safety::TIMED_OUT | hil_core::safety::SAFE_STATE;
+        for k in 1..timing.len() {
+            let (t, before) = (&timing[k], &timing[k - 1]);
+            if t.missed && t.force_flags & actuator_off == 0 {
+                assert_eq!(
+                    t.force_n.to_bits(),
+                    before.force_n.to_bits(),
+                    "{what}: sample {k} missed, its force stayed"
+                );
+            }
+            if !t.missed
+                && t.force_flags == 0
+                && let Some(asked) = t.answer_force_n
+            {
+                assert_eq!(t.force_n.to_bits(), asked.to_bits(), "{what}: sample {k} applied as asked");
+            }
+        }
+        let never = timing.iter().filter(|t| t.missed && t.answer_sent_ns.is_none()).count() as u64;
+        assert_eq!(d["never_answered"].as_u64(), Some(never), "{what}: deadline.never_answered");
+    }
+    let max = |f: fn(&bench::csv::Row) -> f64| rows.iter().map(f).fold(0.0, f64::max);
+    let m = &r["metrics"];
+    // No sample, no maximum (null, not 0).
+    let some = |v: f64| (n > 0).then_some(v);
+    assert_eq!(m["max_abs_theta_rad"].as_f64(), some(max(|r| r.state[2].abs())), "{what}: max |theta|");
+    assert_eq!(m["max_abs_y_m"].as_f64(), some(max(|r| r.state[0].abs())), "{what}: max |y|");
+    assert_eq!(m["max_abs_u_n"].as_f64(), some(max(|r| r.force_n.abs())), "{what}: max |u|");
+    // The fluctuation's window: from 0.6 of the planned samples' time; null where no row reached it.
+    let tail_from_s = 0.6 * (r["samples_planned"].as_u64().unwrap() as f64 * dt_s);
+    let tail: Vec<f64> = rows.iter().filter(|row| row.t_s >= tail_from_s - 1e-12).map(|row| row.state[2]).collect();
+    let ptp = (!tail.is_empty())
+        .then(|| tail.iter().copied().fold(f64::MIN, f64::max) - tail.iter().copied().fold(f64::MAX, f64::min));
+    assert_eq!(m["ptp_theta_rad"].as_f64(), ptp, "{what}: metrics.ptp_theta_rad");
+    if Some(n) != r["samples_planned"].as_u64() {
+        assert!(m["settling_s"].is_null(), "{what}: settling_s of a run cut short");
+    }
+    let fall = r["config"]["run"]["fall_angle_rad"].as_f64().unwrap();
+    let fell = rows.iter().any(|row| row.state[2].abs() > fall);
+    assert_eq!(m["fell"].as_bool(), Some(fell), "{what}: metrics.fell");
+    match r["control"]["held"].as_bool() {
+        Some(true) => assert!(!fell && Some(n) == r["samples_planned"].as_u64(), "{what}: held"),
+        Some(false) => assert!(fell || r["control"]["rail_end_at_s"].is_number(), "{what}: not held"),
+        None => assert!(!fell, "{what}: a fall is judged"),
+    }
 }
 
 /// A trajectory CSV's rows.

@@ -39,6 +39,9 @@ fn process_loops_allocate_nothing_after_start() {
             "mpc.u_max_n=1e5",
             "mpc.du_max_n=1e5",
             "run.pin_cpus=false",
+            // A busy machine can starve the controller for the force timeout; the run then ends
+            // there by default (the plant waits for STOP): here it goes on, the loops watched.
+            "run.force_timeout_fails=false",
             &wait_set,
         ]);
         let run_id = format!("alloc-{}-{wait}", std::process::id());
@@ -86,7 +89,11 @@ fn process_loops_allocate_nothing_after_start() {
         let window_start_ns = hil_core::rt::now_ns();
         watch(true);
         // Watch a number of cycles, however long the plant takes for them.
-        while cycles.iter().filter(|r| r.woke_ns >= window_start_ns).count() < WATCHED_CYCLES && !plant.is_finished() {
+        // (A plant whose loop ended, its last record sent, runs no more cycles: not waited for.)
+        while cycles.iter().filter(|r| r.woke_ns >= window_start_ns && !r.is_exit()).count() < WATCHED_CYCLES
+            && !plant.is_finished()
+            && !cycles.iter().any(PlantRecord::is_exit)
+        {
             std::thread::sleep(Duration::from_millis(5));
             take(&mut cycles, &mut answers);
         }

@@ -60,6 +60,7 @@ const OUT_OF_RANGE: &[(&str, &str)] = &[
     ("run.duration_s", "0"),
     ("run.deadline_us", "60000"),
     ("run.force_timeout_s", "0.01"),
+    ("run.force_timeout_fails", "\"no\""),
     ("run.wait", "\"sleep\""),
     ("run.predictive_margin_us", "50000"),
     ("run.predictive_spin_us", "-1"),

@@ -5,6 +5,7 @@
 //! No timing is asserted beyond the safety timeouts the configuration promises.
 
 use bench::csv::Row;
+use bench::timing::TimingRow;
 use can_bridge::assembler::Assembler;
 use can_bridge::bus::{Bus, Received};
 use can_bridge::codec::{self, Message};
@@ -74,6 +75,10 @@ fn the_can_loop_stabilizes_from_0_2_rad_as_the_shared_memory_loop_does() {
             csv.to_str().unwrap(),
             "--report",
             report.to_str().unwrap(),
+            // An emulated CPU's stall that latches the force timeout is timing, judged below
+            // (kept_deadlines), not a failure of the loop: the run goes on to its end.
+            "--set",
+            "run.force_timeout_fails=false",
         ]);
         assert!(out.status.success(), "{mode}");
         let rows = csv_rows(&csv);
@@ -89,22 +94,24 @@ fn the_can_loop_stabilizes_from_0_2_rad_as_the_shared_memory_loop_does() {
             for refused in ["frames_unknown_id", "frames_wrong_length", "frames_non_finite", "frames_wrong_format"] {
                 assert_eq!(can[refused], 0, "{refused}: {can}");
             }
-            // Every torque frame is measured on the bridge's hop; every sample answered in time on
-            // the bus's and the drive's (a slow machine's misses are not measured, so the counts
-            // are exact relations, not a number of samples).
+            // Every torque frame is measured on the bridge's hop; every sample whose frame reached
+            // the drive on the bus's and the drive's (exact relations, not a number of samples:
+            // a slow machine misses some).
             let hops = r["hops"].as_array().unwrap();
             let count = |name: &str| {
                 let hop = hops.iter().find(|h| h["name"] == name).unwrap_or_else(|| panic!("no hop {name}"));
                 hop["count"].as_u64().unwrap()
             };
-            let in_time = 120 - r["deadline"]["misses"].as_u64().unwrap();
+            // Every torque frame that reached the drive: applied in time, or late.
+            let reached = 120 - r["deadline"]["misses"].as_u64().unwrap()
+                + r["deadline"]["causes"]["applied_late"].as_u64().unwrap();
             assert_eq!(count("can_force_to_frame"), can["torque_frames"].as_u64().unwrap(), "{can}");
             for name in ["can_frame_to_drive", "can_drive_read"] {
-                assert_eq!(count(name), in_time, "{name}: {}", r["deadline"]);
+                assert_eq!(count(name), reached, "{name}: {}", r["deadline"]);
             }
             // Only where the state's first encoder frame came after the sample (a pair can be
             // assembled from an older frame when one was late).
-            assert!(count("can_encoder_to_bridge") <= in_time, "{}", r["deadline"]);
+            assert!(count("can_encoder_to_bridge") <= reached, "{}", r["deadline"]);
             assert_eq!(r["processes"].as_array().unwrap().len(), 3);
         }
     }
@@ -210,6 +217,9 @@ fn a_burst_of_garbage_frames_is_counted_and_ignored() {
         Command::new(bin("hil-bench"))
             .args(["run", "--mode", "can", "--can-if", "vcan0", "--duration", "10", "--x0", "0,0,0.2,0"])
             .args(["--report", report.to_str().unwrap(), "--csv", csv.to_str().unwrap()])
+            // The garbage is the subject: an emulated CPU's stall that latches the bridge's force
+            // timeout (seen at 0.26 s beside a loaded host) must not end the run before it.
+            .args(["--set", "run.force_timeout_fails=false"])
             .stderr(Stdio::piped())
             .spawn()
             .unwrap(),
@@ -303,6 +313,9 @@ fn a_silent_controller_makes_the_bridge_zero_the_torque_within_its_timeout() {
         "can.force_timeout_s=0.2",
         "--set",
         "can.watchdog_timeout_s=2",
+        // The run goes on under zero torque (by default it ends at the timeout: below).
+        "--set",
+        "run.force_timeout_fails=false",
         "--report",
         report.to_str().unwrap(),
         "--csv",
@@ -338,6 +351,39 @@ fn a_silent_controller_makes_the_bridge_zero_the_torque_within_its_timeout() {
         r["faults"][0]["signals"].as_array().unwrap().iter().map(|s| s[1].as_str().unwrap()).collect();
     assert_eq!(signals, ["SIGSTOP", "SIGCONT"]);
     assert_eq!(r["safety"]["force_timeout_at_s"].as_f64(), Some(timeout_at_s), "{}", r["safety"]);
+
+    // By default (run.force_timeout_fails) the bridge's latched timeout ends the run there: a
+    // failure, "actuator off", its figures stopping at the timeout's sample.
+    let out = hil_bench(&[
+        "run",
+        "--mode",
+        "can",
+        "--can-if",
+        "vcan0",
+        "--duration",
+        "5",
+        "--x0",
+        "0,0,0.2,0",
+        "--set",
+        "can.force_timeout_s=0.2",
+        "--set",
+        "can.watchdog_timeout_s=2",
+        "--report",
+        report.to_str().unwrap(),
+        "--csv",
+        csv.to_str().unwrap(),
+        "--fault",
+        "stall:controller@1.5s+1s",
+    ]);
+    let r = json(&report);
+    if bridge_timed_out_before(&r, 1.5).is_some() {
+        return;
+    }
+    assert_eq!(out.status.code(), Some(1), "{}", r["outcome"]);
+    assert_eq!(r["outcome"], "actuator off");
+    let timeout_at_s = r["safety"]["force_timeout_at_s"].as_f64().expect("the bridge's timeout");
+    let last_t_s = csv_rows(&csv).last().unwrap().t_s;
+    assert!(last_t_s <= timeout_at_s + 0.05 + 1e-9, "rows up to {last_t_s} s, the timeout at {timeout_at_s} s");
 }
 
 /// A run on vcan0 with `faults`; returns the report and the CSV's rows.
@@ -346,6 +392,9 @@ fn can_run_with(name: &str, duration_s: &str, faults: &[&str]) -> (bool, serde_j
     let (report, csv) = (dir.join("report.json"), dir.join("run.csv"));
     let mut args = vec!["run", "--mode", "can", "--can-if", "vcan0", "--duration", duration_s, "--x0", "0,0,0.2,0"];
     args.extend(["--report", report.to_str().unwrap(), "--csv", csv.to_str().unwrap()]);
+    // The faults' subject is the guard and the bus, not timing: a stall of the emulated CPU that
+    // latches the force timeout must not end the run before them.
+    args.extend(["--set", "run.force_timeout_fails=false"]);
     for f in faults {
         args.extend(["--fault", f]);
     }
@@ -456,6 +505,9 @@ fn with_an_external_drive_the_bridge_and_controller_run_unchanged() {
         report.to_str().unwrap(),
         "--csv",
         csv.to_str().unwrap(),
+        // (A stall of the emulated CPU latching the force timeout is timing, not this test's.)
+        "--set",
+        "run.force_timeout_fails=false",
     ]);
     drop(rig);
     assert!(out.status.success());
@@ -490,6 +542,10 @@ fn the_python_lqr_stabilizes_the_can_loop_as_the_built_in_lqr_does() {
         // Python's start-up (iceoryx2, numpy, mlockall) takes over 30 s on an emulated CPU.
         let mut args = vec!["run", "--mode", "can", "--can-if", "vcan0", "--duration", "6", "--x0", "0,0,0.2,0"];
         args.extend(["--set", "run.connect_timeout_s=600"]);
+        // Stabilization is judged where the deadlines were kept; a stall of the emulated CPU
+        // that latches the force timeout (a Python controller's cold start seen: 0.85 s) is
+        // timing, not the controller failing: the run goes on to its end.
+        args.extend(["--set", "run.force_timeout_fails=false"]);
         args.extend(controller);
         args.extend(["--csv", csv.to_str().unwrap(), "--report", report.to_str().unwrap()]);
         let out = hil_bench(&args);
@@ -507,6 +563,17 @@ fn the_python_lqr_stabilizes_the_can_loop_as_the_built_in_lqr_does() {
 /// arguments) on vcan0 for `duration_s`, and `more` flags; returns the exit status's success, the
 /// report, the CSV's rows and stderr.
 fn board_run(name: &str, board: &str, duration_s: &str, more: &[&str]) -> (bool, serde_json::Value, Vec<Row>, String) {
+    let (ok, r, rows, _, stderr) = board_run_timed(name, board, duration_s, more);
+    (ok, r, rows, stderr)
+}
+
+/// [`board_run`], with the run's timing records (read before its scratch folder goes).
+fn board_run_timed(
+    name: &str,
+    board: &str,
+    duration_s: &str,
+    more: &[&str],
+) -> (bool, serde_json::Value, Vec<Row>, Vec<TimingRow>, String) {
     let dir = scratch(name);
     let (report, csv) = (dir.join("report.json"), dir.join("run.csv"));
     let command = format!("{} {board}", hil_tests::python().display());
@@ -520,7 +587,11 @@ fn board_run(name: &str, board: &str, duration_s: &str, more: &[&str]) -> (bool,
     let stderr = String::from_utf8_lossy(&out.stderr).to_string();
     let rows = if csv.exists() { csv_rows(&csv) } else { Vec::new() };
     let r = if report.exists() { json(&report) } else { serde_json::Value::Null };
-    (out.status.success(), r, rows, stderr)
+    let timing = match r["records"]["timing"].as_str() {
+        Some(path) => bench::timing::read_rows(&std::fs::read_to_string(path).unwrap()).unwrap(),
+        None => Vec::new(),
+    };
+    (out.status.success(), r, rows, timing, stderr)
 }
 
 fn example(name: &str) -> String {
@@ -549,8 +620,14 @@ fn the_example_board_holds_the_pendulum_from_0_3_rad_and_is_reported_as_a_board(
     // Every sample answered in time has its answer time, and the answer comes before its
     // application: the board's answer is within the whole loop.
     let in_time = 120 - r["deadline"]["misses"].as_u64().unwrap();
-    assert_eq!(answer["count"].as_u64(), Some(in_time));
-    assert!(answer["p50_us"].as_f64() <= whole["p50_us"].as_f64(), "{answer} {whole}");
+    // Every answer that came is timed, those the drive applied late included.
+    let answered = 120 - r["deadline"]["never_answered"].as_u64().unwrap();
+    assert_eq!(answer["count"].as_u64(), Some(answered), "{answer}");
+    assert_eq!(hop("can_drive_read")["count"].as_u64(), Some(answered));
+    // (Of every answer against those applied in time: the fastest whole loop's own answer came
+    // within it, so the least answer time is at most the least whole loop. The medians are of
+    // two populations: on a slow machine the late answers, counted only in the first, are most.)
+    assert!(answer["min_us"].as_f64() <= whole["min_us"].as_f64(), "{answer} {whole}");
     let can = &r["can"];
     assert_eq!(can["counted_by"], "the drive emulator", "{can}");
     // The drive took every torque frame, the engaging commands, nothing it could not use.
@@ -593,7 +670,8 @@ fn in_lockstep_the_example_board_equals_sim_with_the_lqr_up_to_the_f32_frames() 
 #[test]
 #[ignore = "needs vcan0: run tests/vcan-vm/run"]
 fn a_board_that_falls_silent_is_idled_by_the_drives_watchdog() {
-    let (ok, r, rows, stderr) = board_run("board-silent", &test_board("--silent-after 1"), "3", &["--x0", "0,0,0.2,0"]);
+    let (ok, r, rows, timing, stderr) =
+        board_run_timed("board-silent", &test_board("--silent-after 1"), "3", &["--x0", "0,0,0.2,0"]);
     assert!(ok, "{stderr}");
     let can = &r["can"];
     eprintln!("{can}\n{}", r["safety"]);
@@ -605,9 +683,11 @@ fn a_board_that_falls_silent_is_idled_by_the_drives_watchdog() {
     let (samples, never_answered) = (rows.len() as u64, r["deadline"]["never_answered"].as_u64().unwrap());
     assert!(never_answered > 0 && never_answered < samples, "the board answered, then fell silent: {}", r["deadline"]);
     assert!(never_answered >= samples - 20, "silent from t = 1 s of its own count at the latest: {}", r["deadline"]);
-    let last_answer_s = (samples - never_answered - 1) as f64 * 0.05;
-    // The watchdog fires watchdog_timeout_s after the last answer came, seen at the next
-    // sample's record (four periods of slack for a slow machine).
+    // The last torque frame the drive took, from the timing records (a slow board's answers are
+    // sparse, and a late one counts for a later sample: not the answered count times the period).
+    let last_answer_s = timing.iter().filter_map(|t| t.applied_ns).max().expect("an answer applied") as f64 * 1e-9;
+    // The watchdog fires watchdog_timeout_s after the last answer came, seen at a sample's
+    // record (one period before it, four after it, of slack for a slow machine).
     assert!(
         fired_s > last_answer_s + watchdog_s - 0.05 && fired_s <= last_answer_s + watchdog_s + 4.0 * 0.05 + 0.05,
         "watchdog at {fired_s} s, the last answer at sample time {last_answer_s} s"
@@ -615,6 +695,56 @@ fn a_board_that_falls_silent_is_idled_by_the_drives_watchdog() {
     assert!(rows.iter().filter(|r| r.t_s > fired_s).all(|r| r.force_n == 0.0), "force after the watchdog");
     assert!(r["safety"]["holds"].as_bool().unwrap());
     assert!(r["safety"]["zero_force_from_s"].as_f64().is_some_and(|s| s <= fired_s + 1e-9), "{}", r["safety"]);
+}
+
+#[test]
+#[ignore = "needs vcan0: run tests/vcan-vm/run"]
+fn in_lockstep_a_board_that_falls_silent_ends_the_run_at_the_sample_it_left_unanswered() {
+    let (ok, r, rows, stderr) = board_run(
+        "board-silent-lockstep",
+        &test_board("--silent-after 1"),
+        "3",
+        &["--lockstep", "--x0", "0,0,0.2,0", "--set", "run.lockstep_timeout_s=2"],
+    );
+    assert!(!ok, "a lockstep timeout fails the run: {stderr}");
+    let awaited: u64 = stderr
+        .split("has not answered sample ")
+        .nth(1)
+        .and_then(|rest| rest.split_whitespace().next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("names the sample: {stderr}"));
+    // Nothing after the failing sample is stepped or counted (before, the drive emulator stepped
+    // on under zero force, unpaced, until STOP came: 48 samples more in one run).
+    assert_eq!(rows.len() as u64, awaited + 1, "the rows end at sample {awaited}: {stderr}");
+    assert_eq!(r["samples_recorded"].as_u64(), Some(awaited + 1), "{}", r["deadline"]);
+    let d = &r["deadline"];
+    assert_eq!((d["misses"].as_u64(), d["never_answered"].as_u64()), (Some(1), Some(1)), "{d}");
+    assert_eq!(d["first_missed_seqs"], serde_json::json!([awaited]), "{d}");
+    assert!(r["control"]["held"].is_null(), "not judged: {}", r["control"]);
+    let plant = r["processes"].as_array().unwrap().iter().find(|p| p["name"] == "plant-proc").unwrap().clone();
+    assert_eq!(plant["died"].as_bool(), Some(false), "{plant}");
+}
+
+#[test]
+#[ignore = "needs vcan0: run tests/vcan-vm/run"]
+fn in_lockstep_a_board_answering_nan_is_refused_by_the_drive_and_the_run_goes_on() {
+    let (ok, r, rows, stderr) = board_run(
+        "board-nan-lockstep",
+        &test_board("--nan-at 1"),
+        "2",
+        &["--lockstep", "--x0", "0,0,0.2,0", "--set", "run.lockstep_timeout_s=5"],
+    );
+    assert!(ok, "the run goes on after the refused answer: {stderr}");
+    assert_eq!(rows.len(), 40);
+    let (d, safety) = (&r["deadline"], &r["safety"]);
+    // One answer refused (the NaN), counted as such: not "never answered", not a lockstep stall.
+    assert_eq!((d["misses"].as_u64(), d["never_answered"].as_u64()), (Some(1), Some(0)), "{d}");
+    assert_eq!(d["causes"]["refused"].as_u64(), Some(1), "{d}");
+    assert_eq!(safety["non_finite_refused"].as_u64(), Some(1), "{safety}");
+    assert_eq!(r["can"]["frames_non_finite"].as_u64(), Some(1), "{}", r["can"]);
+    // The drive kept its old torque at the refused sample.
+    let k = d["first_missed_seqs"][0].as_u64().unwrap() as usize;
+    assert!(k > 0 && rows[k].force_n == rows[k - 1].force_n && rows[k].force_n.is_finite(), "sample {k}");
 }
 
 #[test]
@@ -631,26 +761,69 @@ fn a_board_that_never_engages_the_drive_fails_the_run_naming_the_interface() {
 #[test]
 #[ignore = "needs vcan0: run tests/vcan-vm/run"]
 fn a_board_answering_every_tenth_sample_late_misses_those_samples() {
-    let (ok, r, rows, stderr) =
-        board_run("board-late", &test_board("--late-every 10 --late-s 0.030"), "5", &["--x0", "0,0,0.2,0"]);
+    let board = test_board("--late-every 10 --late-s 0.030 --tag");
+    let (ok, r, rows, timing, stderr) = board_run_timed("board-late", &board, "5", &["--x0", "0,0,0.2,0"]);
     assert!(ok, "{stderr}");
     let d = &r["deadline"];
     eprintln!("{d}");
-    let missed: std::collections::BTreeSet<u64> =
-        d["first_missed_seqs"].as_array().unwrap().iter().map(|s| s.as_u64().unwrap()).collect();
-    let start_up = d["start_up_misses"].as_u64().unwrap();
-    // 30 ms after its estimates, past the 25 ms deadline, whatever the machine: each of them missed.
-    let late: std::collections::BTreeSet<u64> = (start_up..rows.len() as u64).filter(|k| k % 10 == 9).collect();
-    let not_missed: Vec<_> = late.difference(&missed).collect();
-    assert!(not_missed.is_empty(), "late answers counted in time: {not_missed:?}");
+    assert_eq!(timing.len(), rows.len());
+    // Which of the board's samples the force acting at each sample's end answered: the board
+    // writes its count into the torque's lowest mantissa bits (a torque frame has no sample
+    // number), which the drive's f64 force (torque / radius) keeps. Clamped answers lose it.
+    let radius_m = r["config"]["can"]["pulley_radius_m"].as_f64().unwrap();
+    let tag = |t: &TimingRow| -> Option<i64> {
+        let clamped = t.force_flags & hil_core::safety::CLAMPED != 0;
+        (t.applied_ns.is_some() && !clamped).then(|| i64::from(((t.force_n * radius_m) as f32).to_bits() & 0xFF))
+    };
+    // The board counts from the first encoder pair it sees; a slow machine's board may see pairs
+    // before sample 0, so its count runs ahead of the plant's by a fixed offset, which no answer
+    // exceeds (an answer counted for a sample is for that sample's pair or an older one).
+    let offset = timing.iter().filter_map(|t| tag(t).map(|k| k - t.seq as i64)).max().expect("an answer");
+    assert!((0..10).contains(&offset), "the board's count ahead of the plant's by {offset}");
+    let own = |t: &TimingRow| tag(t) == Some(t.seq as i64 + offset);
+    // 30 ms after its estimates, past the 25 ms deadline, whatever the machine: a sample whose
+    // window holds only the board's own late answer is missed. A board running behind (the
+    // previous sample's window did not end with its own answer) may put an older answer first in
+    // the window, which the drive takes for this sample's: the attribution docs/can.md says no
+    // bus can tell; said, not judged.
+    let (mut own_late, mut others_answer) = (0, Vec::new());
+    for (i, t) in timing.iter().enumerate().filter(|(_, t)| (t.seq as i64 + offset) % 10 == 9) {
+        let behind = i > 0 && !own(&timing[i - 1]);
+        if own(t) && !behind {
+            assert!(t.missed, "sample {}: the board's late answer counted in time: {t:?}", t.seq);
+            own_late += 1;
+        } else {
+            others_answer.push((t.seq, tag(t).map(|k| k - offset), t.missed));
+        }
+        assert!(t.missed || t.applied_ns.is_some(), "in time without an answer: {t:?}");
+    }
+    eprintln!(
+        "{own_late} late answers alone in their samples' windows, all missed; the others (seq, the answer \
+         acting at its end, missed): {others_answer:?}"
+    );
+    // A board running behind throughout (an emulated CPU beside a loaded host) leaves no sample
+    // with its own late answer alone: what needs one is said, not judged.
+    if own_late == 0 {
+        eprintln!("no late answer came alone in its sample's window on this machine: the 30 ms are not judged");
+    }
     // Others are this machine's (a loaded one misses some); said, not judged: the designed misses
     // alone make the rate 10 %, so kept_deadlines cannot tell a slow machine from a wrong count.
-    let others: Vec<_> = missed.iter().filter(|k| **k >= start_up && !late.contains(k)).collect();
+    let start_up = d["start_up_misses"].as_u64().unwrap();
+    let others: Vec<_> = timing
+        .iter()
+        .filter(|t| t.missed && t.seq >= start_up && (t.seq as i64 + offset) % 10 != 9)
+        .map(|t| t.seq)
+        .collect();
     eprintln!("other misses on this machine: {others:?}");
-    assert!(
-        r["deadline"]["causes"]["applied_late"].as_u64().unwrap() + r["deadline"]["never_answered"].as_u64().unwrap()
-            >= late.len() as u64
-    );
+    // The late answers are in the board's hop with their true times (30 ms and more), and the
+    // drive's read of each in its own.
+    let hop = |name: &str| r["hops"].as_array().unwrap().iter().find(|h| h["name"] == name).unwrap().clone();
+    let answered = rows.len() as u64 - d["never_answered"].as_u64().unwrap();
+    assert_eq!(timing.iter().filter(|t| t.applied_ns.is_some()).count() as u64, answered);
+    let board = hop("can_board_answer");
+    assert_eq!(board["count"].as_u64(), Some(answered), "{board}");
+    assert!(own_late == 0 || board["max_us"].as_f64().unwrap() >= 30_000.0, "the late answers' 30 ms: {board}");
+    assert_eq!(hop("can_drive_read")["count"].as_u64(), Some(answered));
 }
 
 #[test]
@@ -686,6 +859,11 @@ fn a_board_on_a_lossy_bus_asking_for_too_much_torque_or_sending_garbage_is_count
         counted("frames_wrong_length") + counted("frames_non_finite") + counted("frames_wrong_format"),
     );
     assert!(refused + lost_rx >= 4 && refused >= 1, "{can}");
+    // The fault's words are the loop's: no can-bridge in a board's loop; its answers are timed.
+    let fault = &r["faults"][0];
+    let effect = fault["effect"].as_str().unwrap();
+    assert!(effect.starts_with("the drive's socket lost") && !effect.contains("can-bridge"), "{effect}");
+    assert!(fault["least_answer_us"].as_f64().is_some_and(|us| us > 0.0), "{fault}");
     assert!(
         counted("frames_wrong_length") <= 1 && counted("frames_non_finite") <= 1 && counted("frames_wrong_format") <= 2,
         "{can}"

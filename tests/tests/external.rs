@@ -160,6 +160,9 @@ fn kill_and_stall_act_on_an_external_controller_and_the_others_are_refused() {
             "0,0,0.1,0",
             "--fault",
             "stall:controller@1s+500ms",
+            // The 0.2 s force timeout latches in the stall; the run goes on to its end.
+            "--set",
+            "run.force_timeout_fails=false",
             "--report",
             report.to_str().unwrap(),
         ],
@@ -257,6 +260,10 @@ fn a_plain_numpy_controller_answers_sample_0_in_time_in_ten_runs_of_ten() {
             report.to_str().unwrap(),
             "--controller-cmd",
             &command,
+            // Sample 0 is the subject: a loaded machine's stall that latches the force timeout
+            // later in the run must not end it (seen beside .ci/run and a release build).
+            "--set",
+            "run.force_timeout_fails=false",
         ]);
         assert!(out.status.success(), "run {run}: {}", String::from_utf8_lossy(&out.stderr));
         let r = json(&report);
@@ -403,4 +410,64 @@ fn a_killed_external_controllers_cpu_is_its_programs_not_its_shells() {
         own_s > 0.0 && reported_s + 2.0 * tick_s >= own_s,
         "reported {reported_s} s, the program counted {own_s} s: {controller}"
     );
+}
+
+/// A controller that answers every sample, then exits 7 after STOP, or must be killed after it:
+/// the loop completed, and the run fails (exit 1) naming how it ended (it used to exit 0).
+#[test]
+fn a_controller_that_ends_badly_after_stop_fails_the_run() {
+    let dir = scratch("external-ends-badly");
+    for (args, how, code, signal) in [
+        ("--exit 7", "exited 7 after STOP", Some(7), None),
+        ("--hang", "did not exit within 3 s of STOP and was killed", None, Some(9)),
+    ] {
+        let (report, csv) = (dir.join("r.json"), dir.join("r.csv"));
+        let script = format!("tests/controllers/ends_badly.py {args}");
+        let out = run_with_python(
+            &script,
+            &["--duration", "1", "--lockstep", "--report", report.to_str().unwrap(), "--csv", csv.to_str().unwrap()],
+        );
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{args}: {stderr}");
+        let r = json(&report);
+        let outcome = r["outcome"].as_str().unwrap();
+        assert!(outcome.contains("ends_badly.py") && outcome.contains(how), "{args}: {outcome}");
+        assert!(outcome.ends_with("(the loop: completed)"), "{outcome}");
+        assert_eq!(r["samples_recorded"], 20, "the loop's figures are kept");
+        let controller = r["processes"].as_array().unwrap().iter().find(|p| p["command"].is_string()).unwrap().clone();
+        assert_eq!((controller["exit_code"].as_i64(), controller["signal"].as_i64()), (code, signal), "{controller}");
+        assert_eq!(controller["killed_at_stop"], signal.is_some(), "{controller}");
+        assert_eq!(controller["died"], false, "it ended after the run, not during it: {controller}");
+        assert!(stderr.contains(how), "{stderr}");
+    }
+}
+
+/// A controller that answers each sample twice, the second time with -500 N: the first answer
+/// is applied every time, whatever the timing, and the second counted (it used to win when the
+/// plant looked after both had come).
+#[test]
+fn a_second_answer_to_a_seq_is_counted_and_ignored() {
+    let dir = scratch("external-twice");
+    for mode in [&["--lockstep"][..], &[]] {
+        let (report, csv) = (dir.join("r.json"), dir.join("r.csv"));
+        let mut args = vec!["--duration", "2", "--x0", "0,0,0,0", "--set", "run.force_timeout_fails=false"];
+        args.extend_from_slice(mode);
+        args.extend(["--report", report.to_str().unwrap(), "--csv", csv.to_str().unwrap()]);
+        let out = run_with_python("tests/controllers/answers_twice.py", &args);
+        let mode = mode.join(" ");
+        assert!(out.status.success(), "{mode}: {}", String::from_utf8_lossy(&out.stderr));
+        let r = json(&report);
+        let rows = csv_rows(&csv);
+        assert!(rows.iter().all(|row| row.force_n == 0.0), "{mode}: a -500 N answer was applied");
+        let d = &r["deadline"];
+        let answered = rows.len() as u64 - d["never_answered"].as_u64().unwrap();
+        assert!(answered > 0, "{d}");
+        assert_eq!(
+            d["duplicate_answers"].as_u64(),
+            Some(answered),
+            "{mode}: one second answer per answered sample: {d}"
+        );
+        let text = String::from_utf8_lossy(&out.stdout);
+        assert!(text.contains("duplicate answers (a second answer to a seq already answered): ignored"), "{text}");
+    }
 }

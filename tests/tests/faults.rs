@@ -65,26 +65,72 @@ fn a_killed_controller_brings_the_safe_state_and_zero_force() {
     assert_eq!(*forces.last().unwrap(), 0.0);
 }
 
-#[test]
-fn a_stalled_controller_means_zero_force_within_the_force_timeout() {
-    let (ok, r, forces) = run_with("stall", "3", &["stall:controller@1s+600ms"]);
-    assert!(ok, "a stall is survived: the run completes ({})", r["outcome"]);
-    assert_safe(&r, &forces);
-    let f = fault(&r);
+/// The stall's signals, and the force timeout's time checked against them: the last answer
+/// came at most one period before the stop, and the timeout is 0.2 s after it. Returns it, s.
+fn assert_stall_timed_out(r: &Value) -> f64 {
+    let f = fault(r);
     let signals: Vec<&str> = f["signals"].as_array().unwrap().iter().map(|s| s[1].as_str().unwrap()).collect();
-    assert_eq!(signals, ["SIGSTOP", "SIGCONT"], "{f}");
     let stopped_s = f["signals"][0][0].as_f64().unwrap();
     let timeout_s = r["safety"]["force_timeout_at_s"].as_f64().expect("the force timeout fired");
-    // The last answer came at most one period before the stop; the timeout is 0.2 s after it.
     assert!(
         timeout_s > stopped_s && timeout_s <= stopped_s + 0.2 + 2.0 * DT_S,
-        "stopped {stopped_s} s, timeout {timeout_s} s"
+        "stopped {stopped_s} s, timeout {timeout_s} s ({signals:?})"
     );
-    assert!(f["misses"].as_u64().unwrap() >= 10, "{f}");
-    // Zero from the timeout to the end (latched, as a drive's watchdog), even after SIGCONT.
-    let first_zero = (timeout_s / DT_S).ceil() as usize;
+    assert_eq!(r["safety"]["zero_force_from_s"].as_f64().unwrap(), timeout_s, "{}", r["safety"]);
+    timeout_s
+}
+
+#[test]
+fn a_stalled_controller_means_zero_force_within_the_force_timeout_and_ends_the_run_there() {
+    // A 600 ms stop: the force timeout (0.2 s) latches zero force, and nothing after it is the
+    // controller's doing: the run ends at that sample, a failure (run.force_timeout_fails).
+    let (ok, r, forces) = run_with("stall", "3", &["stall:controller@1s+600ms"]);
+    assert!(!ok, "a run whose actuator went off for good fails ({})", r["outcome"]);
+    assert_eq!(r["outcome"], "actuator off");
+    assert_safe(&r, &forces);
+    let timeout_s = assert_stall_timed_out(&r);
+    // The CSV and the report end at the sample where the timeout latched, at zero force.
+    let last = (timeout_s / DT_S).round() as usize;
+    assert_eq!(forces.len(), last + 1, "rows up to the timeout's sample {last}");
+    assert_eq!(r["samples_recorded"], last + 1);
+    assert_eq!(*forces.last().unwrap(), 0.0);
+    assert!(r["control"]["held"].is_null(), "not judged before the planned end: {}", r["control"]);
+    assert!(fault(&r)["misses"].as_u64().unwrap() >= 3, "{}", fault(&r));
+}
+
+#[test]
+fn with_force_timeout_fails_false_the_run_goes_on_and_answers_to_an_actuator_off_are_misses() {
+    // The same stall, the run told to go on: zero force to the end, even after SIGCONT, and
+    // the answers that came then (in time) were not applied: misses, cause "actuator off",
+    // never in a hop of applied forces.
+    let (ok, r, forces) = run_with_args(
+        "stall-on",
+        "3",
+        &["--fault", "stall:controller@1s+600ms", "--set", "run.force_timeout_fails=false"],
+    );
+    assert!(ok, "asked to go on, the run completes ({})", r["outcome"]);
+    assert_eq!(r["outcome"], "completed");
+    assert_safe(&r, &forces);
+    let timeout_s = assert_stall_timed_out(&r);
+    let first_zero = (timeout_s / DT_S).round() as usize;
+    assert_eq!(forces.len(), 60);
     assert!(forces[first_zero..].iter().all(|&f| f == 0.0), "a non-zero force after the timeout");
-    assert_eq!(r["safety"]["zero_force_from_s"].as_f64().unwrap(), r["safety"]["force_timeout_at_s"].as_f64().unwrap());
+    let d = &r["deadline"];
+    let off = d["causes"]["actuator_off"].as_u64().unwrap();
+    // The controller answers again from SIGCONT (1.6 s) on: about 28 samples, unless a loaded
+    // machine lost some; the samples from the timeout on are all misses.
+    assert!(off >= 10, "answers after SIGCONT counted as actuator off: {d}");
+    assert!(d["misses"].as_u64().unwrap() >= (60 - first_zero) as u64 + 3, "{d}");
+    let hop = |name: &str| {
+        r["hops"].as_array().unwrap().iter().find(|h| h["name"] == name).unwrap()["count"].as_u64().unwrap()
+    };
+    // Applied forces: only before the timeout; every answer: those after SIGCONT as well.
+    assert!(hop("loop_sample_to_applied") <= first_zero as u64, "{}", hop("loop_sample_to_applied"));
+    assert!(hop("loop_sample_to_answer") >= hop("loop_sample_to_applied") + off, "{}", r["hops"]);
+    assert_eq!(
+        r["controller"]["paths"].as_object().unwrap().values().map(|v| v.as_u64().unwrap()).sum::<u64>(),
+        hop("loop_sample_to_applied")
+    );
 }
 
 #[test]
@@ -99,6 +145,9 @@ fn delayed_answers_miss_their_deadlines_and_the_old_force_holds() {
     let f = fault(&r);
     assert_eq!(f["samples"], 3, "{f}");
     assert_eq!(f["misses"], 3, "every delayed answer misses: {f}");
+    // The window's answers all came, late: the least of them is the delay at least (not null).
+    assert!(f["least_answer_us"].as_f64().is_some_and(|us| us >= 30_000.0), "{f}");
+    assert!(r["deadline"]["worst_lateness_us"].as_f64().is_some_and(|us| us > 0.0), "{}", r["deadline"]);
     assert!(r["safety"]["force_timeout_at_s"].is_null(), "{}", r["safety"]);
     for k in [20, 21, 22] {
         assert_eq!(forces[k], forces[k - 1], "after the miss at sample {k} the previous force is kept");

@@ -61,6 +61,13 @@ fn a_soak_measures_the_floor_first_and_compares_the_loop_with_it() {
     let (stdout, r) = report_of("floor-soak", &["soak", "--duration", "5s", "--load", "0"]);
     assert!(stdout.contains("host floor over 5.0 s: plant-proc (CPU 0)"), "{stdout}");
     check_floor(&r, 5000);
+    // The deadline's lines stay together: the floor comes after them (it sat between the
+    // deadline line and its "in N bursts").
+    let line_of = |needle: &str| stdout.lines().position(|l| l.contains(needle));
+    let floor_at = line_of("host floor over").unwrap();
+    for deadline_line in [line_of("  deadline "), line_of(" bursts (longest "), line_of("the start-up); after it")] {
+        assert!(deadline_line.is_none_or(|at| at < floor_at), "{stdout}");
+    }
     // The soak ran the preset: every key configs/1khz.toml sets is in the run's configuration.
     let preset_path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/1khz.toml");
     let preset: toml::Table = std::fs::read_to_string(&preset_path).unwrap().parse().unwrap();

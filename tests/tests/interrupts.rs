@@ -158,6 +158,10 @@ fn a_million_second_run_at_1khz_interrupted_writes_its_report_and_leaves_nothing
         report.to_str().unwrap(),
         "--csv",
         csv.to_str().unwrap(),
+        // The signal is this test's subject: a loaded machine's stall that latches the force
+        // timeout must not end the run before it.
+        "--set",
+        "run.force_timeout_fails=false",
     ]);
     let rest = wait_for_start(&mut bench.0);
     std::thread::sleep(Duration::from_millis(2500));
@@ -171,6 +175,8 @@ fn a_million_second_run_at_1khz_interrupted_writes_its_report_and_leaves_nothing
     let recorded = r["samples_recorded"].as_u64().unwrap();
     assert!(recorded > 100, "{recorded} samples in 2.5 s at 1 kHz");
     assert_eq!(hil_tests::csv_rows(&csv).len() as u64, recorded, "the CSV holds every sample recorded");
+    // Its records replay it up to where it stopped, bit for bit.
+    hil_tests::replays_bit_for_bit(&report);
     assert!(r["safety"]["safe_state_at_s"].as_f64().is_some(), "the safe state recorded: {}", r["safety"]);
     let hlog = std::fs::read_to_string(dir.join("r.solve.hlog")).unwrap();
     assert!(hlog.lines().filter(|l| l.starts_with("Tag=solve,")).count() >= 2, "intervals so far:\n{hlog}");
@@ -222,7 +228,7 @@ fn run_wrong_seq(dir: &std::path::Path, name: &str, lockstep: bool, stop_at: Opt
     let controller = format!("{} {}", python().display(), workspace().join("tests/controllers/wrong_seq.py").display());
     let mut command = Command::new(bin("hil-bench"));
     command.args(["run", "--duration", "3", "--set", "run.lockstep_timeout_s=1", "--controller-cmd", &controller]);
-    command.args(["--report", report.to_str().unwrap()]);
+    command.args(["--report", report.to_str().unwrap(), "--csv", dir.join(format!("{name}.csv")).to_str().unwrap()]);
     if lockstep {
         command.arg("--lockstep");
     }
@@ -230,9 +236,11 @@ fn run_wrong_seq(dir: &std::path::Path, name: &str, lockstep: bool, stop_at: Opt
         command.env("HIL_STOP_ANSWERING_AT", n.to_string());
     }
     let out = command.output().unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr).to_string();
+    let (stdout, stderr) = (String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
     let r = json(&report);
-    (out.status.code(), format!("{}\n{stderr}", r))
+    // A run that failed replays up to where it failed.
+    hil_tests::replays_bit_for_bit(&report);
+    (out.status.code(), format!("{r}\n{stdout}\n{stderr}"))
 }
 
 #[test]
@@ -256,6 +264,29 @@ fn lockstep_with_a_controller_that_falls_silent_fails_naming_the_sample_in_the_s
     let r = json(&dir.join("silent.json"));
     assert!(r["safety"]["safe_state_at_s"].as_f64().is_some(), "the safe state is recorded: {}", r["safety"]);
     assert_eq!(r["deadline"]["answers_for_unsent_samples"], 0);
+    // The failure ends the run where it happened: sample 5 (the one never answered, in the
+    // safe state) is the last one stepped and counted, whatever the timing of STOP.
+    let rows = hil_tests::csv_rows(&dir.join("silent.csv"));
+    assert_eq!(rows.len(), 6, "samples 0-5 and nothing after: {text}");
+    assert_eq!(r["samples_recorded"], 6, "{text}");
+    assert_eq!(r["plant_records_sent"], 6, "{text}");
+    let d = &r["deadline"];
+    assert_eq!((d["misses"].as_u64(), d["never_answered"].as_u64()), (Some(1), Some(1)), "{d}");
+    // The text says what went unanswered, with no deadline (lockstep waits: nothing is late).
+    let said = "lockstep (the plant waits for each answer: no deadline): 1 of 6 samples without an answer applied, 1 never answered, first [5]";
+    assert!(text.contains(said), "{text}");
+    assert!(!text.contains("  deadline ") && !text.contains(" bursts (longest"), "{text}");
+    let hop = |name: &str| r["hops"].as_array().unwrap().iter().find(|h| h["name"] == name).unwrap()["count"].clone();
+    assert_eq!(hop("loop_sample_to_applied"), 5, "{text}");
+    assert_eq!(hop("loop_sample_to_answer"), 5, "{text}");
+    // Lockstep keeps no schedule: no wake-up lateness, and no span read as clocks disagreeing.
+    assert_eq!(hop("plant_wakeup_lateness"), 0, "{text}");
+    assert!(r["hops"].as_array().unwrap().iter().all(|h| h["not_positive"] == 0), "{text}");
+    // No answer came late: nothing to be the worst lateness.
+    assert!(d["worst_lateness_us"].is_null(), "{d}");
+    // Ended by the safe state, which it was told, not a death.
+    let plant = r["processes"].as_array().unwrap().iter().find(|p| p["name"] == "plant-proc").unwrap().clone();
+    assert_eq!((plant["died"].as_bool(), plant["exit_code"].as_i64()), (Some(false), Some(0)), "{plant}");
 }
 
 #[test]

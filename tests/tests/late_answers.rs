@@ -10,7 +10,19 @@ fn a_controller_30_ms_late_on_every_sample_reads_30_ms_in_the_answers_hop() {
     let report = dir.join("r.json");
     let out = run_with_python(
         "tests/controllers/late_every_sample.py",
-        &["--duration", "2", "--x0", "0,0,0,0", "--report", report.to_str().unwrap()],
+        // No answer is applied (each is past its deadline), so the plant's force timeout latches
+        // zero force at 0.2 s and by default ends the run there; here the run goes on, to see all
+        // 40 answers.
+        &[
+            "--duration",
+            "2",
+            "--x0",
+            "0,0,0,0",
+            "--set",
+            "run.force_timeout_fails=false",
+            "--report",
+            report.to_str().unwrap(),
+        ],
     );
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
@@ -77,4 +89,33 @@ fn a_controller_that_never_answers_measures_nothing_and_passes_no_bound() {
     let line = stdout.lines().find(|l| l.trim_start().starts_with("solve ")).expect("the solve row");
     assert_eq!(line.split_whitespace().skip(2).collect::<Vec<_>>(), ["—"; 6], "{line}");
     assert!(stdout.contains("there is no rate after the start-up"), "{stdout}");
+}
+
+/// Upright at rest is an equilibrium: a controller silent from the start "holds" the pendulum
+/// there under zero force, and the verdict says that nothing the controller did kept it up.
+#[test]
+fn a_pendulum_held_with_no_answer_ever_applied_is_not_the_controllers_doing() {
+    let dir = scratch("silent-held");
+    let report = dir.join("r.json");
+    let out = run_with_python(
+        "tests/controllers/silent.py",
+        &[
+            "--duration",
+            "1",
+            "--x0",
+            "0,0,0,0",
+            "--set",
+            "run.force_timeout_fails=false",
+            "--report",
+            report.to_str().unwrap(),
+        ],
+    );
+    let (stdout, stderr) = (String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    let r = json(&report);
+    assert_eq!(r["deadline"]["misses"], r["samples_recorded"], "nothing applied: {stdout}\n{stderr}");
+    assert_eq!(r["outcome"], "completed", "{stdout}\n{stderr}");
+    assert_eq!(r["control"]["held"], true, "upright all run: {}", r["control"]);
+    let summary = r["control"]["summary"].as_str().unwrap();
+    assert!(summary.contains("no answer was ever applied: the plant's zero force kept it up"), "{summary}");
+    assert!(stdout.contains(summary), "the text has the verdict: {stdout}");
 }

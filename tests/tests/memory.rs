@@ -28,6 +28,11 @@ fn a_100_s_run_needs_the_memory_of_a_20_s_one() {
                 report.display().to_string(),
                 "--csv".into(),
                 csv.display().to_string(),
+                // Memory is this test's subject, not timing: a loaded machine's 200 ms stall
+                // latches the force timeout, and the run must still reach its end (CI, 07a0cd7:
+                // the 100 s run ended "actuator off" beside the fuzz build).
+                "--set".into(),
+                "run.force_timeout_fails=false".into(),
             ];
             eprintln!("hil-bench {}", args.join(" "));
             let child = Command::new(bin("hil-bench")).args(&args).stdout(Stdio::null()).stderr(Stdio::piped()).spawn();

@@ -517,3 +517,90 @@ fn compare_names_what_differs_and_compares_it_only_when_asked() {
     assert_eq!(missing.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&missing.stderr).contains("nope.json does not exist"));
 }
+
+/// Two `test` runs into one `--out`: the second is refused while the first runs (both used to
+/// say "wrote", and one plan's results were lost); a lock left by a process that died is taken
+/// over, and said.
+#[test]
+fn a_second_test_into_the_same_out_is_refused_while_the_first_runs() {
+    let dir = scratch("plan-out-lock");
+    let p = |path: &Path| path.to_str().unwrap().to_string();
+    // The first plan's controller waits, before it connects, until the test says go: then it
+    // becomes a plain LQR, and the case runs.
+    let go = dir.join("go");
+    let plan = dir.join("plan.toml");
+    let lqr = hil_tests::workspace().join("tests/controllers/plain_lqr.py");
+    write(
+        &plan,
+        &format!(
+            "[[case]]\nname = \"waits\"\ncommand = \"run\"\nduration_s = 1\n\
+             set = [\"run.connect_timeout_s=300\", \"run.force_timeout_fails=false\"]\n\
+             controller_cmd = \"while [ ! -e {} ]; do sleep 0.02; done; exec {} {}\"\n",
+            p(&go),
+            hil_tests::python().display(),
+            lqr.display()
+        ),
+    );
+    let quick = dir.join("quick.toml");
+    write(&quick, "[[case]]\nname = \"quick\"\ncommand = \"sim\"\nduration_s = 0.5\n");
+    let (out_dir, lock) = (dir.join("same"), dir.join("same.lock"));
+    let mut first = hil_tests::Reaped(
+        std::process::Command::new(hil_tests::bin("hil-bench"))
+            .args(["test", &p(&plan), "--out", &p(&out_dir)])
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap(),
+    );
+    let started = std::time::Instant::now();
+    while std::fs::read_to_string(&lock).map_or(true, |t| t.is_empty()) {
+        assert!(started.elapsed().as_secs() < 120, "the first test never took its lock");
+        assert!(first.0.try_wait().unwrap().is_none(), "the first test ended before its lock was seen");
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    let second = hil_bench(&["test", &p(&quick), "--out", &p(&out_dir)]);
+    assert_eq!(second.status.code(), Some(2), "{}", stderr(&second));
+    let refused = stderr(&second);
+    assert!(refused.contains(&format!("pid {}", first.0.id())) && refused.contains("same.lock"), "{refused}");
+    write(&go, "");
+    let first = std::mem::replace(&mut first.0, std::process::Command::new("true").spawn().unwrap());
+    let first = first.wait_with_output().unwrap();
+    assert!(first.status.success(), "{}", String::from_utf8_lossy(&first.stderr));
+    let summary = std::fs::read_to_string(out_dir.join("summary.md")).unwrap();
+    assert!(summary.contains("waits") && !summary.contains("quick"), "the first plan's results: {summary}");
+    assert!(!lock.exists(), "the lock goes with its run");
+    // A lock file whose holder died (nobody holds its flock) is taken over, and said.
+    write(&lock, "4194303");
+    let out = hil_bench(&["test", &p(&quick), "--out", &p(&out_dir)]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(stderr(&out).contains("took over the lock") && stderr(&out).contains("pid 4194303"), "{}", stderr(&out));
+    assert!(std::fs::read_to_string(out_dir.join("summary.md")).unwrap().contains("quick"));
+    assert!(!lock.exists());
+}
+
+/// A case whose run never starts (a controller that never connects) has a report, and its
+/// failure says why (it said only "no report"; see output.txt).
+#[test]
+fn a_case_whose_run_never_starts_fails_with_its_cause() {
+    let dir = scratch("plan-not-started");
+    let plan = dir.join("plan.toml");
+    write(
+        &plan,
+        "[[case]]\nname = \"silent\"\ncommand = \"run\"\nduration_s = 1\n\
+         set = [\"run.connect_timeout_s=1\"]\ncontroller_cmd = \"sleep 60\"\n",
+    );
+    let (out_dir, junit) = (dir.join("out"), dir.join("junit.xml"));
+    let out = hil_bench(&[
+        "test",
+        plan.to_str().unwrap(),
+        "--out",
+        out_dir.to_str().unwrap(),
+        "--junit",
+        junit.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(1), "{}", stderr(&out));
+    let xml = std::fs::read_to_string(&junit).unwrap();
+    assert!(xml.contains("outcome: not started: ") && xml.contains("run.connect_timeout_s = 1 s"), "{xml}");
+    assert!(!xml.contains("no report"), "{xml}");
+    assert!(out_dir.join("silent/report.json").exists());
+}

@@ -130,7 +130,9 @@ fn rust_messages() -> Vec<Message> {
                 refused,
                 dropped_by_fault,
                 delayed_by_fault,
-                wrong_tokens
+                wrong_tokens,
+                joins_already_joined,
+                joins_another_joining
             ]
         ),
     ]

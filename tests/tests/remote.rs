@@ -196,7 +196,12 @@ fn a_wrong_token_is_refused_and_of_two_right_ones_one_joins() {
     assert!(bench.status.success());
     assert!(String::from_utf8_lossy(&bench.stderr).contains("wrong token"));
     let report = json(&report);
-    assert_eq!(report["remote"]["wrong_tokens"], 1, "{}", report["remote"]);
+    // Every refused join is counted by its cause: one wrong token, one of the two right ones.
+    let remote = &report["remote"];
+    assert_eq!(remote["wrong_tokens"], 1, "{remote}");
+    let taken = remote["joins_already_joined"].as_u64().unwrap() + remote["joins_another_joining"].as_u64().unwrap();
+    assert!(taken >= 1, "the second target's refusal (it may ask more than once): {remote}");
+    assert_eq!(remote["joins_refused"].as_u64(), Some(1 + taken), "{remote}");
     assert_eq!(report["outcome"], "completed");
 }
 
@@ -300,11 +305,21 @@ fn python_on_target(tag: &str, target: impl FnOnce(&Hosts, &str) -> Command) -> 
         &bin("hil-bench"),
         &["run", "--duration", "10", "--x0", "0,0,0.3,0", "--controller", "remote", "--listen", &endpoint],
     );
-    bench_cmd.args(["--token", TOKEN, "--report"]).arg(&report);
+    let csv = dir.join("run.csv");
+    bench_cmd.args(["--token", TOKEN, "--report"]).arg(&report).arg("--csv").arg(&csv);
     let bench = spawn("bench", bench_cmd);
     let target = finish("target", spawn("target", target(&hosts, &endpoint)));
     let bench = finish("bench", bench);
     assert!(bench.status.success() && target.status.success());
+    hil_tests::records_agree(&report, &csv);
+    // The package answers the newest state it has (docs: a state that came while the last one
+    // was answered replaces it): a loaded machine may skip a sample, never stop answering. Each
+    // sample never answered has a later one answered.
+    let timing = bench::timing::read_rows(&std::fs::read_to_string(dir.join("run.timing.csv")).unwrap()).unwrap();
+    let last_answered = timing.iter().rposition(|t| t.answer_sent_ns.is_some()).expect("answers came");
+    let stopped: Vec<u64> =
+        timing[last_answered..].iter().filter(|t| t.answer_sent_ns.is_none()).map(|t| t.seq).collect();
+    assert!(stopped.is_empty(), "never answered after the last answer: {stopped:?}");
     let report = json(&report);
     assert_eq!(report["outcome"], "completed");
     let samples = report["samples_recorded"].as_u64().unwrap();
@@ -331,7 +346,6 @@ fn the_python_package_with_hil_remote_joins_directly_and_holds_the_pendulum() {
     // Every sample answered by the Python controller (the paths count the answers in time).
     let misses = report["deadline"]["misses"].as_u64().unwrap();
     assert_eq!(report["controller"]["paths"]["external"].as_u64().unwrap() + misses, 200, "{}", report["controller"]);
-    assert_eq!(report["deadline"]["never_answered"], 0, "{}", report["deadline"]);
 }
 
 #[test]
@@ -350,21 +364,31 @@ fn join_with_controller_cmd_runs_the_python_example_on_the_target() {
     // Every sample answered by the Python controller (the paths count the answers in time).
     let misses = report["deadline"]["misses"].as_u64().unwrap();
     assert_eq!(report["controller"]["paths"]["external"].as_u64().unwrap() + misses, 200, "{}", report["controller"]);
-    assert_eq!(report["deadline"]["never_answered"], 0, "{}", report["deadline"]);
 }
 
 /// A real-time run from 0.3 rad with `faults`, the MPC on the target; the bench's report and
 /// both sides' outputs.
-fn run_with_faults(tag: &str, seconds: &str, faults: &[&str]) -> (serde_json::Value, Output, Output) {
+/// A remote run with `faults` and `extra` arguments of `run`.
+fn run_with_faults(tag: &str, seconds: &str, faults: &[&str], extra: &[&str]) -> (serde_json::Value, Output, Output) {
     let dir = scratch(&format!("remote-{tag}"));
     let hosts = Hosts::new(tag);
-    let report = dir.join("run.json");
+    let (report, csv) = (dir.join("run.json"), dir.join("run.csv"));
     let mut run = vec!["--duration", seconds, "--x0", "0,0,0.3,0", "--report", report.to_str().unwrap()];
+    run.extend(["--csv", csv.to_str().unwrap()]);
     for f in faults {
         run.extend(["--fault", f]);
     }
+    run.extend_from_slice(extra);
     let (bench, target) = bench_and_target(&hosts, 7447, &run, &[]);
+    // A remote run's plant is the shared-memory one: its records replay it, faults and all.
+    hil_tests::records_agree(&report, &csv);
+    hil_tests::replays_bit_for_bit(&report);
     (json(&report), bench, target)
+}
+
+fn hop_count(report: &serde_json::Value, name: &str) -> u64 {
+    let hops = report["hops"].as_array().unwrap();
+    hops.iter().find(|h| h["name"] == name).unwrap_or_else(|| panic!("no hop {name}"))["count"].as_u64().unwrap()
 }
 
 fn fault<'a>(report: &'a serde_json::Value, spec_start: &str) -> &'a serde_json::Value {
@@ -379,8 +403,14 @@ fn delay_link_and_drop_link_act_in_their_windows() {
     }
     // 60 ms on each state in [1 s, 1.1 s): beyond the 25 ms deadline whatever the machine, and
     // shorter than the force timeout (0.2 s without an answer in time); then no state for 1 s
-    // from 3 s: the plant's force timeout zeroes the force from about 3.15 s.
-    let (report, bench, _) = run_with_faults("lf", "5", &["delay:link=60ms@1s..1.1s", "drop:link@3s+1s"]);
+    // from 3 s: the plant's force timeout zeroes the force from about 3.15 s, and the run goes
+    // on (run.force_timeout_fails = false) under zero force whatever the answers after 4 s.
+    let (report, bench, _) = run_with_faults(
+        "lf",
+        "5",
+        &["delay:link=60ms@1s..1.1s", "drop:link@3s+1s"],
+        &["--set", "run.force_timeout_fails=false"],
+    );
     assert!(bench.status.success());
     let delay = fault(&report, "delay:link");
     assert_eq!(delay["samples"], 2, "{delay}");
@@ -394,6 +424,12 @@ fn delay_link_and_drop_link_act_in_their_windows() {
     let timeout_s = report["safety"]["force_timeout_at_s"].as_f64().expect("the force timeout came");
     assert!((3.15..3.5).contains(&timeout_s), "force timeout at {timeout_s} s");
     assert_eq!(report["safety"]["holds"], true);
+    // The answers after the link came back (4 s on) found the actuator off: misses, not applied
+    // (before, 180 answers were counted in time and applied).
+    let off = report["deadline"]["causes"]["actuator_off"].as_u64().unwrap();
+    assert!(off >= 10, "{}", report["deadline"]);
+    let applied = hop_count(&report, "force_to_applied");
+    assert!(applied <= (timeout_s / 0.05).round() as u64, "{applied} applied, the timeout at {timeout_s} s");
     // Held, not lost: every sample's state but the dropped ones was answered and timed, but the
     // delayed ones a later state overtook (the controller answers the newest: a held state that
     // arrives after its successor is stale there; seen under load) and the last, in flight at STOP.
@@ -406,7 +442,7 @@ fn kill_controller_reaches_the_targets_controller_through_the_link() {
     if hil_tests::netns::skip_without_root() {
         return;
     }
-    let (report, bench, target) = run_with_faults("kc", "6", &["kill:controller@2s"]);
+    let (report, bench, target) = run_with_faults("kc", "6", &["kill:controller@2s"], &[]);
     assert!(!bench.status.success(), "the run failed");
     assert!(!target.status.success(), "the join failed");
     let said = String::from_utf8_lossy(&target.stderr);
@@ -424,7 +460,10 @@ fn stall_controller_stops_the_targets_controller_and_the_force_timeout_zeroes_th
     if hil_tests::netns::skip_without_root() {
         return;
     }
-    let (report, bench, target) = run_with_faults("sc", "4", &["stall:controller@1s+500ms"]);
+    // The run goes on after the timeout (run.force_timeout_fails = false; by default it would
+    // end there, tests/faults.rs): the stall's SIGCONT crosses the link as well.
+    let (report, bench, target) =
+        run_with_faults("sc", "4", &["stall:controller@1s+500ms"], &["--set", "run.force_timeout_fails=false"]);
     assert!(bench.status.success() && target.status.success(), "a stall is survived");
     let stall = fault(&report, "stall:controller");
     assert_eq!(stall["signals"].as_array().unwrap().len(), 2, "SIGSTOP and SIGCONT: {stall}");

@@ -264,3 +264,83 @@ print(json.dumps(counts))
         assert_eq!(values, hop["count"].as_u64().unwrap(), "{name}: the intervals hold every value of the run");
     }
 }
+
+/// A hop that measures nothing in the run's last seconds (a controller stalled from 1 s on: no
+/// solve after it) still has an interval for each of them: the log's timeline runs to the run's
+/// end (a 100 s run's solve log had 24 intervals once its force timeout latched at 24 s).
+#[test]
+fn a_hop_silent_at_the_end_of_the_run_has_its_intervals_to_the_end() {
+    let dir = scratch("hlog-silent-end");
+    let report = dir.join("r.json");
+    let out = hil_bench(&[
+        "run",
+        "--duration",
+        "5",
+        "--hlog-interval",
+        "250ms",
+        "--fault",
+        "stall:controller@1s+10s",
+        "--set",
+        "run.force_timeout_fails=false",
+        "--report",
+        report.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let solve = std::fs::read_to_string(dir.join("r.solve.hlog")).unwrap();
+    let intervals = solve.lines().filter(|l| l.starts_with("Tag=solve,")).count();
+    assert_eq!(intervals, 20, "5 s in 250 ms intervals, the stalled 4 s included");
+}
+
+/// The timing records beside the CSV: row for row, and the suite's check of every run against
+/// them ([`hil_tests::records_agree`]) fails on a report that says another count.
+#[test]
+fn a_real_time_run_writes_its_timing_records_and_a_report_that_disagrees_is_caught() {
+    let dir = scratch("timing");
+    let (report, csv) = (dir.join("r.json"), dir.join("r.csv"));
+    let args = ["run", "--duration", "1", "--report", report.to_str().unwrap(), "--csv", csv.to_str().unwrap()];
+    assert!(hil_bench(&args).status.success(), "checked by records_agree on the way");
+    let timing = bench::timing::read_rows(&std::fs::read_to_string(dir.join("r.timing.csv")).unwrap()).unwrap();
+    assert_eq!(timing.len(), 20);
+    for (k, t) in timing.iter().enumerate() {
+        assert_eq!(t.scheduled_ns, k as i64 * 50_000_000, "sample {k} due at k dt");
+        assert!(t.woke_ns >= t.scheduled_ns, "sample {k} woke before it was due: {t:?}");
+        if !t.missed {
+            let (sent, applied) = (t.answer_sent_ns.unwrap(), t.applied_ns.unwrap());
+            assert!(t.woke_ns <= sent && sent <= applied, "sample {k}: woke, answered, applied in order: {t:?}");
+        }
+    }
+    // A report one miss off, or one sample off, is refused by the check.
+    for (path, bump) in [("/deadline/misses", 1), ("/samples_recorded", 1)] {
+        let mut r = json(&report);
+        let v = r.pointer_mut(path).unwrap();
+        *v = serde_json::json!(v.as_u64().unwrap() + bump);
+        let tampered = dir.join("tampered.json");
+        std::fs::write(&tampered, r.to_string()).unwrap();
+        let caught = std::panic::catch_unwind(|| hil_tests::records_agree(&tampered, &csv));
+        assert!(caught.is_err(), "{path} + {bump} went unnoticed");
+    }
+}
+
+/// `hil-bench config` keeps what the user gave: a key set to the value it would follow to is
+/// written as a key (it was a comment, so the saved file run at another period moved it), and
+/// so is a file's (the 1 kHz preset's deadline_us = 500.0); an untouched derived key stays a
+/// comment and follows.
+#[test]
+fn config_writes_every_key_the_user_gave_as_a_key() {
+    let dir = scratch("config-keeps");
+    let out = hil_bench(&["config", "--set", "run.deadline_us=25000"]);
+    assert!(out.status.success());
+    let saved = String::from_utf8(out.stdout).unwrap();
+    assert!(saved.lines().any(|l| l == "deadline_us = 25000.0"), "{saved}");
+    let file = dir.join("saved.toml");
+    std::fs::write(&file, &saved).unwrap();
+    let out = hil_bench(&["config", "--config", file.to_str().unwrap(), "--set", "mpc.dt_s=0.1"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let slower = String::from_utf8(out.stdout).unwrap();
+    assert!(slower.lines().any(|l| l == "deadline_us = 25000.0"), "kept at 0.1 s: {slower}");
+    assert!(slower.contains("# force_timeout_s = 0.4  (follows mpc.dt_s"), "{slower}");
+    let preset = hil_tests::workspace().join("configs/1khz.toml");
+    let out = hil_bench(&["config", "--config", preset.to_str().unwrap()]);
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(text.lines().any(|l| l == "deadline_us = 500.0"), "{text}");
+}

@@ -1,7 +1,7 @@
 //! `hil-bench host-check`: every combination of the real-time knobs as a timer pair and as the
 //! loop (crate::host_check), the table, the verdict and the best knobs' configuration.
 
-use super::shared::{ConfigArgs, check_controller, duration_flag, preset_or_file, progress_bar};
+use super::shared::{ConfigArgs, check_controller, duration_flag, preset_or_file_noting_keys, progress_bar};
 use crate::exit::UsageError;
 use clap::Args;
 use hil_core::Config;
@@ -32,7 +32,7 @@ pub struct HostCheckArgs {
 
 /// What `host-check` checks before it measures anything: the duration, the rate, the loop's
 /// configuration and controller. The loop's configuration, and the duration per combination, s.
-pub fn prepare(args: &HostCheckArgs) -> Result<(Config, f64), UsageError> {
+pub fn prepare(args: &HostCheckArgs) -> Result<(Config, hil_core::config::SetKeys, f64), UsageError> {
     super::shared::check_outputs(&[("--write-config", args.write_config.as_deref())])?;
     let duration_s = duration_flag("--duration", &args.duration, "20s, 2s")?;
     if !(args.rate.is_finite() && args.rate > 0.0) {
@@ -45,15 +45,15 @@ pub fn prepare(args: &HostCheckArgs) -> Result<(Config, f64), UsageError> {
         format!("run.deadline_us={:?}", args.deadline_us),
     ];
     sets.extend(args.config.sets.iter().cloned());
-    let base = preset_or_file(&args.config, &sets)?;
+    let (base, set_keys) = preset_or_file_noting_keys(&args.config, &sets)?;
     // Each combination's floor is measured for the duration.
     super::shared::check_floor_duration("--duration", &args.duration, duration_s, base.mpc.dt_s)?;
     check_controller(&base)?;
-    Ok((base, duration_s))
+    Ok((base, set_keys, duration_s))
 }
 
 pub fn run(args: &HostCheckArgs) -> anyhow::Result<()> {
-    let (base, duration_s) = prepare(args)?;
+    let (base, set_keys, duration_s) = prepare(args)?;
     let combinations = crate::host_check::combinations(crate::host_check::fifo_permitted());
     let progress = progress_bar(combinations.len() as u64, "combinations");
     let mut rows = Vec::new();
@@ -76,7 +76,7 @@ pub fn run(args: &HostCheckArgs) -> anyhow::Result<()> {
         crate::output::print("wrote no configuration (--best-of-completed writes the best of the completed rows)\n");
     }
     if let (Some(path), Some(best)) = (write, crate::host_check::best(&rows)) {
-        let text = crate::host_check::config_with(&base, rows[best].knobs);
+        let text = crate::host_check::config_with(&base, &set_keys, rows[best].knobs);
         Config::from_toml_str(&text)?;
         crate::report::write_atomically(path, text.as_bytes())?;
         crate::output::print(&format!(

@@ -6,6 +6,7 @@ pub mod compare;
 pub mod config;
 pub mod host_check;
 pub mod join;
+pub mod replay;
 pub mod reproduce;
 pub mod run;
 pub mod shared;

@@ -104,7 +104,9 @@ pub struct PreparedRun {
 /// What `run` checks before it starts anything: the configuration, the loop and mode, the faults,
 /// the controller, `--baseline`, the expectations.
 pub fn prepare(args: &RunArgs) -> Result<PreparedRun, UsageError> {
+    let timing = crate::timing::path_for(args.csv.as_deref(), args.report.as_deref());
     let mut outputs = vec![("--csv", args.csv.as_deref()), ("--report", args.report.as_deref())];
+    outputs.push(("the timing file", timing.as_deref()));
     outputs.extend(args.rerun.save_paths().map(|path| ("--rerun save=", Some(path))));
     super::shared::check_outputs(&outputs)?;
     let mut sets = args.run.sets()?;
@@ -240,7 +242,9 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         crate::run::not_started(&config, mode, kind, &args.faults, external, "while measuring the host's floor")
     } else {
         let stem = super::shared::hlog_stem(args.report.as_deref())?;
-        let outputs = crate::run::Outputs { csv: args.csv.as_deref(), hlog_stem: stem.as_deref() };
+        let timing = crate::timing::path_for(args.csv.as_deref(), args.report.as_deref());
+        let outputs =
+            crate::run::Outputs { csv: args.csv.as_deref(), hlog_stem: stem.as_deref(), timing: timing.as_deref() };
         crate::run::run(&config, mode, kind, &args.rerun.sinks, &args.faults, external, outputs)?
     };
     if let Some(mut floor) = floor {
@@ -323,7 +327,9 @@ fn warn_unread_by_run(args: &RunArgs, kind: crate::loops::LoopKind, mode: crate:
             .warn_unread(bridged, "there is no can-bridge with --controller bus (the drive's watchdog is its safety)");
     }
     if mode == Mode::Lockstep {
-        let waits = |table: &str, key: &str| !matches!((table, key), ("run", "deadline_us" | "force_timeout_s"));
+        let waits = |table: &str, key: &str| {
+            !matches!((table, key), ("run", "deadline_us" | "force_timeout_s" | "force_timeout_fails"))
+        };
         args.config.warn_unread(waits, "in lockstep the plant waits for every answer: no deadline, no force timeout");
     }
 }

@@ -115,19 +115,38 @@ pub enum ControllerArg {
     Remote,
 }
 
-/// Refuses a loop of no sample (a duration shorter than one control period), naming `--duration`
-/// when the user gave it, else the key.
+/// Refuses a loop of no sample (a duration shorter than one control period) and a duration
+/// that is not a whole number of periods (it used to be rounded in silence: 0.025, 0.049 and
+/// 0.075 s all ran one 0.05 s sample), naming `--duration` when the user gave it, else the key,
+/// and the nearest valid durations.
 pub fn check_some_samples(config: &Config, duration_flag_given: Option<&str>) -> Result<(), UsageError> {
-    if config.samples() > 0 {
+    let dt_s = config.mpc.dt_s;
+    let periods = config.run.duration_s / dt_s;
+    let whole = periods.round();
+    // A tolerance for the division's rounding only (0.3 / 0.05 = 5.999999999999999).
+    if whole >= 1.0 && (periods - whole).abs() <= 1e-9 * whole {
         return Ok(());
     }
     let what = match duration_flag_given {
         Some(text) => format!("--duration {text}"),
         None => format!("run.duration_s = {}", config.run.duration_s),
     };
+    let seconds = |n: f64| {
+        let text = format!("{:.9}", n * dt_s);
+        let text = text.trim_end_matches('0').trim_end_matches('.').to_string();
+        format!("{text} s ({n} sample{})", if n == 1.0 { "" } else { "s" })
+    };
+    if periods < 1.0 {
+        return Err(UsageError::Message(format!(
+            "{what}: shorter than one control period (mpc.dt_s = {dt_s} s): the loop would run no sample; the \
+             shortest run is {}",
+            seconds(1.0)
+        )));
+    }
     Err(UsageError::Message(format!(
-        "{what}: shorter than one control period (mpc.dt_s = {} s): the loop would run no sample",
-        config.mpc.dt_s
+        "{what}: not a whole number of control periods (mpc.dt_s = {dt_s} s, {periods:.3} periods): give {} or {}",
+        seconds(periods.floor()),
+        seconds(periods.ceil())
     )))
 }
 
@@ -181,7 +200,7 @@ pub fn check_outputs(outputs: &[(&str, Option<&std::path::Path>)]) -> Result<(),
 
 /// What makes two output paths one file: an existing file's device and inode (a hard link, a
 /// symlink), else its folder's canonical path and its name; None for stdout and streams.
-fn same_file_key(path: &std::path::Path) -> Option<std::path::PathBuf> {
+pub fn same_file_key(path: &std::path::Path) -> Option<std::path::PathBuf> {
     use std::os::unix::fs::MetadataExt;
     let crate::output::Target::File(file) = crate::output::target(path).ok()? else {
         return None;
@@ -266,9 +285,10 @@ pub fn judge_expectations(expect: &[crate::expect::Expectation], report: &impl s
     Ok(())
 }
 
-/// The run did not complete: its outputs are written, the exit status is non-zero.
+/// The run did not complete, or a process ended badly after it: its outputs are written, the
+/// exit status is non-zero.
 #[derive(Debug, thiserror::Error)]
-#[error("the run did not complete: {0}")]
+#[error("the run failed: {0}")]
 pub struct RunFailed(pub String);
 
 /// The .hlog files' stem beside `--report`'s file (none without one, or for a stream).
@@ -283,9 +303,24 @@ pub fn write_outputs(
     csv: Option<&std::path::Path>,
     report: Option<&std::path::Path>,
 ) -> anyhow::Result<()> {
-    if let Some(path) = csv.filter(|_| !outcome.streamed) {
-        csv::write_file(path, &[]).with_context(|| format!("writing {}", path.display()))?;
+    let timing = crate::timing::path_for(csv, report);
+    if !outcome.streamed {
+        if let Some(path) = csv {
+            csv::write_file(path, &[]).with_context(|| format!("writing {}", path.display()))?;
+        }
+        if let Some(path) = &timing {
+            csv::write_lines::<crate::timing::TimingRow>(path, &[])
+                .with_context(|| format!("writing {}", path.display()))?;
+        }
     }
+    // The report names its records (absolute: `replay` may run from elsewhere).
+    let absolute =
+        |p: &std::path::Path| std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf()).display().to_string();
+    let file = |p: &std::path::Path| p != std::path::Path::new("-") && std::fs::metadata(p).is_ok_and(|m| m.is_file());
+    outcome.report.records = crate::report::Records {
+        csv: csv.filter(|p| file(p)).map(absolute),
+        timing: timing.as_deref().filter(|p| file(p)).map(absolute),
+    };
     if let Some(path) = report {
         crate::report::write_json(path, &outcome.report)?;
     }
@@ -296,9 +331,19 @@ pub fn write_outputs(
 /// The loop of `soak` and `host-check`: the 1 kHz preset, or `--config`'s file over the embedded
 /// default; `sets` after either.
 pub fn preset_or_file(args: &ConfigArgs, sets: &[String]) -> Result<Config, hil_core::ConfigError> {
+    Ok(preset_or_file_noting_keys(args, sets)?.0)
+}
+
+/// As [`preset_or_file`], with the keys the file (or the preset) and the sets gave. The preset's
+/// keys are given keys as a file's are: its `deadline_us = 500.0` stays 500 µs under another
+/// `mpc.dt_s`, as with `--config configs/1khz.toml`.
+pub fn preset_or_file_noting_keys(
+    args: &ConfigArgs,
+    sets: &[String],
+) -> Result<(Config, hil_core::config::SetKeys), hil_core::ConfigError> {
     match &args.config {
-        Some(file) => Config::load(Some(file), sets),
-        None => Config::from_toml_str(crate::soak::PRESET).and_then(|preset| preset.with_sets(sets)),
+        Some(file) => Config::load_noting_keys(Some(file), sets),
+        None => Config::from_text_noting_keys(Some((crate::soak::PRESET, "the 1 kHz preset")), sets),
     }
 }
 

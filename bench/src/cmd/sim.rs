@@ -148,14 +148,16 @@ fn summary(config: &Config, stats: &SimStats, totals: &SimTotals, report: &crate
     let _ = writeln!(
         s,
         "  max |y|, |theta|, |u| {:.4} m, {:.4} rad, {:.2} N",
-        metrics.max_abs_y_m, metrics.max_abs_theta_rad, metrics.max_abs_u_n
+        metrics.max_abs_y_m.unwrap_or(f64::NAN),
+        metrics.max_abs_theta_rad.unwrap_or(f64::NAN),
+        metrics.max_abs_u_n.unwrap_or(f64::NAN)
     );
     let _ = writeln!(
         s,
         "  fluctuation, peak-to-peak over {tail_from_s:.1}-{tail_to_s:.1} s: y {} m, theta {} rad, u {} N",
-        readable(metrics.ptp_y_m),
-        readable(metrics.ptp_theta_rad),
-        readable(metrics.ptp_u_n)
+        metrics.ptp_y_m.map_or_else(|| "—".into(), readable),
+        metrics.ptp_theta_rad.map_or_else(|| "—".into(), readable),
+        metrics.ptp_u_n.map_or_else(|| "—".into(), readable)
     );
     if config.controller.kind == hil_core::ControllerKind::Mpc {
         qp_summary(&mut s, stats, totals);

@@ -48,7 +48,12 @@ pub struct SoakArgs {
 
 /// A soak's configuration (the 1 kHz preset unless --config) and duration, checked.
 pub fn prepare(args: &SoakArgs) -> Result<(Config, f64), UsageError> {
-    super::shared::check_outputs(&[("--csv", args.csv.as_deref()), ("--report", args.report.as_deref())])?;
+    let timing = crate::timing::path_for(args.csv.as_deref(), args.report.as_deref());
+    super::shared::check_outputs(&[
+        ("--csv", args.csv.as_deref()),
+        ("--report", args.report.as_deref()),
+        ("the timing file", timing.as_deref()),
+    ])?;
     let duration_s = duration_flag("--duration", &args.duration, "10m, 60s")?;
     let mut sets = args.config.sets.clone();
     sets.push(format!("run.duration_s={duration_s:?}"));
@@ -95,7 +100,9 @@ pub fn run(args: &SoakArgs) -> anyhow::Result<()> {
         Ok(crate::run::not_started(&config, mode, kind, &[], args.controller_cmd.as_deref(), phase))
     } else {
         super::shared::hlog_stem(args.report.as_deref()).and_then(|stem| {
-            let outputs = crate::run::Outputs { csv: args.csv.as_deref(), hlog_stem: stem.as_deref() };
+            let timing = crate::timing::path_for(args.csv.as_deref(), args.report.as_deref());
+            let outputs =
+                crate::run::Outputs { csv: args.csv.as_deref(), hlog_stem: stem.as_deref(), timing: timing.as_deref() };
             crate::run::run(&config, mode, kind, &[], &[], args.controller_cmd.as_deref(), outputs)
         })
     };

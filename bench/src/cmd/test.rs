@@ -10,8 +10,9 @@ pub struct TestArgs {
     #[arg(value_name = "PLAN.toml")]
     pub plan: PathBuf,
     /// Folder for the results (replaced as a whole when the plan ends: a path that is not a folder,
-    /// a folder that holds files but no summary.json, `.`, a folder above it and the plan's own
-    /// folder are refused before anything runs).
+    /// a folder that holds files but no summary.json, `.`, a folder above it and a folder holding
+    /// the plan or a file it reads are refused before anything runs; DIR.lock, beside it, keeps a
+    /// second plan out of it while this one runs).
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
     /// Also write a JUnit XML file (one testcase per case).
@@ -22,17 +23,39 @@ pub struct TestArgs {
     pub only: Vec<String>,
 }
 
-/// What `test` checks before the first case runs: the plan, every case as its command would.
+/// What `test` checks before the first case runs: the plan, every case as its command would, and
+/// that `--out` holds nothing the plan reads.
 pub fn prepare(args: &TestArgs, check: CheckArgs) -> Result<crate::plan::Plan, crate::exit::UsageError> {
-    let plan_folder = args.plan.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(std::path::Path::new("."));
-    crate::output::check_out_dir("--out", &args.out, "summary.json", &[plan_folder])?;
     super::shared::check_outputs(&[("--junit", args.junit.as_deref())])?;
-    crate::plan::load(&args.plan, &args.only, check)
+    let plan = crate::plan::load(&args.plan, &args.only, check)?;
+    let mut reads = vec![args.plan.clone()];
+    reads.extend(plan.cases.iter().flat_map(files_read));
+    let reads: Vec<&std::path::Path> = reads.iter().map(PathBuf::as_path).collect();
+    crate::output::check_out_dir("--out", &args.out, "summary.json", &reads)?;
+    Ok(plan)
+}
+
+/// The files a case reads that `--out` must not hold: its `--config`, and the words of its
+/// `--controller-cmd` that name files (a script, the interpreter's own).
+fn files_read(case: &crate::plan::Case) -> Vec<PathBuf> {
+    let mut files = Vec::new();
+    for pair in case.args.windows(2) {
+        match pair[0].as_str() {
+            "--config" => files.push(PathBuf::from(&pair[1])),
+            "--controller-cmd" => {
+                files.extend(pair[1].split_whitespace().map(PathBuf::from).filter(|p| p.is_file() || p.is_dir()))
+            }
+            _ => {}
+        }
+    }
+    files
 }
 
 /// Runs the plan; `check` checks each case's arguments as the command line would ([`crate::cli::check`]).
 pub fn run(args: &TestArgs, check: CheckArgs) -> anyhow::Result<()> {
     let plan = prepare(args, check)?;
+    // One plan at a time into a folder: a second `test` into it is refused while the first runs.
+    let _lock = crate::output::OutLock::take("--out", &args.out)?;
     let progress = super::shared::progress_bar(plan.cases.len() as u64, "cases");
     let result = crate::plan::run(&plan, &args.out, args.junit.as_deref(), &progress)?;
     progress.finish_and_clear();

@@ -139,9 +139,15 @@ fn run_case(exe: &Path, case: &Case, dir: &Path, final_dir: &Path) -> Result<Cas
     let report_path = dir.join("report.json");
     match std::fs::read_to_string(&report_path)
         .map_err(anyhow::Error::from)
-        .and_then(|text| Ok(serde_json::from_str(&text)?))
+        .and_then(|text| Ok(serde_json::from_str::<serde_json::Value>(&text)?))
     {
         Ok(report) => {
+            // The cause, not only the status (a run that never started says why in its outcome).
+            if status.code() != Some(case.exit_code)
+                && let Some(outcome) = report.get("outcome").and_then(serde_json::Value::as_str)
+            {
+                result.reasons.push(format!("outcome: {outcome}"));
+            }
             for e in &case.expect {
                 let checked = e.check(&report);
                 if !checked.holds {

@@ -20,7 +20,7 @@ pub struct DeadlineSummary {
     /// null when no sample was answered in time (there is no "after the start-up").
     pub rate_after_start_up: Option<f64>,
     /// Latest answer beyond its deadline (as sent by the controller), µs; 0 without misses.
-    pub worst_lateness_us: f64,
+    pub worst_lateness_us: Option<f64>,
     /// Misses whose answer never reached the plant at all.
     pub never_answered: u64,
     /// The first missed sample numbers (at most 1000).
@@ -36,6 +36,9 @@ pub struct DeadlineSummary {
     /// Answers whose `seq` named a sample the plant had not sent yet (or never sends): a
     /// protocol violation of the controller's, which fails the run (docs/protocol.md, answers).
     pub answers_for_unsent_samples: u64,
+    /// Answers to a seq already answered: ignored (the plant applies the first, whatever the
+    /// timing; docs/protocol.md, answers).
+    pub duplicate_answers: u64,
 }
 
 /// Where a missed sample's time went (the stage that used most of the deadline).
@@ -55,6 +58,11 @@ pub struct MissCauses {
     pub never_answered: u64,
     /// On CAN: applied by the drive after the deadline.
     pub applied_late: u64,
+    /// Answered, but the actuator was off (the latched force timeout, the safe state): the
+    /// answer was not applied, whenever it came.
+    pub actuator_off: u64,
+    /// On CAN: answered with a torque the drive refused (non-finite): the old torque stayed.
+    pub refused: u64,
 }
 
 /// A missed sample whose answer came late, and by how much (the report's worst ones).
@@ -93,7 +101,7 @@ impl DeadlineStats {
                 rate: None,
                 start_up_misses: 0,
                 rate_after_start_up: None,
-                worst_lateness_us: 0.0,
+                worst_lateness_us: None,
                 never_answered: 0,
                 first_missed_seqs: Vec::new(),
                 worst_misses: Vec::new(),
@@ -101,6 +109,7 @@ impl DeadlineStats {
                 longest_burst: 0,
                 causes: MissCauses::default(),
                 answers_for_unsent_samples: 0,
+                duplicate_answers: 0,
             },
             samples: 0,
             burst: 0,
@@ -128,6 +137,17 @@ impl DeadlineStats {
         summary.longest_burst = summary.longest_burst.max(self.burst);
         self.previous_missed_seq = Some(r.seq);
         let c = &mut summary.causes;
+        // An answer the actuator did not take, being off: not a question of time.
+        let actuator_off = r.force_flags & (hil_core::safety::TIMED_OUT | hil_core::safety::SAFE_STATE) != 0;
+        if actuator_off && (r.force.sent_ns != 0 || answer.is_some()) {
+            c.actuator_off += 1;
+            return;
+        }
+        // A torque frame the drive refused (non-finite): answered, nothing applied.
+        if r.applied_ns == 0 && r.force_flags & hil_core::safety::NON_FINITE != 0 && r.torque_frame_rx_ns != 0 {
+            c.refused += 1;
+            return;
+        }
         // A drive applies a late torque when it comes (CAN loop): its lateness is known exactly.
         if r.applied_ns != 0 {
             c.applied_late += 1;
@@ -157,7 +177,8 @@ impl DeadlineStats {
     }
 
     fn late(&mut self, seq: u64, lateness_ns: u64) {
-        self.summary.worst_lateness_us = self.summary.worst_lateness_us.max(lateness_ns as f64 / 1e3);
+        let us = lateness_ns as f64 / 1e3;
+        self.summary.worst_lateness_us = Some(self.summary.worst_lateness_us.map_or(us, |w| w.max(us)));
         self.worst.push(std::cmp::Reverse((lateness_ns, seq)));
         if self.worst.len() > WORST_MISSES_KEPT {
             self.worst.pop();
@@ -228,27 +249,36 @@ mod tests {
             sample(5, true, 5, Some((5, 1, 900))), // sent 900 µs after its solve
             sample(6, true, 5, Some((5, 1, 1))),   // sent in time, found late
             sample(7, true, 5, None),              // never answered
+            sample(8, true, 5, Some((5, 1, 1))),   // in time, the actuator off (below)
+            sample(9, true, 5, None),              // never answered, the actuator off
         ];
-        let records: Vec<PlantRecord> = samples.iter().map(|s| s.0).collect();
+        let mut records: Vec<PlantRecord> = samples.iter().map(|s| s.0).collect();
+        // The force timeout latched at sample 8: its answer, in time, was not applied.
+        for r in &mut records[8..] {
+            r.force_flags = hil_core::safety::TIMED_OUT;
+        }
+        records[8].force = samples[8].1.unwrap();
         let answers: Vec<Option<ForceMsg>> = samples.iter().map(|s| s.1).collect();
         let d = deadline_summary(&records, &answers, 500.0);
-        assert_eq!(d.misses, 6);
-        assert_eq!((d.start_up_misses, d.rate_after_start_up), (0, Some(0.75)), "sample 0 in time");
-        assert_eq!(d.first_missed_seqs, [1, 2, 4, 5, 6, 7]);
-        assert_eq!((d.bursts, d.longest_burst), (2, 4), "runs 1-2 and 4-7");
+        assert_eq!(d.misses, 8);
+        assert_eq!((d.start_up_misses, d.rate_after_start_up), (0, Some(0.8)), "sample 0 in time");
+        assert_eq!(d.first_missed_seqs, [1, 2, 4, 5, 6, 7, 8, 9]);
+        assert_eq!((d.bursts, d.longest_burst), (2, 6), "runs 1-2 and 4-9");
         let expected = MissCauses {
             plant_woke_late: 1,
             state_to_controller: 1,
             solve: 1,
             controller_send: 1,
             answer_found_late: 1,
-            never_answered: 1,
+            never_answered: 2,
             applied_late: 0,
+            actuator_off: 1,
+            refused: 0,
         };
         assert_eq!(d.causes, expected);
-        assert_eq!(d.never_answered, 1);
+        assert_eq!(d.never_answered, 2);
         // Sample 5 was sent 5 + 5 + 1 + 900 µs after it was due: 411 µs past the 500 µs deadline.
-        assert!((d.worst_lateness_us - 411.0).abs() < 1e-9, "{}", d.worst_lateness_us);
+        assert!((d.worst_lateness_us.unwrap() - 411.0).abs() < 1e-9, "{:?}", d.worst_lateness_us);
         assert_eq!(d.worst_misses.first().map(|w| w.seq), Some(5), "the latest answer first");
         let seqs: Vec<u64> = d.worst_misses.iter().map(|w| w.seq).collect();
         assert_eq!(seqs.len(), 5, "every miss with an answer, {seqs:?}");

@@ -19,6 +19,9 @@ pub struct Hop {
     pub description: &'static str,
     pub histogram: Histogram<u64>,
     pub intervals: Intervals,
+    /// Spans whose end came before their start (two stamps that disagree): left out of the
+    /// histogram, counted here, never read as 0.
+    pub not_positive: u64,
 }
 
 /// Where intervals are counted from, and how long each is.
@@ -71,15 +74,19 @@ impl Intervals {
         if self.log.is_none() {
             return;
         }
-        // Records come in time order; one out of order stays in the current interval.
+        self.advance_to(at_ns);
+        self.current.saturating_record(value_ns);
+    }
+
+    /// Closes the intervals that ended before `at_ns`, those with no sample of this hop included
+    /// (every sample of a second missed has no solve): the log's timeline has no hole. Records
+    /// come in time order; one out of order stays in the current interval.
+    fn advance_to(&mut self, at_ns: u64) {
         let index = at_ns.saturating_sub(self.clock.start_ns) / self.clock.interval_ns.max(1);
-        // The intervals that ended, those with no sample of this hop included (every sample of a
-        // second missed has no solve): the log's timeline has no hole.
         while self.index < index {
             self.close();
             self.index += 1;
         }
-        self.current.saturating_record(value_ns);
     }
 
     /// Appends the current interval to the log (empty ones only once the hop has had a sample).
@@ -114,7 +121,7 @@ impl Intervals {
 
 impl Hop {
     pub(crate) fn new(name: &'static str, description: &'static str, clock: IntervalClock) -> Hop {
-        Hop { name, description, histogram: histogram(), intervals: Intervals::new(clock) }
+        Hop { name, description, histogram: histogram(), intervals: Intervals::new(clock), not_positive: 0 }
     }
 
     /// The latency from `from_ns` to `to_ns` of the sample at `at_ns`.
@@ -123,6 +130,8 @@ impl Hop {
             let value_ns = (to_ns - from_ns).max(1);
             self.histogram.saturating_record(value_ns);
             self.intervals.record(at_ns, value_ns);
+        } else if from_ns != 0 && to_ns != 0 {
+            self.not_positive += 1;
         }
     }
 
@@ -157,8 +166,13 @@ impl Hop {
         Ok(())
     }
 
-    /// Closes the current interval and puts the log under its name; returns its path.
-    fn finish_log(&mut self) -> anyhow::Result<Option<PathBuf>> {
+    /// Closes the intervals up to the run's end at `end_ns` (a hop with no sample in the run's
+    /// last seconds, after a latched force timeout say, still has them) and puts the log under
+    /// its name; returns its path.
+    fn finish_log(&mut self, end_ns: u64) -> anyhow::Result<Option<PathBuf>> {
+        if self.intervals.log.is_some() {
+            self.intervals.advance_to(end_ns.saturating_sub(1));
+        }
         self.intervals.close();
         let Some(log) = self.intervals.log.take() else {
             return Ok(None);
@@ -176,6 +190,8 @@ impl Hop {
 pub struct HopSet {
     pub hops: Vec<Hop>,
     can: bool,
+    /// Lockstep keeps no schedule: the plant's wake-up after its sample's time means nothing.
+    unpaced: bool,
 }
 
 /// The CAN loop's own hops: name and what is measured.
@@ -260,7 +276,12 @@ impl HopSet {
             hops.push(Hop::new(BOARD_ANSWER.0, BOARD_ANSWER.1, clock));
             hops.retain(|h| SEEN_WITH_A_BOARD.contains(&h.name));
         }
-        HopSet { hops, can }
+        HopSet { hops, can, unpaced: false }
+    }
+
+    /// A lockstep run: no wake-up lateness is recorded (the hop reads null, count 0).
+    pub fn unpaced(&mut self) {
+        self.unpaced = true;
     }
 
     /// Writes each hop's intervals to `<stem>.<hop>.hlog` as they end.
@@ -283,12 +304,18 @@ impl HopSet {
         // a board's all but two): each found at its place or after it.
         let mut at = 0;
         for (i, (from_ns, to_ns)) in spans.into_iter().enumerate() {
+            if self.unpaced && SPANS[i].0 == "plant_wakeup_lateness" {
+                continue;
+            }
             if let Some(offset) = self.hops[at..].iter().position(|h| h.name == SPANS[i].0) {
                 at += offset;
                 self.hops[at].record(r.scheduled_ns, from_ns, to_ns);
             }
         }
-        if !self.can || r.missed != 0 || r.torque_frame_index == 0 {
+        // The bus's hops time every torque frame that answered the sample, in time or late: a
+        // late application is the drive's read, which the table must show (a board's in-time
+        // answer applied late by a drive that woke late was in neither hop).
+        if !self.can || r.torque_frame_index == 0 {
             return;
         }
         if let Some(hop) = self.hop("can_encoder_to_bridge") {
@@ -342,11 +369,13 @@ impl HopSet {
         }
     }
 
-    /// Closes every interval log and puts it under its name; returns the paths written.
-    pub fn finish_logs(&mut self) -> anyhow::Result<Vec<PathBuf>> {
+    /// Closes every interval log at the run's end (the end of its last sample: `samples` of
+    /// `dt_s` from the clock's start), and puts it under its name; returns the paths written.
+    pub fn finish_logs(&mut self, samples: u64, dt_s: f64) -> anyhow::Result<Vec<PathBuf>> {
         let mut written = Vec::new();
         for hop in &mut self.hops {
-            written.extend(hop.finish_log()?);
+            let end_ns = hop.intervals.clock.start_ns + samples * (dt_s * 1e9).round() as u64;
+            written.extend(hop.finish_log(end_ns)?);
         }
         Ok(written)
     }
@@ -373,6 +402,8 @@ pub struct HopSummary {
     pub p99_us: Option<f64>,
     pub p999_us: Option<f64>,
     pub max_us: Option<f64>,
+    /// Spans whose two stamps disagree (the end before the start): not in the figures above.
+    pub not_positive: u64,
 }
 
 /// The shared-memory loop's hops: name and what is measured.
@@ -443,5 +474,26 @@ pub fn summarize(hop: &Hop) -> HopSummary {
         p99_us: us(h.value_at_quantile(0.99)),
         p999_us: us(h.value_at_quantile(0.999)),
         max_us: us(h.max()),
+        not_positive: hop.not_positive,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_span_ending_before_it_started_is_counted_not_positive_and_never_read_as_0() {
+        let clock = IntervalClock { start_ns: 0, interval_ns: 1_000_000_000 };
+        let mut hop = Hop::new("can_drive_read", "test", clock);
+        hop.record(10, 5_000, 4_000); // the end stamped before the start
+        hop.record(10, 0, 4_000); // not measured: no start
+        hop.record(10, 5_000, 0); // not measured: no end
+        let s = summarize(&hop);
+        assert_eq!((s.count, s.not_positive), (0, 1));
+        assert_eq!((s.min_us, s.max_us), (None, None));
+        hop.record(20, 5_000, 7_000);
+        let s = summarize(&hop);
+        assert_eq!((s.count, s.not_positive, s.min_us, s.max_us), (1, 1, Some(2.0), Some(2.0)));
     }
 }

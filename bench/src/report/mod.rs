@@ -38,6 +38,9 @@ pub struct ProcessSummary {
     pub ended_at_s: Option<f64>,
     /// True when it ended before the run was over.
     pub died: bool,
+    /// True when it did not exit within the time it had after STOP (run::EXIT_TIMEOUT) and was
+    /// killed: `ended` is then "killed by signal 9".
+    pub killed_at_stop: bool,
     /// CPU time it used over its life (start-up included), user + system, s.
     pub cpu_s: Option<f64>,
     /// Its life: from its start to hil-bench seeing its end, s.
@@ -135,6 +138,9 @@ pub struct ReportHead {
     pub plant_records_sent: Option<u64>,
     /// Of those, the ones that never reached hil-bench (null when the count sent is unknown).
     pub plant_records_lost: Option<u64>,
+    /// Of those, the ones that reached hil-bench after it had ended the run (the plant steps on
+    /// in the safe state until STOP comes): not in the figures, nor in the CSV.
+    pub plant_records_after_end: Option<u64>,
     /// Why the loop ended: "completed", "interrupted", or the process that died.
     pub outcome: String,
     /// Whether the loop held the pendulum (the bench's own health is `outcome`).
@@ -181,12 +187,25 @@ impl ReportHead {
             samples_recorded: trajectory.rows(),
             plant_records_sent: None,
             plant_records_lost: None,
+            plant_records_after_end: None,
             outcome,
             control: trajectory.verdict(),
             metrics: trajectory.metrics(),
             controller,
             interruption: None,
             bench_max_rss_kib: own_max_rss_kib(),
+        }
+    }
+
+    /// Upright all run with no answer ever applied (`misses` of every sample): zero force kept
+    /// it there (an upright start at rest is an equilibrium), not the controller. The
+    /// trajectory's fact stands; the line says whose.
+    pub fn say_whose_hold(&mut self, misses: u64) {
+        if self.control.held == Some(true) && self.samples_recorded > 0 && misses >= self.samples_recorded {
+            self.control.summary = format!(
+                "{}, but no answer was ever applied: the plant's zero force kept it up, not the controller",
+                self.control.summary
+            );
         }
     }
 }
@@ -219,8 +238,20 @@ pub struct RunReport {
     /// Bare timer threads with the loop's knobs, run just before it (a soak, `run --baseline`):
     /// what the host alone makes miss, and the loop against that.
     pub host_floor: Option<crate::floor::HostFloor>,
+    /// The files this run's records went to (`hil-bench replay` reads them from here).
+    pub records: Records,
     /// The effective configuration, last in every report (the figures come first for a reader).
     pub config: Config,
+}
+
+/// Where a run's records were written, as absolute paths (null: not written: no `--csv`, a
+/// stream, no `--report`).
+#[derive(Serialize, serde::Deserialize, Debug, Clone, Default, PartialEq)]
+pub struct Records {
+    /// The trajectory (`--csv`).
+    pub csv: Option<String>,
+    /// The timing records (crate::timing): beside the CSV, or beside the report without one.
+    pub timing: Option<String>,
 }
 
 /// Solve times of the answers one path computed, µs (`sim`'s report).

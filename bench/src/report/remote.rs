@@ -23,8 +23,14 @@ pub struct RemoteSummary {
     pub forces_unmatched: u64,
     /// Samples of another type or length, refused.
     pub refused: u64,
+    /// Joins refused, whatever the cause: the sum of the three below.
+    pub joins_refused: u64,
     /// Joins refused for a wrong token.
     pub wrong_tokens: u64,
+    /// Joins with the right token refused because a target had already joined.
+    pub joins_already_joined: u64,
+    /// Joins with the right token refused because another target was joining.
+    pub joins_another_joining: u64,
     /// States the link withheld (`drop:link`) and held back (`delay:link`).
     pub dropped_by_fault: u64,
     pub delayed_by_fault: u64,
@@ -66,6 +72,9 @@ impl RemoteStats {
         s.forces_unmatched = s.forces_unmatched.max(l.forces_unmatched);
         s.refused = s.refused.max(l.refused);
         s.wrong_tokens = s.wrong_tokens.max(l.wrong_tokens);
+        s.joins_already_joined = s.joins_already_joined.max(l.joins_already_joined);
+        s.joins_another_joining = s.joins_another_joining.max(l.joins_another_joining);
+        s.joins_refused = s.wrong_tokens + s.joins_already_joined + s.joins_another_joining;
         s.dropped_by_fault = s.dropped_by_fault.max(l.dropped_by_fault);
         s.delayed_by_fault = s.delayed_by_fault.max(l.delayed_by_fault);
     }

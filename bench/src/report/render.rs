@@ -16,7 +16,8 @@ pub fn render(report: &RunReport) -> String {
     if let Some(r) = &report.remote {
         let _ = writeln!(
             s,
-            "  remote on {}: {}; {} states put, {} forces taken ({} unmatched), {} refused, {} wrong tokens{}",
+            "  remote on {}: {}; {} states put, {} forces taken ({} unmatched), {} samples of another type refused; \
+             {} joins refused ({} wrong token, {} already joined, {} another joining){}",
             r.endpoint,
             match (r.joined, r.target_left) {
                 (false, _) => "no target joined",
@@ -27,7 +28,10 @@ pub fn render(report: &RunReport) -> String {
             r.forces_taken,
             r.forces_unmatched,
             r.refused,
+            r.joins_refused,
             r.wrong_tokens,
+            r.joins_already_joined,
+            r.joins_another_joining,
             if r.network_not_positive > 0 {
                 format!("; {} answers with a network time not positive", r.network_not_positive)
             } else {
@@ -45,6 +49,13 @@ fn hops(s: &mut String, report: &RunReport) {
         "run ({}): {} of {} samples, {}",
         report.head.mode, report.head.samples_recorded, report.head.samples_planned, report.head.outcome
     );
+    if report.head.outcome == "actuator off" {
+        let at = report.safety.force_timeout_at_s.map_or("-".to_string(), |t| format!("{t:.3} s"));
+        let _ = writeln!(
+            s,
+            "  the actuator went off at {at}: no answer applied for the force timeout, which latched zero force; the run ended there (run.force_timeout_fails = false goes on)"
+        );
+    }
     let _ = writeln!(s, "  {}", report.head.control.line());
     let _ = writeln!(
         s,
@@ -67,25 +78,63 @@ fn hops(s: &mut String, report: &RunReport) {
             us(h.max_us)
         );
     }
+    let disagreeing: Vec<String> =
+        report.hops.iter().filter(|h| h.not_positive > 0).map(|h| format!("{} {}", h.name, h.not_positive)).collect();
+    if !disagreeing.is_empty() {
+        let _ = writeln!(
+            s,
+            "  not positive (the end stamped before the start: two clocks disagree; left out of the figures): {}",
+            disagreeing.join(", ")
+        );
+    }
 }
 
 fn deadline(s: &mut String, report: &RunReport) {
     let d = &report.deadline;
+    if report.head.mode.contains("lockstep") {
+        // The plant waited for every answer: no deadline to miss; a sample without an answer
+        // applied is a failure of the controller (it ended the run there), not lateness.
+        let _ = writeln!(
+            s,
+            "  lockstep (the plant waits for each answer: no deadline): {} of {} samples without an answer applied, {} never answered{}",
+            d.misses,
+            report.head.samples_recorded,
+            d.never_answered,
+            if d.first_missed_seqs.is_empty() {
+                String::new()
+            } else {
+                format!(", first {:?}", &d.first_missed_seqs[..d.first_missed_seqs.len().min(10)])
+            }
+        );
+    } else {
+        deadline_line(s, d);
+    }
+    // The deadline's own lines together, then the host's floor (it was between them).
+    deadline_causes(s, report);
+    if let Some(floor) = &report.host_floor {
+        let _ = writeln!(s, "  {}", floor.line());
+    }
+}
+
+fn deadline_line(s: &mut String, d: &crate::report::DeadlineSummary) {
     let _ = writeln!(
         s,
-        "  deadline {} µs: {} misses (rate {}), worst lateness {:.1} µs, {} never answered, first {:?}{}",
+        "  deadline {} µs: {} misses (rate {}), worst lateness {} µs, {} never answered, first {:?}{}",
         d.deadline_us,
         d.misses,
         d.rate.map_or_else(|| "—".to_string(), |r| format!("{r:.2e}")),
-        d.worst_lateness_us,
+        d.worst_lateness_us.map_or_else(|| "—".to_string(), |us| format!("{us:.1}")),
         d.never_answered,
         &d.first_missed_seqs[..d.first_missed_seqs.len().min(10)],
         if d.first_missed_seqs.len() > 10 { " ..." } else { "" }
     );
-    if let Some(floor) = &report.host_floor {
-        let _ = writeln!(s, "  {}", floor.line());
-    }
+}
+
+fn deadline_causes(s: &mut String, report: &RunReport) {
+    let d = &report.deadline;
+    let lockstep = report.head.mode.contains("lockstep");
     match d.rate_after_start_up {
+        _ if lockstep => {}
         _ if d.start_up_misses == 0 => {}
         Some(rate) => {
             let _ = writeln!(
@@ -100,18 +149,42 @@ fn deadline(s: &mut String, report: &RunReport) {
     }
     if d.misses > 0 {
         let c = &d.causes;
+        // (Lockstep has no time to miss by: its line above says what went unanswered.)
+        if !lockstep {
+            let _ = writeln!(
+                s,
+                "    in {} bursts (longest {}); most time in: plant wake-up {}, state to controller {}, solve {}, controller send {}, answer found late {}, never answered {}{}",
+                d.bursts,
+                d.longest_burst,
+                c.plant_woke_late,
+                c.state_to_controller,
+                c.solve,
+                c.controller_send,
+                c.answer_found_late,
+                c.never_answered,
+                if c.applied_late > 0 { format!(", applied late {}", c.applied_late) } else { String::new() },
+            );
+        }
+        if c.actuator_off > 0 {
+            let _ = writeln!(
+                s,
+                "    {} answered but not applied: the actuator was off (safety: force timeout, safe state)",
+                c.actuator_off
+            );
+        }
+        if c.refused > 0 {
+            let _ = writeln!(
+                s,
+                "    {} answered with a torque the drive refused (non-finite): the old torque stayed",
+                c.refused
+            );
+        }
+    }
+    if d.duplicate_answers > 0 {
         let _ = writeln!(
             s,
-            "    in {} bursts (longest {}); most time in: plant wake-up {}, state to controller {}, solve {}, controller send {}, answer found late {}, never answered {}{}",
-            d.bursts,
-            d.longest_burst,
-            c.plant_woke_late,
-            c.state_to_controller,
-            c.solve,
-            c.controller_send,
-            c.answer_found_late,
-            c.never_answered,
-            if c.applied_late > 0 { format!(", applied late {}", c.applied_late) } else { String::new() },
+            "    {} duplicate answers (a second answer to a seq already answered): ignored, the first applied",
+            d.duplicate_answers
         );
     }
 }
@@ -130,12 +203,14 @@ fn safety_and_faults(s: &mut String, report: &RunReport) {
     let at = |t: Option<f64>| t.map_or("-".to_string(), |t| format!("{t:.3} s"));
     let _ = writeln!(
         s,
-        "  safety {}: max |force applied| {:.3} N of {} N, {} non-finite applied; clamped {}, non-finite made zero {}; force timeout {}, safe state {}, zero force from {}",
+        "  safety {}: max |force applied| {:.3} N of {} N, {} non-finite applied; clamped {}, non-finite {} {}; force timeout {}, safe state {}, zero force from {}",
         if g.holds { "held" } else { "VIOLATED" },
         g.max_abs_force_applied_n,
         g.u_max_n,
         g.non_finite_applied,
         g.forces_clamped,
+        // The shared-memory plant and can-bridge apply zero instead; a drive keeps its old torque.
+        if c.kind == "bus" { "refused by the drive" } else { "made zero" },
         g.non_finite_refused,
         at(g.force_timeout_at_s),
         at(g.safe_state_at_s),
@@ -187,7 +262,11 @@ fn rerun_and_processes(s: &mut String, report: &RunReport) {
     }
     for p in &report.processes {
         let when = p.ended_at_s.map(|t| format!(" at {t:.3} s")).unwrap_or_default();
-        let died = if p.died { " (died during the run)" } else { "" };
+        let died = match (p.died, p.killed_at_stop) {
+            (true, _) => " (died during the run)",
+            (false, true) => " (killed: it did not exit after STOP)",
+            _ => "",
+        };
         let cpu = match (p.cpu_s, p.life_s, p.cpu_percent) {
             (Some(c), Some(l), Some(pc)) => format!(", CPU {c:.3} s in its {l:.3} s ({pc:.1} % of one CPU)"),
             _ => String::new(),

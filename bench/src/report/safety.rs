@@ -166,16 +166,27 @@ impl FaultStats {
         FaultStats { dt_s: config.mpc.dt_s, bridge_guards, windows: windows.collect() }
     }
 
-    pub fn record(&mut self, r: &PlantRecord) {
+    /// One counted sample, with the answer hil-bench's tap saw for it (late ones included).
+    pub fn record(&mut self, r: &PlantRecord, answer: Option<&hil_core::messages::ForceMsg>) {
+        let force = answer.unwrap_or(&r.force);
         for w in self.windows.iter_mut().filter(|w| in_window(w.window_s, r.seq, self.dt_s)) {
             w.samples += 1;
             w.misses += u64::from(r.missed != 0);
             if r.missed == 0 {
                 count_guarded(&mut w.plant, r.force_flags);
-                if r.force.received_ns != 0 {
-                    let us = r.force.sent_ns.saturating_sub(r.force.received_ns) as f64 / 1e3;
-                    w.least_answer_us = Some(w.least_answer_us.map_or(us, |least| least.min(us)));
-                }
+            }
+            // Every answer that came, in time or late: the controller's turn, or a board's (its
+            // torque frame after the drive's estimates: it sends no force message).
+            let answer_ns = if force.received_ns != 0 && force.sent_ns >= force.received_ns {
+                Some(force.sent_ns - force.received_ns)
+            } else if r.torque_frame_index != 0 && r.estimates_sent_ns != 0 {
+                r.torque_frame_rx_ns.checked_sub(r.estimates_sent_ns)
+            } else {
+                None
+            };
+            if let Some(ns) = answer_ns {
+                let us = ns as f64 / 1e3;
+                w.least_answer_us = Some(w.least_answer_us.map_or(us, |least| least.min(us)));
             }
         }
     }
@@ -247,6 +258,8 @@ fn window_s(fault: &Fault, end_s: f64) -> (f64, f64) {
 pub struct RunFacts<'a> {
     pub config: &'a Config,
     pub lockstep: bool,
+    /// The controller is a board on the bus: no can-bridge, the faults act at the drive's socket.
+    pub board: bool,
     pub safety: &'a SafetySummary,
     pub bus: hil_core::messages::BusCounters,
     /// When sample 0 was due, ns.
@@ -311,9 +324,12 @@ impl RunFacts<'_> {
             }
             Fault::CanDrop { .. } | Fault::CanCorrupt { .. } => {
                 let c = &self.bus;
+                // A board's loop has no can-bridge: the faults act at the drive's socket.
+                let (socket, refuser) =
+                    if self.board { ("the drive's socket", "the drive") } else { ("can-bridge", "it") };
                 format!(
-                    "can-bridge lost {} frames read and {} written, corrupted {} read; it refused {} (non-finite {}, \
-                     wrong length {}, unknown id {}); {misses} of {samples} samples missed; {safety_words}",
+                    "{socket} lost {} frames read and {} written, corrupted {} read; {refuser} refused {} (non-finite \
+                     {}, wrong length {}, unknown id {}); {misses} of {samples} samples missed; {safety_words}",
                     c.injected_dropped_rx,
                     c.injected_dropped_tx,
                     c.injected_corrupted,

@@ -3,6 +3,7 @@
 //! answer and its torque frame may come after it), then fed to the online figures (hops,
 //! deadline, safety, faults, the bus, the trajectory) and to the CSV's writer, and dropped.
 
+use super::ring::Ring;
 use super::supervise::Supervised;
 use crate::csv::{self, Row};
 use crate::faults::Action;
@@ -21,6 +22,8 @@ pub struct Outputs<'a> {
     pub csv: Option<&'a Path>,
     /// `<stem>.<hop>.hlog` for each hop (the report's file without its extension).
     pub hlog_stem: Option<&'a Path>,
+    /// The timing records (crate::timing::path_for).
+    pub timing: Option<&'a Path>,
 }
 
 /// Samples after a fall kept with run.stop_on_fall, the safe state's first moments.
@@ -41,12 +44,17 @@ pub struct Collector<'a> {
     held: VecDeque<PlantRecord>,
     held_states: VecDeque<BridgeRecord>,
     answers: Ring<ForceMsg>,
+    /// Answers to a seq already answered (the first is kept).
+    duplicate_answers: u64,
     torques_by_frame: Ring<BridgeRecord>,
     torques_by_seq: Ring<BridgeRecord>,
     /// With a real drive, the force applied since the last torque frame in time, N.
     real_drive_force_n: f64,
     /// With run.stop_on_fall: the sample at which the pendulum fell.
     fell_seq: Option<u64>,
+    /// CAN loop with run.force_timeout_fails: the sample at which can-bridge's force timeout
+    /// latched zero torque; the run's figures stop there.
+    bridge_off_seq: Option<u64>,
     /// Plant records taken (those after a fall's last one included) and states published.
     pub plant_records: u64,
     /// Plant records that came after the loop had ended, tallied and not counted.
@@ -64,39 +72,8 @@ pub struct Collector<'a> {
     remote: Option<report::RemoteStats>,
     paths: report::PathCounter,
     csv: Option<csv::Stream>,
-}
-
-/// Values by a key (a sample number, a frame index) over the last `capacity` keys.
-struct Ring<T> {
-    slots: Vec<Option<(u64, T)>>,
-}
-
-impl<T: Copy> Ring<T> {
-    fn new(capacity: usize) -> Ring<T> {
-        Ring { slots: vec![None; capacity.next_power_of_two()] }
-    }
-
-    fn slot(&mut self, key: u64) -> &mut Option<(u64, T)> {
-        let mask = self.slots.len() as u64 - 1;
-        &mut self.slots[(key & mask) as usize]
-    }
-
-    fn insert(&mut self, key: u64, value: T) {
-        *self.slot(key) = Some((key, value));
-    }
-
-    /// Keeps the first value of each key.
-    fn insert_first(&mut self, key: u64, value: T) {
-        let slot = self.slot(key);
-        if !slot.is_some_and(|(k, _)| k == key) {
-            *slot = Some((key, value));
-        }
-    }
-
-    fn get(&self, key: u64) -> Option<&T> {
-        let mask = self.slots.len() as u64 - 1;
-        self.slots[(key & mask) as usize].as_ref().filter(|(k, _)| *k == key).map(|(_, v)| v)
-    }
+    /// The timing records beside the CSV (crate::timing).
+    timing: Option<csv::Stream<crate::timing::TimingRow>>,
 }
 
 impl<'a> Collector<'a> {
@@ -124,6 +101,7 @@ impl<'a> Collector<'a> {
             hops.open_logs(stem)?;
         }
         let csv = outputs.csv.map(csv::Stream::open).transpose()?;
+        let timing = outputs.timing.map(csv::Stream::open).transpose()?;
         let ring = 2 * hold + 64;
         Ok(Collector {
             config,
@@ -134,10 +112,12 @@ impl<'a> Collector<'a> {
             held: VecDeque::with_capacity(hold + 1),
             held_states: VecDeque::new(),
             answers: Ring::new(ring),
+            duplicate_answers: 0,
             torques_by_frame: Ring::new(if kind.on_can() { ring } else { 1 }),
             torques_by_seq: Ring::new(if kind == LoopKind::CanExternal { ring } else { 1 }),
             real_drive_force_n: 0.0,
             fell_seq: None,
+            bridge_off_seq: None,
             plant_records: 0,
             plant_records_after_loop: 0,
             plant_exit: None,
@@ -151,6 +131,7 @@ impl<'a> Collector<'a> {
             remote: remote.then(|| report::RemoteStats::new(&config.remote.listen)),
             paths: report::PathCounter::default(),
             csv,
+            timing,
         })
     }
 
@@ -162,10 +143,15 @@ impl<'a> Collector<'a> {
             self.plant_exit = Some(*r);
             return false;
         }
-        self.plant_records += 1;
-        if self.fell_seq.is_some_and(|seq| r.seq > seq + SAMPLES_AFTER_FALL) {
+        // After the run's end (a fall's last samples kept, the bridge's actuator off): tallied
+        // as after the end, in no figure.
+        if self.fell_seq.is_some_and(|seq| r.seq > seq + SAMPLES_AFTER_FALL)
+            || self.bridge_off_seq.is_some_and(|seq| r.seq > seq)
+        {
+            self.plant_records_after_loop += 1;
             return false;
         }
+        self.plant_records += 1;
         let run = &self.config.run;
         let fell = run.stop_on_fall && self.fell_seq.is_none() && r.state[2].abs() > run.fall_angle_rad;
         if fell {
@@ -188,6 +174,11 @@ impl<'a> Collector<'a> {
         }
     }
 
+    /// A lockstep run: the figures that need a schedule (the plant's wake-up lateness) are not kept.
+    pub fn lockstep(&mut self) {
+        self.hops.unpaced();
+    }
+
     /// The plant's last record, once it came: everything the plant sent came before it.
     pub fn plant_exit(&self) -> Option<&PlantRecord> {
         self.plant_exit.as_ref()
@@ -199,10 +190,13 @@ impl<'a> Collector<'a> {
         self.plant_exit.map(|e| e.seq.saturating_sub(self.plant_records + self.plant_records_after_loop))
     }
 
-    /// An answer off the force tap (one for a sample beyond the run is not kept).
+    /// An answer off the force tap (one for a sample beyond the run is not kept); of two to one
+    /// seq the first is kept, as the plant applies it, and the second counted.
     pub fn answer(&mut self, f: &ForceMsg) {
-        if f.seq < self.samples {
-            self.answers.insert(f.seq, *f);
+        match self.answers.get(f.seq) {
+            _ if f.seq >= self.samples => {}
+            Some(_) => self.duplicate_answers += 1,
+            None => self.answers.insert(f.seq, *f),
         }
     }
 
@@ -213,6 +207,9 @@ impl<'a> Collector<'a> {
             matches!(b.kind, BridgeRecord::STATE | BridgeRecord::TORQUE) && b.seq >= self.samples && b.seq != u64::MAX;
         if self.kind == LoopKind::CanExternal && beyond {
             return;
+        }
+        if b.kind == BridgeRecord::EVENT_FORCE_TIMEOUT && self.config.run.force_timeout_fails {
+            self.bridge_off_seq.get_or_insert(b.seq);
         }
         self.can.bridge(b);
         self.safety.bridge(b);
@@ -254,6 +251,16 @@ impl<'a> Collector<'a> {
     /// Samples done: recorded by the plant (or, with a real drive, published by the bridge).
     pub fn recorded(&self) -> u64 {
         if self.kind == LoopKind::CanExternal { self.states_published } else { self.plant_records }
+    }
+
+    /// The sample at which can-bridge's force timeout latched zero torque, when that ends the
+    /// run (run.force_timeout_fails).
+    pub fn bridge_off_seq(&self) -> Option<u64> {
+        self.bridge_off_seq
+    }
+
+    fn bridge_actuator_off(&self) -> bool {
+        self.bridge_off_seq.is_some()
     }
 
     /// can-bridge's exit record (its final counters) has come.
@@ -308,7 +315,7 @@ impl<'a> Collector<'a> {
         self.hops.answer(&r, self.answers.get(r.seq));
         self.deadline.push(&r, self.answers.get(r.seq));
         self.safety.record(&r);
-        self.faults.record(&r);
+        self.faults.record(&r, self.answers.get(r.seq));
         self.can.record(&r);
         if r.missed == 0 && r.force.sent_ns != 0 {
             self.paths.count(r.force.path);
@@ -317,6 +324,9 @@ impl<'a> Collector<'a> {
         self.trajectory.push(&row);
         if let Some(csv) = &mut self.csv {
             csv.push(row);
+        }
+        if let Some(timing) = &mut self.timing {
+            timing.push(crate::timing::TimingRow::of(&r, self.answers.get(r.seq), self.start_ns));
         }
     }
 
@@ -328,10 +338,12 @@ impl<'a> Collector<'a> {
         while !self.held_states.is_empty() {
             self.count_oldest_state();
         }
-        let written = self.hops.finish_logs();
+        let written = self.hops.finish_logs(self.trajectory.rows(), self.config.mpc.dt_s);
         let csv = self.csv.take().map(csv::Stream::finish).transpose();
+        let timing = self.timing.take().map(csv::Stream::finish).transpose();
         let written = written?;
         csv?;
+        timing?;
         Ok(written)
     }
 }
@@ -359,7 +371,7 @@ pub fn collect(
     actions: &mut [Action],
     controller_cmd: Option<&str>,
 ) -> Collected {
-    let Supervised { mut collector, end_ns, died, interrupted, broken, unsent_answers } = supervised;
+    let Supervised { mut collector, end_ns, died, interrupted, broken, not_started, unsent_answers } = supervised;
     let write_error = collector.flush().err();
     let fell_seq = collector.fell_seq;
     let controller_name = match controller_cmd {
@@ -369,6 +381,8 @@ pub fn collect(
     let samples = config.samples() as u64;
     let recorded = collector.trajectory.rows();
     let lost = collector.plant_records_lost();
+    let actuator_off = collector.plant_exit.is_some_and(|e| e.kind == PlantRecord::EXIT_ACTUATOR_OFF)
+        || collector.bridge_actuator_off();
     let outcome = match (died, interrupted) {
         (Some("controller-proc"), _) if controller_cmd.is_some() => {
             format!("the controller `{}` died", controller_cmd.unwrap_or_default())
@@ -377,6 +391,7 @@ pub fn collect(
             "the remote target left the run (remote-link ended)".into()
         }
         (Some(name), _) => format!("{name} died"),
+        (None, _) if not_started.is_some() => format!("not started: {}", not_started.as_deref().unwrap_or_default()),
         (None, _) if broken.is_some() => format!("failed: {}", broken.as_deref().unwrap_or_default()),
         (None, Some(_)) => "interrupted".into(),
         (None, None) if unsent_answers.0 > 0 => {
@@ -402,6 +417,8 @@ pub fn collect(
                 exit.seq
             )
         }
+        // The force timeout latched zero force and run.force_timeout_fails ended the loop there.
+        (None, None) if actuator_off => "actuator off".into(),
         (None, None) if recorded >= samples => "completed".into(),
         _ => "incomplete".into(),
     };
@@ -414,6 +431,7 @@ pub fn collect(
     let facts = report::RunFacts {
         config,
         lockstep: mode == Mode::Lockstep,
+        board: kind == LoopKind::CanBoard,
         safety: &safety,
         bus: c.can.counters,
         start_ns: c.start_ns,
@@ -424,14 +442,18 @@ pub fn collect(
     head.interruption = interrupted.map(|phase| report::Interruption::now(phase.name()));
     head.plant_records_sent = collector.plant_exit.map(|e| e.seq);
     head.plant_records_lost = lost;
+    head.plant_records_after_end = collector.plant_exit.map(|_| collector.plant_records_after_loop);
     let hops = std::mem::take(&mut collector.hops.hops);
+    let deadline = report::DeadlineSummary {
+        answers_for_unsent_samples: unsent_answers.0,
+        duplicate_answers: collector.duplicate_answers,
+        ..std::mem::replace(&mut collector.deadline, report::DeadlineStats::new(0.0)).finish()
+    };
+    head.say_whose_hold(deadline.misses);
     let report = RunReport {
         head,
         hops: hops.iter().map(report::summarize).collect(),
-        deadline: report::DeadlineSummary {
-            answers_for_unsent_samples: unsent_answers.0,
-            ..std::mem::replace(&mut collector.deadline, report::DeadlineStats::new(0.0)).finish()
-        },
+        deadline,
         processes: Vec::new(),
         rerun: Vec::new(),
         faults: fault_reports,
@@ -440,12 +462,15 @@ pub fn collect(
         host_floor: None,
         can: kind.on_can().then(|| collector.can.finish(&config.can.interface)),
         remote: collector.remote.take().map(|r| r.summary),
+        records: report::Records::default(),
         config: config.clone(),
     };
     Collected {
         ended_early: interrupted.is_some()
             || unsent_answers.0 > 0
             || broken.is_some()
+            || not_started.is_some()
+            || actuator_off
             || lost.is_some_and(|n| n > 0)
             || (died.is_none() && fell_seq.is_none() && recorded < samples),
         report,

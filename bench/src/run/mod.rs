@@ -9,6 +9,7 @@ mod connect;
 mod last_records;
 pub(crate) mod process;
 mod rehearse;
+mod ring;
 mod supervise;
 mod taps;
 
@@ -117,11 +118,13 @@ pub fn run(
 
     // After the run, whatever happened: stop everyone, reap, remove the run folder. Stopped by a
     // signal before START, a process that never connected cannot hear STOP: it is killed soon.
-    let before_start = matches!(&supervised, Ok(s) if s.interrupted == Some(supervise::Phase::Connecting));
+    let before_start =
+        matches!(&supervised, Ok(s) if s.interrupted == Some(supervise::Phase::Connecting) || s.not_started.is_some());
     // A program on the bus hears no STOP (it speaks CAN only): SIGTERM, to idle the drive and go.
     if kind == LoopKind::CanBoard {
         procs.iter_mut().filter(|p| p.command.is_some() && p.ended.is_none()).for_each(|p| p.signal(libc::SIGTERM));
     }
+    let stop_ns = hil_core::rt::now_ns();
     stop_processes(&mut procs, &commands, if before_start { Duration::from_millis(300) } else { EXIT_TIMEOUT });
     let _ = std::fs::remove_dir_all(&run_dir);
     // A process killed (by a fault, or for not stopping) leaves its ports behind.
@@ -139,12 +142,17 @@ pub fn run(
     }
     let start_ns = collected.start_ns;
     collected.report.processes = procs.iter().map(|p| p.summary(start_ns, collected.died == Some(p.name))).collect();
-    Ok(RunOutcome {
-        failed: collected.died.is_some() || collected.ended_early,
-        report: collected.report,
-        streamed: true,
-        run_s: collected.run_s,
-    })
+    let mut failed = collected.died.is_some() || collected.ended_early;
+    // A run that went well until STOP fails when a process then ends badly: the outcome says who
+    // and how, and what the loop had done.
+    let bad = if before_start { Vec::new() } else { ended_badly_after_stop(&procs, stop_ns, kind) };
+    if !failed && !bad.is_empty() {
+        let head = &mut collected.report.head;
+        head.outcome = format!("{} (the loop: {})", bad.join("; "), head.outcome);
+        eprintln!("hil-bench: {}", bad.join("; "));
+        failed = true;
+    }
+    Ok(RunOutcome { failed, report: collected.report, streamed: true, run_s: collected.run_s })
 }
 
 /// The report of what `collector` was fed, as a run that ended by itself writes it (its
@@ -163,6 +171,7 @@ pub fn report_of(
         died: None,
         interrupted: None,
         broken: None,
+        not_started: None,
         unsent_answers: (0, None),
     };
     let mut actions = crate::faults::schedule(faults);
@@ -330,6 +339,7 @@ pub fn skeleton(
             signal: None,
             ended_at_s: None,
             died: false,
+            killed_at_stop: false,
             cpu_s: None,
             life_s: None,
             cpu_percent: None,
@@ -353,6 +363,30 @@ fn stop_processes(procs: &mut [Proc], commands: &Publisher<Ipc, Command, ()>, ti
         }
         if p.ended.is_none() {
             p.kill();
+            p.killed_at_stop = true;
         }
     }
+}
+
+/// What ended badly after STOP, said as the outcome does: a non-zero exit, a death by a signal
+/// (but the SIGTERM a board's program is sent), a process killed for not exiting. docs/protocol.md:
+/// "anything else, or a death by a signal, is reported as your controller failing".
+fn ended_badly_after_stop(procs: &[Proc], stop_ns: u64, kind: LoopKind) -> Vec<String> {
+    use std::os::unix::process::ExitStatusExt;
+    let mut bad = Vec::new();
+    for p in procs {
+        let Some((status, at_ns, _)) = p.ended else { continue };
+        let termed_board = kind == LoopKind::CanBoard && p.command.is_some() && status.signal() == Some(libc::SIGTERM);
+        if at_ns < stop_ns || status.success() || termed_board {
+            continue;
+        }
+        let how = match (p.killed_at_stop, status.code(), status.signal()) {
+            (true, ..) => format!("did not exit within {:.0} s of STOP and was killed", EXIT_TIMEOUT.as_secs_f64()),
+            (false, Some(code), _) => format!("exited {code} after STOP"),
+            (false, None, Some(signal)) => format!("was killed by signal {signal} after STOP"),
+            _ => "ended abnormally after STOP".into(),
+        };
+        bad.push(format!("{} {how}", p.label()));
+    }
+    bad
 }

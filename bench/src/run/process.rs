@@ -24,6 +24,8 @@ pub struct Proc {
     pub ended: Option<(std::process::ExitStatus, u64, f64)>,
     /// Its peak resident memory as last read (/proc/<pid>/status VmHWM), KiB.
     pub max_rss_kib: Option<u64>,
+    /// It did not exit within the time it had after STOP and was killed.
+    pub killed_at_stop: bool,
     /// An external controller: the last lines of its stderr (passed on to hil-bench's as they
     /// come), and the pid of its program when the shell did not exec it.
     stderr_tail: Option<Arc<Mutex<StderrTail>>>,
@@ -75,6 +77,7 @@ impl Proc {
             spawned_ns,
             ended: None,
             max_rss_kib: None,
+            killed_at_stop: false,
             stderr_tail: None,
             program_pid: None,
             group_cpu_s: 0.0,
@@ -110,6 +113,7 @@ impl Proc {
             spawned_ns,
             ended: None,
             max_rss_kib: None,
+            killed_at_stop: false,
             stderr_tail,
             program_pid: None,
             group_cpu_s: 0.0,
@@ -235,6 +239,7 @@ impl Proc {
             signal: self.ended.and_then(|(status, _, _)| status.signal()),
             ended_at_s,
             died,
+            killed_at_stop: self.killed_at_stop,
             cpu_s,
             life_s,
             cpu_percent: cpu_s.zip(life_s).map(|(cpu_s, life_s)| cpu_share_percent(cpu_s, life_s)),

@@ -48,6 +48,8 @@ pub struct Supervised<'a> {
     pub interrupted: Option<Phase>,
     /// A tap that failed, in words.
     pub broken: Option<String>,
+    /// Why the loop never started (a controller that never connected, a process dead at start).
+    pub not_started: Option<String>,
     /// Answers for samples never sent, and the first of them: (its seq, the sample the plant
     /// was at).
     pub unsent_answers: (u64, Option<(u64, u64)>),
@@ -78,24 +80,39 @@ pub fn supervise<'a>(run: &Run<'a>, procs: &mut [Proc], actions: &mut [Action]) 
         Some(bus) => super::board::wait_for_board(run, bus, procs),
         None => super::rehearse::rehearse(run, procs),
     };
-    if !super::connect::wait_until_connected(run, procs)? || !ready(procs)? {
-        // Interrupted before the loop started: nothing was measured, nobody needs a safe state.
-        let collector = Collector::new(run.config, run.kind, run.faults, now_ns(), run.outputs)?;
-        let phase = Some(Phase::Connecting);
-        return Ok(Supervised {
-            collector,
-            end_ns: 0,
-            died: None,
-            interrupted: phase,
-            broken: None,
-            unsent_answers: (0, None),
+    let started = super::connect::wait_until_connected(run, procs)
+        .and_then(|connected| Ok(connected && ready(procs)?))
+        .and_then(|ready| {
+            if !ready {
+                return Ok(None);
+            }
+            procs.iter_mut().for_each(Proc::find_program);
+            run.taps.connect()?;
+            send_start(run, procs).map(Some)
         });
-    }
-    procs.iter_mut().for_each(Proc::find_program);
-    run.taps.connect()?;
-    let start_ns = send_start(run, procs)?;
+    let start_ns = match started {
+        Ok(Some(start_ns)) => start_ns,
+        // Interrupted before the loop, or it could not start (a controller that never connected,
+        // a process dead at start): no safe state needed; the report says why, its CSV empty.
+        not_started => {
+            let collector = Collector::new(run.config, run.kind, run.faults, now_ns(), run.outputs)?;
+            let not_started = not_started.err().map(|e| format!("{e:#}"));
+            return Ok(Supervised {
+                collector,
+                end_ns: 0,
+                died: None,
+                interrupted: not_started.is_none().then_some(Phase::Connecting),
+                broken: None,
+                not_started,
+                unsent_answers: (0, None),
+            });
+        }
+    };
     let samples = run.config.samples() as u64;
     let mut records = Collector::new(run.config, run.kind, run.faults, start_ns, run.outputs)?;
+    if run.mode == Mode::Lockstep {
+        records.lockstep();
+    }
     let progress = crate::progress::bar(samples, "samples");
     progress.set_message("run");
     let mut watch = Watch::new(run, start_ns);
@@ -113,8 +130,7 @@ pub fn supervise<'a>(run: &Run<'a>, procs: &mut [Proc], actions: &mut [Action]) 
         }
         // The plant's last record after its last sample: nothing more will come (a record
         // lost on the way is counted as lost, not awaited).
-        if records.recorded() >= samples || records.plant_exit().is_some_and(|e| e.kind == PlantRecord::EXIT_COMPLETED)
-        {
+        if records.recorded() >= samples || records.plant_exit().is_some_and(|e| e.waits_for_stop()) {
             break;
         }
         // Lockstep has no deadline: a controller that stops answering (or answers another seq)
@@ -130,6 +146,12 @@ pub fn supervise<'a>(run: &Run<'a>, procs: &mut [Proc], actions: &mut [Action]) 
             broken = Some(why);
         }
         if watch.fall_recorded() {
+            break;
+        }
+        // can-bridge's force timeout latched zero torque (run.force_timeout_fails): the run ends
+        // at that sample, once it is recorded.
+        if records.bridge_off_seq().is_some_and(|seq| records.recorded() > seq) {
+            eprintln!("hil-bench: can-bridge's force timeout latched zero torque; ending the run (actuator off)");
             break;
         }
         resend_start_until_recorded(run, &mut watch, &records, start_ns);
@@ -163,6 +185,13 @@ pub fn supervise<'a>(run: &Run<'a>, procs: &mut [Proc], actions: &mut [Action]) 
         }
     }
     let end_ns = now_ns();
+    // A process that ended before the loop did died during the run, even when a starved bench
+    // saw the loop's end first (a controller that exits, then the force timeout's actuator off).
+    if interrupted.is_none()
+        && let Err(why) = watch.notice_death(run, procs, &mut records, start_ns)
+    {
+        broken.get_or_insert(why);
+    }
     progress.finish_and_clear();
     procs.iter_mut().for_each(Proc::note_memory);
     if let Err(why) = super::last_records::take(run, procs, &mut records) {
@@ -174,7 +203,15 @@ pub fn supervise<'a>(run: &Run<'a>, procs: &mut [Proc], actions: &mut [Action]) 
         broken.get_or_insert(why);
     }
     let unsent_answers = (watch.unsent_answers, watch.first_unsent);
-    Ok(Supervised { collector: records, end_ns, died: watch.died, interrupted, broken, unsent_answers })
+    Ok(Supervised {
+        collector: records,
+        end_ns,
+        died: watch.died,
+        interrupted,
+        broken,
+        not_started: None,
+        unsent_answers,
+    })
 }
 
 /// Sends START for sample 0 in 100 ms; returns its time.
@@ -428,7 +465,7 @@ impl<'a> Watch<'a> {
                 while self.drain_plant_records(run, records)? == PLANT_RECORDS_PER_PASS {}
                 let exited_0 = p.ended.is_some_and(|(status, _, _)| status.success());
                 match records.plant_exit() {
-                    Some(e) if e.kind == PlantRecord::EXIT_COMPLETED && exited_0 => continue,
+                    Some(e) if e.waits_for_stop() && exited_0 => continue,
                     Some(e) => {
                         last = format!("; its last record: {}, {} records sent", PlantRecord::exit_name(e.kind), e.seq)
                     }
