@@ -54,11 +54,7 @@ pub struct Row {
     pub note: Option<String>,
 }
 
-/// Two reports or folders that cannot be compared (exit status 2): unreadable, of different kinds,
-/// or with no case in common.
-#[derive(Debug, thiserror::Error)]
-#[error("{0}")]
-pub struct CannotCompare(pub String);
+pub use crate::exit::CannotCompare;
 
 /// How bad an outcome is: completed 0; stopped at a fall (run.stop_on_fall) 1; incomplete or
 /// interrupted 2; failed (a protocol violation, a tap), or a process that died 3.

@@ -74,7 +74,7 @@ impl<L: Line> Stream<L> {
     pub fn open(path: &Path) -> anyhow::Result<Stream<L>> {
         use anyhow::Context;
         let mut out = crate::output::Streamed::open(path)?;
-        writeln!(out, "{}", L::HEADER).with_context(|| format!("writing {}", out.writing().display()))?;
+        writeln!(out, "{}", L::HEADER).with_context(|| format!("writing {}", out.destination().display()))?;
         let (to_writer, batches) = std::sync::mpsc::sync_channel::<Vec<L>>(BATCHES_QUEUED);
         let (give_back, spare) = std::sync::mpsc::sync_channel(BATCHES_QUEUED + 2);
         // The batches, made and touched now: one being filled, the others spare.
@@ -102,7 +102,7 @@ impl<L: Line> Stream<L> {
                     let _ = give_back.send(batch);
                 }
                 match failed {
-                    Some(e) => Err(e).with_context(|| format!("writing {}", out.writing().display())),
+                    Some(e) => Err(e).with_context(|| format!("writing {}", out.destination().display())),
                     None => out.commit(),
                 }
             })

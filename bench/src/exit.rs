@@ -18,10 +18,29 @@ pub enum UsageError {
 pub fn code(result: &anyhow::Result<()>) -> u8 {
     match result {
         Err(e) if e.downcast_ref::<UsageError>().is_some() => 2,
-        Err(e) if e.downcast_ref::<crate::compare::CannotCompare>().is_some() => 2,
-        Err(e) if e.downcast_ref::<crate::plan::PlanFailed>().is_some() => 1,
+        Err(e) if e.downcast_ref::<CannotCompare>().is_some() => 2,
+        Err(e) if e.downcast_ref::<PlanFailed>().is_some() => 1,
         _ if crate::interrupt::requested() => crate::interrupt::exit_code(),
         Ok(()) => 0,
         Err(_) => 1,
     }
 }
+
+/// A plan with a failed case, or interrupted: exit status 1.
+#[derive(Debug, thiserror::Error)]
+#[error(
+    "{}",
+    if *interrupted { format!("interrupted: {not_run} cases not run, {failed} failed") } else { format!("{failed} cases failed") }
+)]
+pub struct PlanFailed {
+    pub failed: usize,
+    /// Cases an interrupt left unrun.
+    pub not_run: usize,
+    pub interrupted: bool,
+}
+
+/// Two reports or folders that cannot be compared (exit status 2): unreadable, of different kinds,
+/// or with no case in common.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct CannotCompare(pub String);

@@ -22,14 +22,6 @@ pub struct Metrics {
     pub fell: bool,
 }
 
-impl Metrics {
-    /// The figures of `rows` (one per control sample of `dt_s`): the run lasts until the last
-    /// row's sample ends.
-    pub fn of(rows: &[Row], dt_s: f64, fall_angle_rad: f64) -> Metrics {
-        crate::trajectory::TrajectoryStats::of(rows, dt_s, fall_angle_rad, 0.0).metrics()
-    }
-}
-
 /// Where the fluctuation's window starts, as a share of the run's duration.
 pub const TAIL_FROM: f64 = 0.6;
 

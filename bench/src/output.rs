@@ -19,15 +19,35 @@ pub fn take_stdout() {
     STDOUT_TAKEN.store(true, std::sync::atomic::Ordering::Relaxed);
 }
 
+/// The first failure to write the text for a person to stdout other than its reader going away
+/// (a full disk, an I/O error): the command goes on, and ends with exit 1 naming it.
+static PRINT_FAILED: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+
 /// Prints text for a person: to stdout, or to stderr when an output writes its data there. A
 /// reader that went away (`| head`) is not an error: the rest of the text is dropped, as `yes |
-/// head` drops it, and the command goes on (its files, its report, its exit status).
+/// head` drops it, and the command goes on (its files, its report, its exit status). Any other
+/// failure (`> /dev/full`) is kept for [`print_failure`]: the command goes on to write its other
+/// outputs, then fails.
 pub fn print(text: &str) {
-    let written = match STDOUT_TAKEN.load(std::sync::atomic::Ordering::Relaxed) {
-        true => std::io::stderr().lock().write_all(text.as_bytes()),
-        false => std::io::stdout().lock().write_all(text.as_bytes()).and_then(|()| std::io::stdout().flush()),
+    let (written, to) = match STDOUT_TAKEN.load(std::sync::atomic::Ordering::Relaxed) {
+        true => (std::io::stderr().lock().write_all(text.as_bytes()), "stderr"),
+        false => {
+            (std::io::stdout().lock().write_all(text.as_bytes()).and_then(|()| std::io::stdout().flush()), "stdout")
+        }
     };
-    drop(written);
+    if let Err(e) = written
+        && e.kind() != std::io::ErrorKind::BrokenPipe
+    {
+        let _ = PRINT_FAILED.set(format!("writing the summary to {to}: {e}; the summary is lost"));
+    }
+}
+
+/// The failure [`print`] met, if any, as the command's error (exit 1).
+pub fn print_failure() -> Result<()> {
+    match PRINT_FAILED.get() {
+        Some(why) => Err(anyhow::anyhow!("{why}")),
+        None => Ok(()),
+    }
 }
 
 /// What writing to a path means.
@@ -74,10 +94,18 @@ pub fn target(path: &Path) -> Result<Target> {
     anyhow::bail!("{}: too many levels of symbolic links", path.display())
 }
 
+/// An output as the user gave it: `--csv out.csv`, `--rerun save=run.rrd`.
+pub fn given(flag: &str, path: &Path) -> String {
+    match flag.ends_with('=') {
+        true => format!("{flag}{}", path.display()),
+        false => format!("{flag} {}", path.display()),
+    }
+}
+
 /// Refuses, before anything runs, an output `flag` cannot write to `path`: its folder is
 /// missing or not writable, or the path is a folder (exit 2, naming the flag).
 pub fn check(flag: &str, path: &Path) -> Result<(), UsageError> {
-    let refuse = |why: String| UsageError::Message(format!("{flag} {}: {why}", path.display()));
+    let refuse = |why: String| UsageError::Message(format!("{}: {why}", given(flag, path)));
     match target(path).map_err(|e| refuse(format!("{e:#}")))? {
         Target::Stdout | Target::Stream(_) => Ok(()),
         Target::File(file) => {
@@ -139,7 +167,7 @@ pub fn check_out_dir(flag: &str, path: &Path, marker: &str, forbidden: &[&Path])
 pub fn write(path: &Path, fill: impl FnOnce(&mut dyn Write) -> std::io::Result<()>) -> Result<()> {
     let mut out = Streamed::open(path)?;
     if let Err(e) = fill(&mut out) {
-        return Err(e).with_context(|| format!("writing {}", out.writing().display()));
+        return Err(e).with_context(|| format!("writing {}", out.destination().display()));
     }
     out.commit()
 }
@@ -189,11 +217,12 @@ impl Streamed {
         Ok(Streamed { sink })
     }
 
-    /// What is being written: the temporary file, the stream, or `-`.
-    pub fn writing(&self) -> &Path {
+    /// What is being written, as the user knows it: the file (not its temporary name), the
+    /// stream, or `-`.
+    pub fn destination(&self) -> &Path {
         match &self.sink {
             Sink::Stdout(_) => Path::new("-"),
-            Sink::Stream(_, path) | Sink::File(_, path, _) => path,
+            Sink::Stream(_, path) | Sink::File(_, _, path) => path,
         }
     }
 
@@ -207,7 +236,7 @@ impl Streamed {
                     Some(out) => out.into_inner().map_err(|e| e.into_error()).and_then(|f| f.sync_data()),
                     None => Ok(()),
                 };
-                let done = synced.with_context(|| format!("writing {}", tmp.display())).and_then(|()| {
+                let done = synced.with_context(|| format!("writing {}", file.display())).and_then(|()| {
                     std::fs::rename(&tmp, &file).with_context(|| format!("renaming to {}", file.display()))
                 });
                 if done.is_err() {

@@ -5,6 +5,7 @@
 use crate::run::process::{self, Proc};
 use anyhow::{Context, Result, bail};
 use hil_core::ControllerKind;
+use hil_core::messages::Command;
 use std::io::BufRead;
 use std::os::unix::process::CommandExt;
 use std::path::Path;
@@ -162,13 +163,20 @@ fn supervise(
     // The run: the bench's faults on our controller, until the link ends (the bench's STOP).
     let mut said_ended = false;
     let mut stopped = false;
+    let mut end_code = Command::END_COMPLETED;
     let link_status = loop {
         if crate::interrupt::requested() {
             controller.kill();
             return Err(crate::interrupt::Interrupted { phase: "during the run".into() }.into());
         }
         while let Ok(line) = lines.try_recv() {
-            stopped |= line == "stopped";
+            // "stopped CODE": the bench's STOP, and how its run ended (Command::END_...).
+            if let Some(code) =
+                line.strip_prefix("stopped").map(|c| c.trim().parse::<u64>().unwrap_or(Command::END_COMPLETED))
+            {
+                stopped = true;
+                end_code = code;
+            }
             // The bench's faults (kill:controller, stall:controller) reach the controller here.
             if let Some(signal) = line.strip_prefix("signal ").and_then(|n| n.parse::<i32>().ok())
                 && matches!(signal, libc::SIGKILL | libc::SIGSTOP | libc::SIGCONT)
@@ -216,7 +224,13 @@ fn supervise(
         Some((status, _, _)) if !status.success() => {
             bail!("{} ended: {}{}", controller.label(), controller.summary(0, true).ended, controller.stderr_tail())
         }
-        _ => Ok(()),
+        _ if end_code != Command::END_COMPLETED => {
+            bail!("the bench ended run {bench_run} early: {}", Command::end_words(end_code))
+        }
+        _ => {
+            eprintln!("hil-bench join: the bench's run {bench_run} completed");
+            Ok(())
+        }
     }
 }
 

@@ -146,6 +146,22 @@ impl TrajectoryStats {
     }
 }
 
+impl Metrics {
+    /// The figures of `rows` (one per control sample of `dt_s`): the run lasts until the last
+    /// row's sample ends.
+    pub fn of(rows: &[Row], dt_s: f64, fall_angle_rad: f64) -> Metrics {
+        TrajectoryStats::of(rows, dt_s, fall_angle_rad, 0.0).metrics()
+    }
+}
+
+impl ControlVerdict {
+    /// The verdict on `rows` under `config`.
+    pub fn of(rows: &[Row], config: &Config) -> ControlVerdict {
+        let (fall_angle_rad, rail_m) = (config.run.fall_angle_rad, config.plant.rail_half_length_m);
+        TrajectoryStats::of(rows, config.mpc.dt_s, fall_angle_rad, rail_m).verdict()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

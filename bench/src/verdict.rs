@@ -2,8 +2,6 @@
 //! `run.fall_angle_rad`), when the cart first stood at an end stop (|y| at
 //! `plant.rail_half_length_m`), the largest |theta| and |y|, and the verdict in one line.
 
-use crate::csv::Row;
-use hil_core::Config;
 use serde::Serialize;
 
 /// What the loop did to the pendulum; the same in every report (`sim`, `run`, `soak`).
@@ -25,11 +23,6 @@ pub struct ControlVerdict {
 }
 
 impl ControlVerdict {
-    pub fn of(rows: &[Row], config: &Config) -> ControlVerdict {
-        let (fall_angle_rad, rail_m) = (config.run.fall_angle_rad, config.plant.rail_half_length_m);
-        crate::trajectory::TrajectoryStats::of(rows, config.mpc.dt_s, fall_angle_rad, rail_m).verdict()
-    }
-
     /// The verdict line of a printed report.
     pub fn line(&self) -> String {
         match (self.max_abs_theta_rad, self.max_abs_y_m) {
@@ -43,6 +36,8 @@ impl ControlVerdict {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::csv::Row;
+    use hil_core::Config;
 
     fn rows(states: &[[f64; 4]]) -> Vec<Row> {
         states.iter().enumerate().map(|(k, s)| Row { t_s: k as f64 * 0.05, state: *s, force_n: 0.0 }).collect()

@@ -100,6 +100,63 @@ fn a_reader_that_leaves_early_is_no_error() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// `sim` with its stdout, and each output in turn, on /dev/full (every write: ENOSPC).
+fn sim_onto_a_full_device(args: &[&str], stdout_full: bool) -> (Option<i32>, String) {
+    let full = || std::fs::OpenOptions::new().write(true).open("/dev/full").unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_hil-bench"))
+        .args(["sim", "--duration", "1"])
+        .args(args)
+        .stdout(match stdout_full {
+            true => std::process::Stdio::from(full()),
+            false => std::process::Stdio::null(),
+        })
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    eprintln!("sim --duration 1 {args:?} (stdout on /dev/full: {stdout_full}): {}\nstderr:\n{stderr}", out.status);
+    (out.status.code(), stderr)
+}
+
+#[test]
+fn a_full_disk_under_stdout_or_an_output_fails_the_command_with_one_message_and_keeps_the_rest() {
+    if !Path::new("/dev/full").exists() {
+        eprintln!("skipped: no /dev/full here");
+        return;
+    }
+    let dir = scratch("full");
+    let report = dir.join("r.json");
+    // The summary lost: exit 1 (it was 0, the summary gone in silence); the report still written.
+    let (code, stderr) = sim_onto_a_full_device(&["--report", p(&report)], true);
+    assert_eq!(code, Some(1), "{stderr}");
+    assert_eq!(stderr.matches("error:").count(), 1, "one message: {stderr}");
+    assert!(stderr.contains("writing the summary to stdout: No space left on device"), "{stderr}");
+    let written: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    assert_eq!(written["samples_recorded"], 20);
+    std::fs::remove_file(&report).unwrap();
+    // The CSV lost: exit 1, one message naming it once (it said "writing /dev/full: writing
+    // /dev/full: ..."), and the report beside it written all the same.
+    let (code, stderr) = sim_onto_a_full_device(&["--csv", "/dev/full", "--report", p(&report)], false);
+    assert_eq!(code, Some(1), "{stderr}");
+    assert_eq!(stderr.matches("error:").count(), 1, "one message: {stderr}");
+    assert_eq!(stderr.matches("/dev/full").count(), 1, "the output named once: {stderr}");
+    assert!(stderr.contains("No space left on device"), "{stderr}");
+    assert!(report.exists(), "the report is written although the CSV failed");
+    // The report lost.
+    let (code, stderr) = sim_onto_a_full_device(&["--report", "/dev/full"], false);
+    assert_eq!(code, Some(1), "{stderr}");
+    assert_eq!(stderr.matches("/dev/full").count(), 1, "{stderr}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_rerun_save_into_a_missing_folder_is_a_usage_error_named_once() {
+    let out = hil_bench(&["sim", "--duration", "1", "--rerun", "save=no-such-folder/x.rrd"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert_eq!(stderr.matches("error:").count(), 1, "said once: {stderr}");
+    assert!(stderr.contains("--rerun save=no-such-folder/x.rrd: the folder no-such-folder does not exist"), "{stderr}");
+}
+
 #[test]
 fn a_csv_to_dev_null_leaves_the_device_a_device() {
     let out = hil_bench(&["sim", "--duration", "1", "--csv", "/dev/null", "--report", "/dev/null"]);

@@ -279,7 +279,8 @@ pub struct Command {
     /// 1 START, 2 SAFE, 3 STOP or 4 REHEARSE ([`Command::START`], [`Command::SAFE`],
     /// [`Command::STOP`], [`Command::REHEARSE`]).
     pub kind: u32,
-    /// For START: the time of sample 0, ns.
+    /// For START: the time of sample 0, ns. For STOP: how the run ended at the bench, one of the
+    /// `END_` codes (the processes ignore it; remote-link passes it to the target's `join`).
     pub start_ns: u64,
 }
 
@@ -296,6 +297,31 @@ impl Command {
     /// To remote-link only (the others ignore it): signal `start_ns` (SIGKILL, SIGSTOP, SIGCONT)
     /// to the controller on the target (a fault's `kill:controller`, `stall:controller`).
     pub const SIGNAL_TARGET: u32 = 20;
+    /// STOP's code: the run reached its planned end (0: what a STOP without a code says).
+    pub const END_COMPLETED: u64 = 0;
+    /// STOP's code: hil-bench was interrupted (Ctrl-C, SIGTERM).
+    pub const END_INTERRUPTED: u64 = 1;
+    /// STOP's code: a process died or failed, a tap failed, or the loop never started.
+    pub const END_FAILED: u64 = 2;
+    /// STOP's code: the pendulum fell, and `run.stop_on_fall` ended the run.
+    pub const END_FELL: u64 = 3;
+    /// STOP's code: the run ended before its planned end otherwise (a force timeout latched zero
+    /// force, the plant's records were lost).
+    pub const END_SHORT: u64 = 4;
+
+    /// What a STOP's code says, in words ending a sentence "the bench ended the run: ...".
+    pub fn end_words(code: u64) -> &'static str {
+        match code {
+            Command::END_COMPLETED => "completed",
+            Command::END_INTERRUPTED => "interrupted at the bench (Ctrl-C or SIGTERM to hil-bench run)",
+            Command::END_FAILED => {
+                "a process of the bench's failed or died, or the loop never started (the bench's report says which)"
+            }
+            Command::END_FELL => "the pendulum fell (run.stop_on_fall)",
+            Command::END_SHORT => "ended before its planned end (the bench's report says why)",
+            _ => "ended early, for a reason this build does not know",
+        }
+    }
 }
 
 impl StateMsg {

@@ -410,6 +410,8 @@ pub fn run(config: &Config, run_id: &str, lockstep: bool, faults: &[Fault]) -> R
             let (kind, after_ns) = match c.kind {
                 Command::START => (c.kind, c.start_ns as i64 - now_ns() as i64),
                 Command::SIGNAL_TARGET => (WireCommand::SIGNAL, c.start_ns as i64),
+                // How the run ended at the bench: the target's `join` exits by it.
+                Command::STOP => (c.kind, c.start_ns as i64),
                 kind => (kind, 0),
             };
             let wire = WireCommand { kind, after_ns, number: command_number };

@@ -148,8 +148,9 @@ impl Link {
                 }
                 if command.kind == Command::STOP {
                     self.stopped.store(true, Ordering::Relaxed);
-                    // hil-bench join: the controller's exit from here on is the run's end.
-                    say("stopped");
+                    // hil-bench join: the controller's exit from here on is the run's end, and
+                    // how the bench's run ended (0 completed) its exit status.
+                    say(&format!("stopped {}", command.after_ns));
                 }
             }
             // hil-bench join acts on its controller's process: told on our standard output.

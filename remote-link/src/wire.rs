@@ -42,7 +42,8 @@ pub struct WireCommand {
     /// link's own [`WireCommand::SIGNAL`].
     pub kind: u32,
     /// START: sample 0 comes this long after the command was put, ns (the target adds it to its
-    /// own clock: the two clocks are never compared). SIGNAL: the signal's number.
+    /// own clock: the two clocks are never compared). SIGNAL: the signal's number. STOP: how the
+    /// run ended at the bench (hil_core's `Command::END_` codes; 0 completed).
     pub after_ns: i64,
     /// The command's number, from 1 (a command repeated is one command).
     pub number: u64,

@@ -97,6 +97,11 @@ fn lockstep_with_the_lqr_equals_sim_over(protocol: &str, tag: &str) {
         &["--controller", "lqr"],
     );
     assert!(bench.status.success() && target.status.success());
+    let joined = String::from_utf8_lossy(&target.stderr);
+    assert!(
+        joined.contains("the bench's run") && joined.contains("completed"),
+        "join says the run completed: {joined}"
+    );
     let sim_csv = dir.join("sim.csv");
     let sim =
         hil_tests::hil_bench(&["sim", "--controller", "lqr", "--duration", "5", "--csv", sim_csv.to_str().unwrap()]);
@@ -247,6 +252,40 @@ fn the_target_killed_mid_run_brings_the_safe_state_and_the_report_names_it() {
     assert_eq!(report["safety"]["holds"], true, "{}", report["safety"]);
     let link = report["processes"].as_array().unwrap().iter().find(|p| p["name"] == "remote-link").unwrap();
     assert_eq!(link["died"], true, "{link}");
+}
+
+#[test]
+fn a_bench_interrupted_mid_run_fails_the_targets_join_with_the_reason() {
+    // It exited 0 with no word that the run was cut short.
+    if hil_tests::netns::skip_without_root() {
+        return;
+    }
+    let hosts = Hosts::new("ir");
+    let endpoint = hosts.endpoint(7447);
+    let bench = spawn(
+        "bench",
+        hosts.on_bench(
+            &bin("hil-bench"),
+            &["run", "--duration", "30", "--controller", "remote", "--listen", &endpoint, "--token", TOKEN],
+        ),
+    );
+    let mut target = spawn("target", hosts.on_target(&bin("hil-bench"), &["join", &endpoint, "--token", TOKEN]));
+    let mut err = std::io::BufReader::new(target.stderr.take().unwrap());
+    let mut said = String::new();
+    while !said.contains("answers it") {
+        assert!(std::io::BufRead::read_line(&mut err, &mut said).unwrap() > 0, "the target never joined: {said}");
+    }
+    std::thread::sleep(std::time::Duration::from_secs(2));
+    // SAFETY: a signal to a process of this test's (`ip netns exec` execs hil-bench).
+    unsafe { libc::kill(bench.id() as i32, libc::SIGINT) };
+    let bench = finish("bench", bench);
+    assert_eq!(bench.status.code(), Some(130), "the bench interrupted");
+    std::io::Read::read_to_string(&mut err, &mut said).unwrap();
+    let target = finish("target", target);
+    eprintln!("target's stderr:\n{said}");
+    assert_eq!(target.status.code(), Some(1), "the target's join fails when the bench cut the run short");
+    assert!(said.contains("the bench ended run") && said.contains("early: interrupted at the bench"), "{said}");
+    assert!(!said.contains("completed"), "{said}");
 }
 
 #[test]

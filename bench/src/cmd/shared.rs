@@ -181,9 +181,9 @@ pub fn check_outputs(outputs: &[(&str, Option<&std::path::Path>)]) -> Result<(),
     for (i, (flag_a, path_a, key_a)) in files.iter().enumerate() {
         if let Some((flag_b, path_b, _)) = files[i + 1..].iter().find(|(_, _, key_b)| key_b == key_a) {
             return Err(UsageError::Message(format!(
-                "{flag_a} {} and {flag_b} {} name the same file: the second would overwrite the first; give each its own path",
-                path_a.display(),
-                path_b.display()
+                "{} and {} name the same file: the second would overwrite the first; give each its own path",
+                crate::output::given(flag_a, path_a),
+                crate::output::given(flag_b, path_b)
             )));
         }
     }

@@ -6,7 +6,6 @@ use crate::csv;
 use crate::exit::UsageError;
 use crate::metrics::{self, SettleBand};
 use crate::sim::{self, SimStats, SimTotals};
-use anyhow::Context;
 use clap::Args;
 use hil_core::Config;
 use hil_core::messages::ForceMsg;
@@ -88,17 +87,14 @@ pub fn run(args: &SimArgs) -> anyhow::Result<()> {
         }
     })?;
     progress.finish_and_clear();
-    if let (Some(csv), Some(path)) = (csv, &args.csv) {
-        csv.finish().with_context(|| format!("writing {}", path.display()))?;
-    }
+    // Every output is written, whichever fails (a full disk under the CSV keeps the report); the
+    // first failure is the command's error, after the summary.
+    let csv_written = csv.map_or(Ok(()), csv::Stream::finish);
     let report = sim::report(&config, &stats, &totals);
-    if let Some(path) = &args.report {
-        crate::report::write_json(path, &report)?;
-    }
-    if let Some(trace) = trace {
-        trace.finish()?;
-    }
+    let report_written = args.report.as_deref().map_or(Ok(()), |path| crate::report::write_json(path, &report));
+    let trace_written = trace.map_or(Ok(()), crate::traces::SimTrace::finish);
     crate::output::print(&summary(&config, &stats, &totals, &report));
+    csv_written.and(report_written).and(trace_written)?;
     if totals.interrupted {
         return Err(crate::interrupt::Interrupted { phase: "during the simulation".into() }.into());
     }

@@ -8,6 +8,7 @@ mod summary;
 pub use run::run;
 pub use summary::{junit_xml, summary_markdown};
 
+pub use crate::exit::PlanFailed;
 use crate::exit::UsageError;
 use crate::expect::{Checked, Expectation};
 use hil_core::Config;
@@ -18,19 +19,6 @@ use std::path::{Path, PathBuf};
 /// without running them: the effective configuration of a loop command, or why not. The command
 /// line provides it (`cli::check`), so that plans depend on nothing above them.
 pub type CheckArgs<'a> = &'a dyn Fn(&[String]) -> Result<Option<Config>, String>;
-
-/// A plan with a failed case, or interrupted: exit status 1.
-#[derive(Debug, thiserror::Error)]
-#[error(
-    "{}",
-    if *interrupted { format!("interrupted: {not_run} cases not run, {failed} failed") } else { format!("{failed} cases failed") }
-)]
-pub struct PlanFailed {
-    pub failed: usize,
-    /// Cases an interrupt left unrun.
-    pub not_run: usize,
-    pub interrupted: bool,
-}
 
 /// A plan's keys for one case; `[defaults]` has the same keys but `name`.
 #[derive(Deserialize, Debug, Default, Clone)]

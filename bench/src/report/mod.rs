@@ -212,7 +212,7 @@ impl ReportHead {
 
 /// This process's peak resident memory so far (VmHWM), KiB; 0 when unknown.
 pub fn own_max_rss_kib() -> u64 {
-    crate::run::peak_rss_kib("/proc/self/status").unwrap_or(0)
+    peak_rss_kib("/proc/self/status").unwrap_or(0)
 }
 
 /// The whole report of a multi-process run.
@@ -280,4 +280,11 @@ pub struct SimReport {
     pub wall_s: f64,
     /// The effective configuration, last in every report.
     pub config: Config,
+}
+
+/// VmHWM of a /proc status file, KiB.
+pub fn peak_rss_kib(status_path: &str) -> Option<u64> {
+    let text = std::fs::read_to_string(status_path).ok()?;
+    let line = text.lines().find(|l| l.starts_with("VmHWM:"))?;
+    line.split_whitespace().nth(1)?.parse().ok()
 }

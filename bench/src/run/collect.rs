@@ -38,7 +38,7 @@ pub struct Collector<'a> {
     config: &'a Config,
     kind: LoopKind,
     start_ns: u64,
-    samples: u64,
+    pub(super) samples: u64,
     hold: usize,
     /// Plant records (with a real drive: the bridge's states) not counted yet, oldest first.
     held: VecDeque<PlantRecord>,
@@ -51,7 +51,7 @@ pub struct Collector<'a> {
     /// With a real drive, the force applied since the last torque frame in time, N.
     real_drive_force_n: f64,
     /// With run.stop_on_fall: the sample at which the pendulum fell.
-    fell_seq: Option<u64>,
+    pub(super) fell_seq: Option<u64>,
     /// CAN loop with run.force_timeout_fails: the sample at which can-bridge's force timeout
     /// latched zero torque; the run's figures stop there.
     bridge_off_seq: Option<u64>,

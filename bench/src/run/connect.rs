@@ -1,10 +1,12 @@
 //! Before START: every port of the loop open (iceoryx2 drops what is sent before a subscriber
-//! exists), or a message naming who did not connect, the remote target included.
+//! exists), or a message naming who did not connect, the remote target included; then START.
 
 use super::process::Proc;
 use super::supervise::Run;
 use crate::loops::LoopKind;
 use anyhow::{Result, bail};
+use hil_core::messages::Command;
+use hil_core::rt::now_ns;
 use std::time::{Duration, Instant};
 
 /// Waits until every subscriber is connected: iceoryx2 drops what is sent before. False when
@@ -55,4 +57,18 @@ pub fn wait_until_connected(run: &Run, procs: &mut [Proc]) -> Result<bool> {
         std::thread::sleep(Duration::from_millis(1));
     }
     Ok(true)
+}
+
+/// Sends START for sample 0 in 100 ms; returns its time.
+pub fn send_start(run: &Run, procs: &[Proc]) -> Result<u64> {
+    let start_ns = now_ns() + 100_000_000;
+    let mut names: Vec<String> = procs.iter().map(Proc::label).collect();
+    if run.kind == LoopKind::CanBoard && !names.iter().any(|n| n == run.controller) {
+        names.push(run.controller.to_string());
+    }
+    eprintln!("hil-bench: run {}: {} connected; sample 0 in 100 ms", run.run_id, names.join(", "));
+    run.commands
+        .send_copy(Command { kind: Command::START, start_ns })
+        .map_err(|e| anyhow::anyhow!("sending START: {e:?}"))?;
+    Ok(start_ns)
 }

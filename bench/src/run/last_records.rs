@@ -4,17 +4,20 @@
 
 use super::collect::Collector;
 use super::process::Proc;
-use super::supervise::Run;
+use super::supervise::{Run, Supervised};
 use super::taps::drain;
 use crate::loops::LoopKind;
 use hil_core::messages::Command;
 use std::time::{Duration, Instant};
 
 /// The processes' last records after the loop; the first tap that failed, in words.
-pub fn take(run: &Run, procs: &[Proc], records: &mut Collector) -> Result<(), String> {
+/// The first STOP says how the run ended (a remote target's `join` exits by it), from `ended`:
+/// (interrupted, a process died or a tap failed, answers for samples never sent).
+pub fn take(run: &Run, procs: &[Proc], records: &mut Collector, ended: (bool, bool, u64)) -> Result<(), String> {
+    let end_code = end_code(ended.0, ended.1, records, ended.2);
     let mut failed = None;
     if run.kind.on_can()
-        && let Err(why) = wait_for_exit_record(run, records, Collector::bridge_exited, |r| {
+        && let Err(why) = wait_for_exit_record(run, records, end_code, Collector::bridge_exited, |r| {
             drain(&run.taps.bridge, "bridge record", |b| r.bridge(b))
         })
     {
@@ -22,7 +25,7 @@ pub fn take(run: &Run, procs: &[Proc], records: &mut Collector) -> Result<(), St
     }
     let link_alive = procs.iter().any(|p| p.name == "remote-link" && p.ended.is_none());
     if link_alive
-        && let Err(why) = wait_for_exit_record(run, records, Collector::link_exited, |r| {
+        && let Err(why) = wait_for_exit_record(run, records, end_code, Collector::link_exited, |r| {
             drain(&run.taps.link, "link record", |l| r.link(l))
         })
     {
@@ -34,7 +37,7 @@ pub fn take(run: &Run, procs: &[Proc], records: &mut Collector) -> Result<(), St
         let plant_alive = procs.iter().any(|p| p.name == "plant-proc" && p.ended.is_none());
         let exited: fn(&Collector) -> bool = if plant_alive { |r| r.plant_exit().is_some() } else { |_| true };
         let take = |r: &mut Collector| drain(&run.taps.records, "plant record", |p| r.plant_after_loop(p));
-        if let Err(why) = take(records).and_then(|()| wait_for_exit_record(run, records, exited, take)) {
+        if let Err(why) = take(records).and_then(|()| wait_for_exit_record(run, records, end_code, exited, take)) {
             failed.get_or_insert(why);
         }
     }
@@ -47,14 +50,38 @@ pub fn take(run: &Run, procs: &[Proc], records: &mut Collector) -> Result<(), St
 fn wait_for_exit_record<'c>(
     run: &Run,
     records: &mut Collector<'c>,
+    end_code: u64,
     exited: fn(&Collector<'c>) -> bool,
     mut take: impl FnMut(&mut Collector<'c>) -> Result<(), String>,
 ) -> Result<(), String> {
-    let _ = run.commands.send_copy(Command { kind: Command::STOP, start_ns: 0 });
+    let _ = run.commands.send_copy(Command { kind: Command::STOP, start_ns: end_code });
     let until = Instant::now() + Duration::from_millis(500);
     while !exited(records) && Instant::now() < until {
         take(records)?;
         std::thread::sleep(Duration::from_millis(2));
     }
     Ok(())
+}
+
+impl Supervised<'_> {
+    /// How the run ended, as STOP's code says it to the processes (Command::END_...): what the
+    /// remote target's `hil-bench join` exits by.
+    pub fn end_code(&self) -> u64 {
+        let failed = self.died.is_some() || self.broken.is_some() || self.not_started.is_some();
+        end_code(self.interrupted.is_some(), failed, &self.collector, self.unsent_answers.0)
+    }
+}
+
+/// STOP's code (Command::END_...) for a run interrupted or not, failed or not, with `records`.
+pub fn end_code(interrupted: bool, failed: bool, records: &Collector, unsent_answers: u64) -> u64 {
+    let short = records.recorded() < records.samples
+        || records.plant_records_lost().is_some_and(|n| n > 0)
+        || unsent_answers > 0;
+    match () {
+        _ if interrupted => Command::END_INTERRUPTED,
+        _ if failed => Command::END_FAILED,
+        _ if records.fell_seq.is_some() => Command::END_FELL,
+        _ if short => Command::END_SHORT,
+        _ => Command::END_COMPLETED,
+    }
 }

@@ -29,8 +29,8 @@ use std::time::{Duration, Instant};
 use supervise::Run;
 use taps::Taps;
 
+pub use crate::report::peak_rss_kib;
 pub use collect::{Collector, Outputs};
-pub use process::peak_rss_kib;
 
 /// Everything a finished (or failed) run produced (its CSV and .hlog files are written by then).
 pub struct RunOutcome {
@@ -125,7 +125,9 @@ pub fn run(
         procs.iter_mut().filter(|p| p.command.is_some() && p.ended.is_none()).for_each(|p| p.signal(libc::SIGTERM));
     }
     let stop_ns = hil_core::rt::now_ns();
-    stop_processes(&mut procs, &commands, if before_start { Duration::from_millis(300) } else { EXIT_TIMEOUT });
+    let end_code = supervised.as_ref().map_or(Command::END_FAILED, supervise::Supervised::end_code);
+    let timeout = if before_start { Duration::from_millis(300) } else { EXIT_TIMEOUT };
+    stop_processes(&mut procs, &commands, end_code, timeout);
     let _ = std::fs::remove_dir_all(&run_dir);
     // A process killed (by a fault, or for not stopping) leaves its ports behind.
     let _ = node.try_cleanup_dead_nodes();
@@ -349,13 +351,13 @@ pub fn skeleton(
     report
 }
 
-/// STOP to every process (one still stopped by a stall fault is let go first, so that it can
-/// hear it); those that do not exit within `timeout` are killed. All are reaped.
-fn stop_processes(procs: &mut [Proc], commands: &Publisher<Ipc, Command, ()>, timeout: Duration) {
+/// STOP, with how the run ended (`end_code`), to every process (one still stopped by a stall
+/// fault is let go first, so that it can hear it); those that do not exit within `timeout` are killed. All are reaped.
+fn stop_processes(procs: &mut [Proc], commands: &Publisher<Ipc, Command, ()>, end_code: u64, timeout: Duration) {
     for p in procs.iter_mut().filter(|p| p.ended.is_none()) {
         p.signal(libc::SIGCONT);
     }
-    let _ = commands.send_copy(Command { kind: Command::STOP, start_ns: 0 });
+    let _ = commands.send_copy(Command { kind: Command::STOP, start_ns: end_code });
     let deadline = Instant::now() + timeout;
     for p in procs.iter_mut() {
         while !p.poll() && p.ended.is_none() && Instant::now() < deadline {

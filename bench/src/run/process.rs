@@ -186,7 +186,7 @@ impl Proc {
     /// held when it was spawned: the kernel carries the high-water mark across exec).
     pub fn note_memory(&mut self) {
         if self.ended.is_none()
-            && let Some(kib) = peak_rss_kib(&format!("/proc/{}/status", self.child.id()))
+            && let Some(kib) = crate::report::peak_rss_kib(&format!("/proc/{}/status", self.child.id()))
         {
             self.max_rss_kib = Some(self.max_rss_kib.unwrap_or(0).max(kib));
         }
@@ -346,13 +346,6 @@ pub fn fail_if_one_ended(procs: &mut [Proc], when: &str) -> Result<()> {
         }
     }
     Ok(())
-}
-
-/// VmHWM of a /proc status file, KiB.
-pub fn peak_rss_kib(status_path: &str) -> Option<u64> {
-    let text = std::fs::read_to_string(status_path).ok()?;
-    let line = text.lines().find(|l| l.starts_with("VmHWM:"))?;
-    line.split_whitespace().nth(1)?.parse().ok()
 }
 
 /// Passes a child's stderr on to ours line by line, keeping the last [`STDERR_LINES_KEPT`].

@@ -88,7 +88,7 @@ pub fn supervise<'a>(run: &Run<'a>, procs: &mut [Proc], actions: &mut [Action]) 
             }
             procs.iter_mut().for_each(Proc::find_program);
             run.taps.connect()?;
-            send_start(run, procs).map(Some)
+            super::connect::send_start(run, procs).map(Some)
         });
     let start_ns = match started {
         Ok(Some(start_ns)) => start_ns,
@@ -194,7 +194,8 @@ pub fn supervise<'a>(run: &Run<'a>, procs: &mut [Proc], actions: &mut [Action]) 
     }
     progress.finish_and_clear();
     procs.iter_mut().for_each(Proc::note_memory);
-    if let Err(why) = super::last_records::take(run, procs, &mut records) {
+    let ended = (interrupted.is_some(), watch.died.is_some() || broken.is_some(), watch.unsent_answers);
+    if let Err(why) = super::last_records::take(run, procs, &mut records, ended) {
         broken.get_or_insert(why);
     }
     // The last answers, which may reach the force tap after the plant records that end the
@@ -212,20 +213,6 @@ pub fn supervise<'a>(run: &Run<'a>, procs: &mut [Proc], actions: &mut [Action]) 
         not_started: None,
         unsent_answers,
     })
-}
-
-/// Sends START for sample 0 in 100 ms; returns its time.
-fn send_start(run: &Run, procs: &[Proc]) -> Result<u64> {
-    let start_ns = now_ns() + 100_000_000;
-    let mut names: Vec<String> = procs.iter().map(Proc::label).collect();
-    if run.kind == LoopKind::CanBoard && !names.iter().any(|n| n == run.controller) {
-        names.push(run.controller.to_string());
-    }
-    eprintln!("hil-bench: run {}: {} connected; sample 0 in 100 ms", run.run_id, names.join(", "));
-    run.commands
-        .send_copy(Command { kind: Command::START, start_ns })
-        .map_err(|e| anyhow::anyhow!("sending START: {e:?}"))?;
-    Ok(start_ns)
 }
 
 /// START again (same sample 0) every 100 ms until the first sample is recorded: on a slow

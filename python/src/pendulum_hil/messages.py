@@ -57,6 +57,12 @@ class Command(ctypes.Structure):
 START = 1
 SAFE = 2
 STOP = 3
+# STOP's start_ns (over Zenoh, its after_ns): how the run ended at the bench (hil_core's Command::END_).
+END_COMPLETED = 0
+END_INTERRUPTED = 1
+END_FAILED = 2
+END_FELL = 3
+END_SHORT = 4
 REHEARSE = 4
 
 # StateMsg.seq of the rehearsal state, sent before START and answered under the same seq (untimed,

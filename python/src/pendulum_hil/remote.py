@@ -67,6 +67,9 @@ class RemoteLink:
             # the thread that puts it, QoS off.
             ("transport/unicast/lowlatency", "true"),
             ("transport/unicast/qos/enabled", "false"),
+            # No shared memory: the bench's end has none (its zenoh is built without it), and a
+            # session with it leaves /dev/shm/<n>.zenoh behind when its process is killed.
+            ("transport/shared_memory/enabled", "false"),
         ):
             config.insert_json5(key, value)
         if tls_root_ca:
@@ -93,6 +96,9 @@ class RemoteLink:
         self._last_command = 0
         self._started = False
         self._stopped = False
+        self.end_code: Optional[int] = None
+        """At the bench's STOP, how its run ended: messages.END_COMPLETED (0) when it reached its
+        planned end, another END_ code when the bench ended it early; None before STOP."""
         self._bench_gone = False
         self._refused: Optional[str] = None
         key = f"hil/{self.run_id}"
@@ -152,7 +158,7 @@ class RemoteLink:
         payload = sample.payload.to_bytes()
         if sample.encoding != self._command_type or len(payload) != _COMMAND.size:
             return
-        kind, _pad, _after_ns, number = _COMMAND.unpack(payload)
+        kind, _pad, after_ns, number = _COMMAND.unpack(payload)
         with self._lock:
             if number <= self._last_command:
                 return
@@ -161,6 +167,7 @@ class RemoteLink:
                 self._started = True
             elif kind == messages.STOP:
                 self._stopped = True
+                self.end_code = after_ns
             self._lock.notify()
 
     def _on_bench(self, sample: Any) -> None:
