@@ -71,13 +71,20 @@ impl Target {
     }
 }
 
-/// What `path` names once its symlinks are followed (a dangling link names its target).
+/// What `path` names once its symlinks are followed (a dangling link names its target). A path
+/// through a process's open files (`/dev/stdout`, `/dev/fd/N`, `/proc/self/fd/N`) is that open
+/// file, written into as a shell redirection would, never replaced: the standard output's is
+/// [`Target::Stdout`] (so that two outputs on it are refused and the summary goes to stderr).
 pub fn target(path: &Path) -> Result<Target> {
     if path == Path::new("-") {
         return Ok(Target::Stdout);
     }
+    let given = path;
     let mut path = path.to_path_buf();
     for _ in 0..40 {
+        if let Some(fd) = open_file_number(&path) {
+            return Ok(if fd == 1 { Target::Stdout } else { Target::Stream(given.to_path_buf()) });
+        }
         match std::fs::symlink_metadata(&path) {
             Ok(m) if m.file_type().is_symlink() => {
                 let to = std::fs::read_link(&path).with_context(|| format!("reading the link {}", path.display()))?;
@@ -92,6 +99,13 @@ pub fn target(path: &Path) -> Result<Target> {
         }
     }
     anyhow::bail!("{}: too many levels of symbolic links", path.display())
+}
+
+/// N of `/dev/fd/N` or `/proc/self/fd/N` (this process's own open file N).
+fn open_file_number(path: &Path) -> Option<u32> {
+    let text = path.to_str()?;
+    let number = text.strip_prefix("/dev/fd/").or_else(|| text.strip_prefix("/proc/self/fd/"))?;
+    number.parse().ok()
 }
 
 /// An output as the user gave it: `--csv out.csv`, `--rerun save=run.rrd`.
@@ -202,8 +216,10 @@ impl Streamed {
                 Sink::Stdout(std::io::BufWriter::with_capacity(buffer_bytes, ClosableStdout { closed: false }))
             }
             Target::Stream(stream) => {
+                // Appended to: an open file reached through /dev/fd (`2> log`) keeps what its
+                // process wrote before (a FIFO or a device is the same either way).
                 let file = std::fs::OpenOptions::new()
-                    .write(true)
+                    .append(true)
                     .open(&stream)
                     .with_context(|| format!("opening {}", stream.display()))?;
                 Sink::Stream(std::io::BufWriter::with_capacity(buffer_bytes, file), stream)

@@ -41,6 +41,7 @@ pub struct Join<'a> {
 /// controller failed.
 pub fn join(j: &Join) -> Result<()> {
     // Set-up: a local run folder (private: it holds the bench's configuration), the link.
+    crate::run::remove_dead_runs_folders("hil-join-");
     let local_run_id = format!("join-{}-{}", std::process::id(), hil_core::rt::now_ns() % 1_000_000_000_000);
     let run_dir = std::env::temp_dir().join(format!("hil-{local_run_id}"));
     std::fs::create_dir_all(&run_dir).with_context(|| format!("creating {}", run_dir.display()))?;
@@ -183,6 +184,23 @@ fn supervise(
             {
                 eprintln!("hil-bench join: the bench's fault: signal {signal} to {}", controller.label());
                 controller.signal(signal);
+            }
+        }
+        // A controller that exited 0 before the bench's STOP was told to stop by the link: the
+        // bench went away (the link says so as it ends), and that is the run's end to report.
+        if controller.poll()
+            && !stopped
+            && !said_ended
+            && controller.ended.is_some_and(|(status, _, _)| status.success())
+        {
+            let until = Instant::now() + Duration::from_secs(1);
+            while Instant::now() < until {
+                if let Some(status) = link.try_wait()?
+                    && !status.success()
+                {
+                    bail!("the bench went away before its STOP (remote-link ended: {status}; its message is above)");
+                }
+                std::thread::sleep(Duration::from_millis(5));
             }
         }
         if controller.poll() && !stopped && !said_ended {

@@ -158,6 +158,53 @@ fn a_rerun_save_into_a_missing_folder_is_a_usage_error_named_once() {
 }
 
 #[test]
+fn dev_stdout_is_the_standard_output_written_into_never_a_file_beside_it() {
+    // `--csv /dev/stdout` into a pipe failed after the run ("creating /proc/self/fd/pipe:[..].tmp-N")
+    // and took the report with it; into a file, it was renamed over what stdout had written.
+    let dir = scratch("dev-stdout");
+    let report = dir.join("r.json");
+    let out = hil_bench(&["sim", "--duration", "1", "--csv", "/dev/stdout", "--report", p(&report)]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let stdout = String::from_utf8(out.stdout).unwrap();
+    assert_eq!(bench::csv::read_rows(&stdout).unwrap().len(), 20, "the CSV alone on stdout: {stdout}");
+    assert!(stderr.contains("pendulum held"), "the summary on stderr: {stderr}");
+    assert!(report.exists());
+    // Two outputs on stdout, one of them through /dev/stdout: refused, as `- -` is.
+    let both = hil_bench(&["sim", "--csv", "/dev/stdout", "--report", "-"]);
+    assert_eq!(both.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&both.stderr).contains("would all write to stdout"));
+    // Stdout a file: written into, not replaced.
+    let file = dir.join("out.txt");
+    let status = Command::new(env!("CARGO_BIN_EXE_hil-bench"))
+        .args(["sim", "--duration", "1", "--csv", "/dev/stdout", "--report", "-"])
+        .stdout(std::fs::File::create(&file).unwrap())
+        .status()
+        .unwrap();
+    assert_eq!(status.code(), Some(2), "refused before anything runs");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn an_output_on_one_of_the_reports_hlog_files_is_refused_before_the_run() {
+    // `--csv d.solve.hlog --report d.json` ran, exit 0, and the solve hop's .hlog was lost; a
+    // `--rerun save=` there overwrote it in silence.
+    let dir = scratch("hlog-clash");
+    let (report, hlog) = (dir.join("d.json"), dir.join("d.solve.hlog"));
+    let save = format!("save={}", p(&hlog));
+    for clash in [["--csv", p(&hlog)], ["--rerun", save.as_str()]] {
+        let mut args = vec!["run", "--controller", "lqr", "--duration", "1", "--report", p(&report)];
+        args.extend(clash);
+        let out = hil_bench(&args);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(stderr.contains("name the same file") && stderr.contains("--report's .hlog file"), "{stderr}");
+        assert!(!report.exists() && !hlog.exists(), "nothing ran");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
 fn a_csv_to_dev_null_leaves_the_device_a_device() {
     let out = hil_bench(&["sim", "--duration", "1", "--csv", "/dev/null", "--report", "/dev/null"]);
     assert!(out.status.success());

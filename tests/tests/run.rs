@@ -344,3 +344,59 @@ fn config_writes_every_key_the_user_gave_as_a_key() {
     let text = String::from_utf8(out.stdout).unwrap();
     assert!(text.lines().any(|l| l == "deadline_us = 500.0"), "{text}");
 }
+
+#[test]
+fn a_csv_the_disk_refuses_fails_the_run_and_its_report_is_written() {
+    // It exited 0, the report saying "completed" and the lost CSV said in a line of stderr.
+    if !std::path::Path::new("/dev/full").exists() {
+        eprintln!("skipped: no /dev/full here");
+        return;
+    }
+    let dir = scratch("csv-full");
+    let report = dir.join("r.json");
+    let out = hil_bench(&[
+        "run",
+        "--lockstep",
+        "--duration",
+        "1",
+        "--csv",
+        "/dev/full",
+        "--report",
+        report.to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert_eq!(stderr.matches("error:").count(), 1, "one message: {stderr}");
+    assert!(stderr.contains("writing /dev/full: No space left on device"), "{stderr}");
+    let r = json(&report);
+    assert_eq!(r["samples_recorded"], 20, "the report is written, whole");
+    assert!(String::from_utf8_lossy(&out.stdout).contains("20 of 20 samples"), "and the summary printed");
+    // The report lost: the summary is printed all the same (it was lost with it).
+    let csv = dir.join("r.csv");
+    let out =
+        hil_bench(&["run", "--lockstep", "--duration", "1", "--csv", csv.to_str().unwrap(), "--report", "/dev/full"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(String::from_utf8_lossy(&out.stdout).contains("20 of 20 samples"), "the summary printed: {stderr}");
+    assert_eq!(read_rows(&std::fs::read_to_string(&csv).unwrap()).unwrap().len(), 20, "the CSV whole");
+}
+
+#[test]
+fn a_run_folder_left_by_a_killed_bench_is_removed_by_the_next_run() {
+    // A hil-bench killed by SIGKILL leaves its run folder in the temporary folder; no later run
+    // removed it. A pid that has just ended is the dead bench's.
+    let mut gone = Command::new("true").spawn().unwrap();
+    let pid = gone.id();
+    gone.wait().unwrap();
+    let left = std::env::temp_dir().join(format!("hil-bench-{pid}-123456"));
+    std::fs::create_dir_all(&left).unwrap();
+    std::fs::write(left.join("config.toml"), "").unwrap();
+    // One of a live process (this test's) is not touched.
+    let alive = std::env::temp_dir().join(format!("hil-bench-{}-654321", std::process::id()));
+    std::fs::create_dir_all(&alive).unwrap();
+    let out = hil_bench(&["run", "--lockstep", "--duration", "0.1"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(!left.exists(), "{} is removed", left.display());
+    assert!(alive.exists(), "{} (a live pid's) stays", alive.display());
+    std::fs::remove_dir_all(&alive).unwrap();
+}

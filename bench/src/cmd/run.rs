@@ -195,6 +195,10 @@ pub fn prepare(args: &RunArgs) -> Result<PreparedRun, UsageError> {
     };
     let mut skeleton = crate::run::skeleton(&config, mode, kind, &args.faults, external);
     skeleton.host_floor = baseline_s.map(|s| crate::floor::HostFloor::empty(&config, kind.on_can(), s));
+    // The report's .hlog files are outputs too: none may be another output's file.
+    let hlogs = super::shared::hlog_paths(args.report.as_deref(), &skeleton);
+    outputs.extend(hlogs.iter().map(|path| ("--report's .hlog file", Some(path.as_path()))));
+    super::shared::check_outputs(&outputs)?;
     skeleton.rerun = args
         .rerun
         .sinks

@@ -187,8 +187,9 @@ pub fn check_outputs(outputs: &[(&str, Option<&std::path::Path>)]) -> Result<(),
             )));
         }
     }
+    let on_stdout = |p: &std::path::Path| matches!(crate::output::target(p), Ok(crate::output::Target::Stdout));
     let to_stdout: Vec<&str> =
-        outputs.iter().filter(|(_, p)| *p == Some(std::path::Path::new("-"))).map(|(flag, _)| *flag).collect();
+        outputs.iter().filter(|(_, p)| p.is_some_and(on_stdout)).map(|(flag, _)| *flag).collect();
     match to_stdout.as_slice() {
         [] | [_] => Ok(()),
         flags => Err(UsageError::Message(format!(
@@ -296,6 +297,14 @@ pub fn hlog_stem(report: Option<&std::path::Path>) -> anyhow::Result<Option<std:
     Ok(report.map(crate::report::hlog_stem).transpose()?.flatten())
 }
 
+/// The .hlog files a run's report at `report` gets beside it, one per hop of `skeleton` (none
+/// for a report to a stream or to stdout).
+pub fn hlog_paths(report: Option<&std::path::Path>, skeleton: &crate::report::RunReport) -> Vec<std::path::PathBuf> {
+    let stem = report.and_then(|r| crate::output::target(r).ok()?.file().map(|f| f.with_extension("")));
+    let Some(stem) = stem else { return Vec::new() };
+    skeleton.hops.iter().map(|h| std::path::PathBuf::from(format!("{}.{}.hlog", stem.display(), h.name))).collect()
+}
+
 /// Writes a run's report where asked (its CSV and .hlog files were written as it went; a run
 /// that never started gets a CSV of no row), and prints the report.
 pub fn write_outputs(
@@ -321,11 +330,11 @@ pub fn write_outputs(
         csv: csv.filter(|p| file(p)).map(absolute),
         timing: timing.as_deref().filter(|p| file(p)).map(absolute),
     };
-    if let Some(path) = report {
-        crate::report::write_json(path, &outcome.report)?;
-    }
+    // The report and the summary whatever failed before them (a full disk under the CSV); then
+    // the first failure is the command's.
+    let written = report.map_or(Ok(()), |path| crate::report::write_json(path, &outcome.report));
     crate::output::print(&crate::report::render(&outcome.report));
-    Ok(())
+    outcome.write_error.take().map_or(Ok(()), Err).and(written)
 }
 
 /// The loop of `soak` and `host-check`: the 1 kHz preset, or `--config`'s file over the embedded

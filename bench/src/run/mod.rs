@@ -41,6 +41,9 @@ pub struct RunOutcome {
     pub run_s: f64,
     /// The run did not complete (a process died, or it was interrupted).
     pub failed: bool,
+    /// Writing the CSV, the timing records or a .hlog file failed: the command fails with it,
+    /// once the report is written.
+    pub write_error: Option<anyhow::Error>,
 }
 
 /// How long processes get to exit after STOP before they are killed.
@@ -79,6 +82,7 @@ pub fn run(
     // now, not a hole in the traces later.
     let taps = Taps::new(&services, open_recorder(config, kind, rerun)?)?;
     let commands = services.command.publisher_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
+    remove_dead_runs_folders("hil-bench-");
     let run_dir = std::env::temp_dir().join(format!("hil-bench-{run_id}"));
     let config_path = write_run_config(config, &run_dir)?;
     let started = Started { config, kind, mode, faults, run_id: &run_id, config_path: &config_path, controller_cmd };
@@ -132,9 +136,6 @@ pub fn run(
     // A process killed (by a fault, or for not stopping) leaves its ports behind.
     let _ = node.try_cleanup_dead_nodes();
     let mut collected = collect::collect(config, mode, kind, supervised?, faults, &mut actions, controller_cmd);
-    if let Some(e) = collected.write_error.take() {
-        eprintln!("hil-bench: {e:#}");
-    }
     if let Some(rec) = taps.live {
         rec.histograms(crate::traces::percentile_curves(&collected.hops));
         collected.report.rerun = rec.finish();
@@ -154,7 +155,8 @@ pub fn run(
         eprintln!("hil-bench: {}", bad.join("; "));
         failed = true;
     }
-    Ok(RunOutcome { failed, report: collected.report, streamed: true, run_s: collected.run_s })
+    let write_error = collected.write_error.take();
+    Ok(RunOutcome { failed, report: collected.report, streamed: true, run_s: collected.run_s, write_error })
 }
 
 /// The report of what `collector` was fed, as a run that ended by itself writes it (its
@@ -194,7 +196,7 @@ pub fn not_started(
     report.processes.clear();
     report.head.outcome = "interrupted".into();
     report.head.interruption = Some(report::Interruption::now(phase));
-    RunOutcome { report, streamed: false, run_s: 0.0, failed: true }
+    RunOutcome { report, streamed: false, run_s: 0.0, failed: true, write_error: None }
 }
 
 /// A run killed with -9 leaves its nodes' resources; removes them before creating ours.
@@ -218,6 +220,29 @@ fn open_recorder(config: &Config, kind: LoopKind, rerun: &[recorder::Sink]) -> R
     rec.layout("", crate::traces::settled_window_s(config), true);
     rec.geometry(crate::traces::geometry(config));
     Ok(Some(rec))
+}
+
+/// Removes the run folders (`<temp>/<prefix><pid>-<n>`) of this user's runs whose hil-bench is
+/// gone without removing its own (killed by SIGKILL): each one's iceoryx2 files are cleaned by
+/// the next run's node, and its folder by this.
+pub fn remove_dead_runs_folders(prefix: &str) {
+    use std::os::unix::fs::MetadataExt;
+    // SAFETY: getuid cannot fail.
+    let uid = unsafe { libc::getuid() };
+    for entry in std::fs::read_dir(std::env::temp_dir()).into_iter().flatten().flatten() {
+        let name = entry.file_name();
+        let Some(pid) = name.to_str().and_then(|n| n.strip_prefix(prefix)?.split('-').next()?.parse::<i32>().ok())
+        else {
+            continue;
+        };
+        // SAFETY: signal 0 only asks whether the process exists.
+        let gone = pid > 0
+            && unsafe { libc::kill(pid, 0) } != 0
+            && std::io::Error::last_os_error().raw_os_error() == Some(libc::ESRCH);
+        if gone && entry.metadata().is_ok_and(|m| m.is_dir() && m.uid() == uid) {
+            let _ = std::fs::remove_dir_all(entry.path());
+        }
+    }
 }
 
 /// The run's effective configuration, as the processes read it: `run_dir/config.toml`.
