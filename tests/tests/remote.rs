@@ -289,6 +289,38 @@ fn a_bench_interrupted_mid_run_fails_the_targets_join_with_the_reason() {
 }
 
 #[test]
+fn a_bench_killed_mid_run_fails_the_targets_join_saying_the_bench_went_away() {
+    // It said "controller-proc ended during the run (exited 0)": the link's STOP, not a failure
+    // of the controller's.
+    if hil_tests::netns::skip_without_root() {
+        return;
+    }
+    let hosts = Hosts::new("kb");
+    let endpoint = hosts.endpoint(7447);
+    let mut bench = spawn(
+        "bench",
+        hosts.on_bench(
+            &bin("hil-bench"),
+            &["run", "--duration", "30", "--controller", "remote", "--listen", &endpoint, "--token", TOKEN],
+        ),
+    );
+    let mut target = spawn("target", hosts.on_target(&bin("hil-bench"), &["join", &endpoint, "--token", TOKEN]));
+    let mut err = std::io::BufReader::new(target.stderr.take().unwrap());
+    let mut said = String::new();
+    while !said.contains("answers it") {
+        assert!(std::io::BufRead::read_line(&mut err, &mut said).unwrap() > 0, "the target never joined: {said}");
+    }
+    std::thread::sleep(std::time::Duration::from_secs(2));
+    bench.kill().unwrap();
+    bench.wait().unwrap();
+    std::io::Read::read_to_string(&mut err, &mut said).unwrap();
+    let target = finish("target", target);
+    eprintln!("target's stderr:\n{said}");
+    assert_eq!(target.status.code(), Some(1));
+    assert!(said.contains("error: the bench went away before its STOP"), "{said}");
+}
+
+#[test]
 fn a_bench_that_no_target_joins_says_where_it_listened() {
     if hil_tests::netns::skip_without_root() {
         return;
