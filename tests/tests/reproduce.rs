@@ -45,6 +45,31 @@ fn reproduce_quick_writes_every_file_and_fig5_black_is_sim() {
         }
     }
     let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    // Each metrics table: as many cells as columns; a pendulum that fell has no overshoot ("—"),
+    // and one that did not cannot have swung past the fall angle (an overshoot of 93.909 rad was
+    // printed for one that spun, 0.000 for ones that fell, with no column saying so).
+    let mut rows_seen = 0;
+    let mut columns = 0;
+    for line in report.lines() {
+        let cells: Vec<&str> = line.trim_matches('|').split('|').map(str::trim).collect();
+        if line.starts_with("| case | fell |") {
+            columns = cells.len();
+            assert_eq!(cells[3], "overshoot theta (rad)", "{line}");
+            continue;
+        }
+        if columns == 0 || !line.starts_with('|') || line.starts_with("|---") {
+            columns = if line.starts_with('|') { columns } else { 0 };
+            continue;
+        }
+        assert_eq!(cells.len(), columns, "a row of as many cells as columns: {line}");
+        match cells[1] {
+            "no" => assert!(cells[3].parse::<f64>().unwrap() < std::f64::consts::FRAC_PI_2, "{line}"),
+            fell => assert!(fell.starts_with("at ") && cells[3] == "—", "{line}"),
+        }
+        rows_seen += 1;
+    }
+    assert!(rows_seen >= 2 * 13, "every curve of both models has its row: {rows_seen}");
+    assert!(report.contains("**QP steps**, four kinds"), "the QP columns defined, all four");
     for section in [
         "## Definitions",
         "## Figs. 5-7",

@@ -16,6 +16,8 @@ pub struct CurveRun {
     pub case: &'static Case,
     pub rows: Vec<Row>,
     pub outcome_counts: controller_proc::PathCounts,
+    /// run.fall_angle_rad of the curve's configuration, rad.
+    pub fall_angle_rad: f64,
 }
 
 /// Every group's curves for one model.
@@ -67,7 +69,8 @@ fn simulate_group(
         }
         let name = format!("{}_{}_{}.csv", group.slug, model_name(model), case.slug);
         csv::write_file(&dir.join(&name), &outcome.rows).with_context(|| format!("writing {name}"))?;
-        curves.push(CurveRun { case, rows: outcome.rows, outcome_counts: outcome.counts });
+        let fall_angle_rad = config.run.fall_angle_rad;
+        curves.push(CurveRun { case, rows: outcome.rows, outcome_counts: outcome.counts, fall_angle_rad });
         progress.inc(1);
     }
     Ok(curves)
@@ -77,17 +80,24 @@ fn simulate_group(
 fn write_table(report: &mut String, curves: &[CurveRun]) {
     let _ = writeln!(
         report,
-        "| case | settling | overshoot theta (rad) | max abs y (m) | max abs u (N) | p-p y 6-10 s (m) | p-p theta 6-10 s (rad) | p-p u 6-10 s (N) | QP steps fast/active-set/clarabel/failed |"
+        "| case | fell | settling | overshoot theta (rad) | max abs y (m) | max abs u (N) | p-p y 6-10 s (m) | p-p theta 6-10 s (rad) | p-p u 6-10 s (N) | QP steps fast/active-set/clarabel/failed |"
     );
-    let _ = writeln!(report, "|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(report, "|---|---|---|---|---|---|---|---|---|---|");
     for c in curves {
         let r = &c.rows;
+        // A pendulum that fell (or spun round) has no overshoot to speak of.
+        let fell_at = r.iter().find(|row| row.state[2].abs() > c.fall_angle_rad).map(|row| row.t_s);
+        let overshoot = match fell_at {
+            Some(_) => "—".to_string(),
+            None => format!("{:.3}", metrics::overshoot(r, |r| r.state[2])),
+        };
         let _ = writeln!(
             report,
-            "| {} | {} | {:.3} | {:.3} | {:.1} | {:.2e} | {:.2e} | {:.2e} | {}/{}/{}/{} |",
+            "| {} | {} | {} | {} | {:.3} | {:.1} | {:.2e} | {:.2e} | {:.2e} | {}/{}/{}/{} |",
             c.case.label,
+            fell_at.map_or("no".to_string(), |t| format!("at {t:.2} s")),
             fmt_settling(settling(r)),
-            metrics::overshoot(r, |r| r.state[2]),
+            overshoot,
             metrics::max_abs(r, |r| r.state[0]),
             metrics::max_abs(r, |r| r.force_n),
             metrics::peak_to_peak(r, 6.0, |r| r.state[0]),

@@ -95,11 +95,14 @@ fn write_header(report: &mut String, options: &Options, machine: &str) {
         "## Definitions\n\n\
          - **Settling time**: the first sample time t_s such that {band} until the end of the run \
          (10 s); \"not settled\" when the last sample is outside.\n\
+         - **Fell**: the first sample time at which |theta| passed run.fall_angle_rad (pi/2 by default), or \
+         \"no\"; for a pendulum that fell (or spun) the overshoot says nothing and is left out (—).\n\
          - **Overshoot**: the largest swing of theta past zero, opposite to the initial angle, rad.\n\
          - **Peak-to-peak 6-10 s**: max - min of y, theta and u over the samples with 6 s <= t <= 10 s \
          (the paper's zoomed insets: the \"stable fluctuation\").\n\
-         - **QP steps**: MPC steps solved by the unconstrained fast path / by Clarabel / failed \
-         (force held).\n"
+         - **QP steps**, four kinds: MPC steps solved by the unconstrained fast path (no constraint \
+         active) / by the active-set solver / by Clarabel (the active set's fallback, or the \
+         configured solver) / failed (the force held).\n"
     );
 }
 
