@@ -273,8 +273,13 @@ fn timer_thread(
     hil_core::rt::apply_inheritable(request);
     // SAFETY: gettid has no preconditions.
     let mut refused = hil_core::rt::inherited_knobs_of(unsafe { libc::gettid() }, request);
-    // The loop's keep_cpu_awake, stopped when the measurement ends.
-    let spinner = match request.keep_cpu_awake.then(|| Spinner::start(request.cpu)) {
+    // The loop's keep_cpu_awake, stopped when the measurement ends; as the loop's processes, none
+    // when SCHED_FIFO was refused (hil_core::rt::apply).
+    let fifo_refused = refused.iter().any(|r| r.starts_with("SCHED_FIFO"));
+    if request.keep_cpu_awake && fifo_refused {
+        refused.push(hil_core::rt::SPINNER_WITHOUT_FIFO.into());
+    }
+    let spinner = match (request.keep_cpu_awake && !fifo_refused).then(|| Spinner::start(request.cpu)) {
         Some(Err(e)) => {
             refused.push(format!("keep_cpu_awake: {e}"));
             None

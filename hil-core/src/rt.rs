@@ -75,13 +75,22 @@ pub fn apply(request: &RtRequest) -> Vec<String> {
             refused.push(format!("mlockall: {}", std::io::Error::last_os_error()));
         }
     }
-    if request.keep_cpu_awake
+    let fifo_refused = request.fifo_priority.is_some() && refused.iter().any(|r| r.starts_with("SCHED_FIFO"));
+    if request.keep_cpu_awake && fifo_refused {
+        refused.push(SPINNER_WITHOUT_FIFO.into());
+    } else if request.keep_cpu_awake
         && let Err(e) = spawn_spinner(request.cpu)
     {
         refused.push(format!("keep_cpu_awake: {e}"));
     }
     refused
 }
+
+/// Said when keep_cpu_awake is not started because SCHED_FIFO was refused: a SCHED_IDLE spinner
+/// beside a loop at the normal scheduler, on a loaded machine, makes the loop far worse (the 1 kHz
+/// preset beside two busy threads, without root: 1 142 of 2 000 missed with it, 43 without),
+/// where with SCHED_FIFO the loop preempts it at once.
+pub const SPINNER_WITHOUT_FIFO: &str = "keep_cpu_awake: not started, as SCHED_FIFO was refused (beside a loop at the normal scheduler the spinner makes a loaded machine's loop far worse)";
 
 /// Applies the knobs a program inherits across `exec` (timer slack, CPU affinity, SCHED_FIFO)
 /// to the calling process: for a child between `fork` and `exec` (an external controller), so
