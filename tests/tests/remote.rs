@@ -343,6 +343,42 @@ fn a_bench_that_no_target_joins_says_where_it_listened() {
 }
 
 #[test]
+fn a_run_no_target_joins_writes_its_report_with_the_wrong_tokens_it_refused() {
+    // It wrote no report, and the wrong token it refused was lost with it.
+    if hil_tests::netns::skip_without_root() {
+        return;
+    }
+    let dir = scratch("remote-no-target");
+    let hosts = Hosts::new("nt");
+    let endpoint = hosts.endpoint(7447);
+    let report = dir.join("run.json");
+    let run_args = [
+        "run",
+        "--controller",
+        "remote",
+        "--listen",
+        &endpoint,
+        "--token",
+        TOKEN,
+        "--set",
+        "run.connect_timeout_s=4",
+        "--report",
+        report.to_str().unwrap(),
+    ];
+    let bench = spawn("bench", hosts.on_bench(&bin("hil-bench"), &run_args));
+    let wrong = hosts.on_target(&bin("hil-bench"), &["join", &endpoint, "--token", "not-it", "--timeout", "3s"]);
+    assert!(!finish("wrong", spawn("wrong", wrong)).status.success(), "the wrong token is refused");
+    let bench = finish("bench", bench);
+    assert_eq!(bench.status.code(), Some(1));
+    let r = json(&report);
+    let outcome = r["outcome"].as_str().unwrap();
+    assert!(outcome.starts_with("not started: no target joined on"), "{outcome}");
+    assert_eq!(r["samples_recorded"], 0);
+    assert_eq!(r["remote"]["wrong_tokens"], 1, "{}", r["remote"]);
+    assert_eq!(r["remote"]["joined"], false, "{}", r["remote"]);
+}
+
+#[test]
 fn remote_needs_an_endpoint_and_refuses_a_bad_one_by_name() {
     let out = hil_tests::hil_bench(&["run", "--controller", "remote"]);
     assert_eq!(out.status.code(), Some(2));

@@ -95,7 +95,9 @@ pub fn supervise<'a>(run: &Run<'a>, procs: &mut [Proc], actions: &mut [Action]) 
         // Interrupted before the loop, or it could not start (a controller that never connected,
         // a process dead at start): no safe state needed; the report says why, its CSV empty.
         not_started => {
-            let collector = Collector::new(run.config, run.kind, run.faults, now_ns(), run.outputs)?;
+            let mut collector = Collector::new(run.config, run.kind, run.faults, now_ns(), run.outputs)?;
+            // What the link counted while no target joined (wrong tokens, refused joins).
+            let _ = run.taps.connect().map(|()| drain(&run.taps.link, "link record", |l| collector.link(l)));
             let not_started = not_started.err().map(|e| format!("{e:#}"));
             return Ok(Supervised {
                 collector,
