@@ -179,13 +179,7 @@ fn send_loop(config: &Config, run_id: &str, bus: &Bus, shared: &Shared, lockstep
     // Set-up.
     let node = hil_core::ipc::process_node(&format!("bridge-tx-{run_id}"))?;
     let services = RunServices::new(&node, run_id, Access::Open)?;
-    // A second answer to a seq never replaces the first (docs/protocol.md, answers).
-    let forces = Inbox::<ForceMsg>::with_buffer(
-        &services.force,
-        &services.force_wakeup,
-        &config.run,
-        hil_core::inbox::FORCE_INBOX_BUFFER,
-    )?;
+    let forces = Inbox::<ForceMsg>::for_answers(&services, &config.run)?;
     let records = services.bridge_record.publisher_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
     let commands = Commands::new(&services)?;
     let mapping = Mapping::new(&config.can);

@@ -153,6 +153,15 @@ pub struct Outbox<T: std::fmt::Debug + ZeroCopySend + Copy + 'static, S: Service
     loaned: Option<Loan<T, S>>,
 }
 
+impl Inbox<crate::messages::ForceMsg> {
+    /// The controller's answers, as the plant and can-bridge take them: buffered (up to
+    /// [`FORCE_INBOX_BUFFER`]), so that a second answer to a seq never replaces the first
+    /// (docs/protocol.md, answers).
+    pub fn for_answers(services: &crate::ipc::RunServices, run: &RunConfig) -> Result<Self> {
+        Inbox::with_buffer(&services.force, &services.force_wakeup, run, FORCE_INBOX_BUFFER)
+    }
+}
+
 impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static, S: Service> Outbox<T, S> {
     pub fn new(channel: &crate::ipc::ChannelOf<S, T>, wakeup: &crate::ipc::WakeupOf<S>) -> Result<Outbox<T, S>> {
         Ok(Outbox {

@@ -27,13 +27,7 @@ pub fn run(config: &Config, run_id: &str, pacing: Pacing) -> Result<()> {
     let node = hil_core::ipc::process_node(&format!("plant-{run_id}"))?;
     let services = RunServices::new(&node, run_id, Access::Open)?;
     let mut states = Outbox::<StateMsg>::new(&services.state, &services.state_wakeup)?;
-    // A second answer to a seq never replaces the first (docs/protocol.md, answers).
-    let forces = Inbox::<ForceMsg>::with_buffer(
-        &services.force,
-        &services.force_wakeup,
-        &config.run,
-        hil_core::inbox::FORCE_INBOX_BUFFER,
-    )?;
+    let forces = Inbox::<ForceMsg>::for_answers(&services, &config.run)?;
     let records = services.record.publisher_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
     let commands = Commands::new(&services)?;
     let plant = Plant::new(&config.plant);
