@@ -188,11 +188,9 @@ fn supervise(
         }
         // A controller that exited 0 before the bench's STOP was told to stop by the link: the
         // bench went away (the link says so as it ends), and that is the run's end to report.
-        if controller.poll()
-            && !stopped
-            && !said_ended
-            && controller.ended.is_some_and(|(status, _, _)| status.success())
-        {
+        // (poll is true once, when it notices the end: asked once per pass.)
+        let ended_now = controller.poll();
+        if ended_now && !stopped && !said_ended && controller.ended.is_some_and(|(status, _, _)| status.success()) {
             let until = Instant::now() + Duration::from_secs(1);
             while Instant::now() < until {
                 if let Some(status) = link.try_wait()?
@@ -203,7 +201,7 @@ fn supervise(
                 std::thread::sleep(Duration::from_millis(5));
             }
         }
-        if controller.poll() && !stopped && !said_ended {
+        if ended_now && !stopped && !said_ended {
             // A controller gone mid-run: the target leaves, and the bench goes to the safe state.
             said_ended = true;
             eprintln!(

@@ -317,7 +317,9 @@ fn a_bench_killed_mid_run_fails_the_targets_join_saying_the_bench_went_away() {
     let target = finish("target", target);
     eprintln!("target's stderr:\n{said}");
     assert_eq!(target.status.code(), Some(1));
-    assert!(said.contains("error: the bench went away before its STOP"), "{said}");
+    // Said by join, or by its link when the link saw it first (then join: "remote-link ended").
+    assert!(said.contains("went away before its STOP"), "{said}");
+    assert!(!said.contains("controller-proc ended"), "not blamed on the controller: {said}");
 }
 
 #[test]
